@@ -1,0 +1,13 @@
+//! piezoflag: the coupled structure–aerodynamics–piezoelectric model of a flapping-flag energy
+//! harvester, and its export as an FMI 2.0 Co-Simulation FMU.
+//!
+//! Layers (each knows only those below it):
+//! - [`spec`]: the model definition file (serde, validation);
+//! - [`structure`]: laminated-beam FEM, natural modes, nonlinear modal coefficients;
+//! - [`electric`]: piezo sheets, ports and built-in loads;
+//! - [`system`]: the coupled modal + electric equations and the RK4 integrator;
+
+pub mod electric;
+pub mod spec;
+pub mod structure;
+pub mod system;

@@ -1,0 +1,892 @@
+//! Model definition: the TOML file that describes a flag harvester.
+//!
+//! Every quantity is in SI units (m, kg, s, N, Pa, V, A, F, Ω). The file is read with serde;
+//! unknown keys are rejected, and [`ModelDefinition::validate`] rejects physically meaningless
+//! values with a [`SpecError`] that names the key, the value and what was expected.
+//!
+//! The embedded default model ([`ModelDefinition::default_model`]) is the paper's fully covered
+//! flag (`examples/fully_covered.toml`).
+//!
+//! Overrides: [`ModelDefinition::from_toml_with_overrides`] applies `key.path=value` strings (the
+//! CLI's `--set`) to the parsed TOML before it is deserialised, so an override is checked exactly
+//! like the file. Array entries are addressed by index or, for named entries, by name
+//! (`sheets.film4.length=0.1`, `ports.0.load.resistance=4.3e5`).
+
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// The embedded default model: the fully covered flag of the source paper.
+pub const DEFAULT_MODEL_TOML: &str = include_str!("../examples/fully_covered.toml");
+
+/// Errors found while reading or checking a model definition.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SpecError {
+    /// The TOML text could not be parsed or does not match the schema (unknown key, wrong type).
+    #[error("model file: {message}")]
+    Parse { message: String },
+    /// A value is outside its valid range.
+    #[error("{key} = {value}: expected {expected}")]
+    Invalid {
+        key: String,
+        value: String,
+        expected: String,
+    },
+    /// An override given as `key=value` is malformed or addresses nothing.
+    #[error("--set {text}: {reason}")]
+    Override { text: String, reason: String },
+    /// The model file could not be read.
+    #[error("cannot read model file {path}: {reason}")]
+    Io { path: String, reason: String },
+}
+
+fn invalid(
+    key: impl Into<String>,
+    value: impl fmt::Display,
+    expected: impl Into<String>,
+) -> SpecError {
+    SpecError::Invalid {
+        key: key.into(),
+        value: value.to_string(),
+        expected: expected.into(),
+    }
+}
+
+/// A complete model definition.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelDefinition {
+    /// Model name; the FMU's `modelName` and (sanitised) `modelIdentifier`.
+    pub name: String,
+    /// Free text shown in `modes` output and the FMU documentation.
+    #[serde(default)]
+    pub description: String,
+    /// The aluminium substrate plate.
+    pub substrate: Substrate,
+    /// Replace the laminate's section properties by a uniform beam (the paper's fully covered
+    /// model). Absent: the section is built layer by layer.
+    #[serde(default)]
+    pub uniform_section: Option<UniformSection>,
+    /// Named piezo materials referenced by sheets.
+    #[serde(default)]
+    pub materials: std::collections::BTreeMap<String, PiezoMaterial>,
+    /// Piezo sheets bonded to the substrate.
+    #[serde(default)]
+    pub sheets: Vec<Sheet>,
+    /// Electrical ports. Empty: each sheet is its own port with the default load.
+    #[serde(default)]
+    pub ports: Vec<Port>,
+    /// Load used for ports that do not name one (default: open circuit).
+    #[serde(default)]
+    pub default_load: Load,
+    /// Concentrated masses (accelerometer, clamps).
+    #[serde(default)]
+    pub point_masses: Vec<PointMass>,
+    /// Distributed added mass (wiring, glue) over a stretch of the plate.
+    #[serde(default)]
+    pub added_masses: Vec<AddedMass>,
+    /// Finite-element mesh.
+    #[serde(default)]
+    pub mesh: Mesh,
+    /// Modal truncation and damping.
+    #[serde(default)]
+    pub modes: Modes,
+    /// Nonlinear term switches.
+    #[serde(default)]
+    pub nonlinear: Nonlinear,
+    /// The flow.
+    #[serde(default)]
+    pub flow: Flow,
+    /// Vortex-lattice settings.
+    #[serde(default)]
+    pub aero: AeroOptions,
+    /// Point-force shaker.
+    #[serde(default)]
+    pub shaker: Shaker,
+    /// Initial condition.
+    #[serde(default)]
+    pub initial: Initial,
+    /// Time-marching controls.
+    #[serde(default)]
+    pub simulation: SimulationOptions,
+}
+
+/// The substrate plate (6061-T6 aluminium in the paper).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Substrate {
+    /// Length L along the flow, m.
+    pub length: f64,
+    /// Span b, m.
+    pub width: f64,
+    /// Thickness t_s, m.
+    pub thickness: f64,
+    /// Density ρ_s, kg/m³.
+    pub density: f64,
+    /// Young's modulus E_s, Pa.
+    pub modulus: f64,
+}
+
+/// A uniform equivalent beam replacing the laminate (spec §1, fully covered model).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UniformSection {
+    /// Mass per length m̄, kg/m. Default: the laminate's mean mass per length (substrate plus
+    /// sheets, smeared over the length).
+    #[serde(default)]
+    pub mass_per_length: Option<f64>,
+    /// Bending stiffness EI, N·m². Exactly one of `bending_stiffness` and
+    /// `fitted_first_frequency` must be given.
+    #[serde(default)]
+    pub bending_stiffness: Option<f64>,
+    /// First natural frequency f₁ (Hz) to fit EI to: EI = m̄ (2π f₁)² L⁴ / 1.875104⁴
+    /// (clamped-free uniform beam, without point masses).
+    #[serde(default)]
+    pub fitted_first_frequency: Option<f64>,
+}
+
+/// Material constants of a piezo sheet.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PiezoMaterial {
+    /// Young's modulus, Pa.
+    pub modulus: f64,
+    /// Density, kg/m³.
+    pub density: f64,
+    /// Piezoelectric stress constant e31 = E·d31, C/m².
+    pub e31: f64,
+    /// Permittivity ε33 at constant strain, F/m.
+    pub permittivity: f64,
+    /// Thickness, m.
+    pub thickness: f64,
+}
+
+/// Which face of the substrate a sheet is bonded to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Surface {
+    /// The +z face: lever arm +(t_s + t)/2.
+    Top,
+    /// The −z face: lever arm −(t_s + t)/2, hence Θ of opposite sign.
+    Bottom,
+}
+
+/// One piezo sheet (patch or film) with its own electrodes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sheet {
+    /// Unique name (used by ports and in outputs).
+    pub name: String,
+    /// Key into `materials`.
+    pub material: String,
+    /// Fore (upstream) edge position x_m, m from the clamp.
+    pub x_start: f64,
+    /// Length l_m along x, m.
+    pub length: f64,
+    /// Width b_m across the span, m.
+    pub width: f64,
+    /// Face of the substrate.
+    pub surface: Surface,
+    /// Spanwise position of the sheet's centre, m from the plate's centre line (default 0).
+    #[serde(default)]
+    pub y_center: f64,
+}
+
+/// How the sheets of a port are connected.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Wiring {
+    /// Common voltage, currents add; C = Σ C_m.
+    #[default]
+    Parallel,
+    /// Common current, voltages add; 1/C = Σ 1/C_m.
+    Series,
+}
+
+/// Built-in electrical load on a port (in parallel with the host's current `i`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Load {
+    /// No built-in load.
+    #[default]
+    Open,
+    /// A resistor R (Ω).
+    Resistor {
+        /// Resistance, Ω.
+        resistance: f64,
+    },
+}
+
+/// An electrical port: one sheet or a group of sheets wired together.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Port {
+    /// Unique port name (FMU variables `port[k]` carry it in their description).
+    pub name: String,
+    /// Sheet names; a leading `-` reverses that sheet's polarity in the group (e.g. the bottom
+    /// patch of a top/bottom pair wired in series so that the two add).
+    pub sheets: Vec<String>,
+    /// Parallel or series connection.
+    #[serde(default)]
+    pub wiring: Wiring,
+    /// Built-in load; default: the model's `default_load`.
+    #[serde(default)]
+    pub load: Option<Load>,
+}
+
+/// A concentrated mass (no rotary inertia).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointMass {
+    /// Position along the plate, m.
+    pub x: f64,
+    /// Mass, kg.
+    pub mass: f64,
+}
+
+/// Distributed added mass over [x_start, x_start + length].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AddedMass {
+    /// Start position, m.
+    pub x_start: f64,
+    /// Length, m.
+    pub length: f64,
+    /// Mass per length, kg/m.
+    pub mass_per_length: f64,
+}
+
+/// Finite-element mesh controls.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Mesh {
+    /// Number of Hermite beam elements (default 100). Nodes are placed on every sheet and
+    /// added-mass edge, at point masses and at the shaker; the elements are spread over the
+    /// segments in proportion to their length.
+    pub elements: usize,
+}
+impl Default for Mesh {
+    fn default() -> Self {
+        Mesh { elements: 100 }
+    }
+}
+
+/// Modal truncation and damping.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Modes {
+    /// Number of retained modes n (default 5).
+    pub count: usize,
+    /// Modal damping ratio ζ, the same for every mode (default 0.015).
+    pub damping: f64,
+}
+impl Default for Modes {
+    fn default() -> Self {
+        Modes {
+            count: 5,
+            damping: 0.015,
+        }
+    }
+}
+
+/// On/off switch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Switch {
+    /// The term is included.
+    #[default]
+    On,
+    /// The term is left out.
+    Off,
+}
+
+/// Variant of the nonlinear inertia term (spec §3 and §7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum InertiaVariant {
+    /// Derived by Lagrange from the inextensible kinetic energy:
+    /// Σ M_ijkl (q_j q_k q̈_l + q_j q̇_k q̇_l).
+    #[default]
+    Consistent,
+    /// As printed in the paper's eq. 9, with the extra term Σ M_ijkl q̇_j q_k q̇_l
+    /// (not energy-consistent; kept to reproduce the paper).
+    Printed,
+    /// No axial inertia.
+    Off,
+}
+
+/// Switches for each nonlinear term.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Nonlinear {
+    /// Curvature (cubic) stiffness from U_b (default on).
+    pub stiffness: Switch,
+    /// Axial inertia of the inextensible beam (default consistent).
+    pub inertia: InertiaVariant,
+    /// Cubic part of the piezo coupling g = [w′ + w′³/6] (default on).
+    pub electric: Switch,
+}
+
+/// The flow.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Flow {
+    /// Air density ρ, kg/m³ (default 1.225).
+    pub density: f64,
+    /// Flow speed U, m/s (default 0: still air, no aerodynamic force).
+    pub speed: f64,
+}
+impl Default for Flow {
+    fn default() -> Self {
+        Flow {
+            density: 1.225,
+            speed: 0.0,
+        }
+    }
+}
+
+/// Spanwise distribution of the lattice's strips.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SpanwiseSpacing {
+    /// Equal strips.
+    #[default]
+    Uniform,
+    /// Cosine-clustered towards the side edges.
+    Cosine,
+}
+
+/// Vortex-lattice settings (spec §4).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AeroOptions {
+    /// Vortex rings along the chord N_x (default 30).
+    pub chordwise: usize,
+    /// Vortex rings across the span N_y (default 10); ignored in 2-D mode.
+    pub spanwise: usize,
+    /// Wake rows, each Δx = L/N_x long (default 30).
+    pub wake_rows: usize,
+    /// Far-wake relaxation factor α of the last wake row (default 0.992).
+    pub relaxation: f64,
+    /// Strip spacing across the span (default uniform).
+    pub spanwise_spacing: SpanwiseSpacing,
+    /// Inset the lattice's side edges by ¼ of a spanwise panel (Hough's rule; default true).
+    pub tip_inset: bool,
+    /// Use the two-dimensional (infinite-span) lattice instead of the 3-D one (default false).
+    pub two_dimensional: bool,
+}
+impl Default for AeroOptions {
+    fn default() -> Self {
+        AeroOptions {
+            chordwise: 30,
+            spanwise: 10,
+            wake_rows: 30,
+            relaxation: 0.992,
+            spanwise_spacing: SpanwiseSpacing::Uniform,
+            tip_inset: true,
+            two_dimensional: false,
+        }
+    }
+}
+
+/// Point-force shaker F₀ sin(2π f t) at x_f.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Shaker {
+    /// Force amplitude F₀, N (default 0: no shaker).
+    pub amplitude: f64,
+    /// Frequency f, Hz (default 8.6).
+    pub frequency: f64,
+    /// Position x_f, m from the clamp (default 0.06).
+    pub position: f64,
+}
+impl Default for Shaker {
+    fn default() -> Self {
+        Shaker {
+            amplitude: 0.0,
+            frequency: 8.6,
+            position: 0.06,
+        }
+    }
+}
+
+/// Initial condition.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Initial {
+    /// Initial tip deflection w(L, 0), m, given to the first mode (default 0). Seeds flutter.
+    pub tip_deflection: f64,
+}
+
+/// Time-marching controls.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimulationOptions {
+    /// Largest structural RK4 step, s (default 2e-4). With flow, the aerodynamic step
+    /// Δt = Δx/U is cut into equal RK4 sub-steps no longer than this.
+    pub max_time_step: f64,
+    /// Divergence limit on |w(L)|/L (default 1.0): beyond it the inextensible model is out of its
+    /// range and the run stops with a divergence report.
+    pub max_tip_deflection_ratio: f64,
+}
+impl Default for SimulationOptions {
+    fn default() -> Self {
+        SimulationOptions {
+            max_time_step: 2e-4,
+            max_tip_deflection_ratio: 1.0,
+        }
+    }
+}
+
+impl Load {
+    /// Resistance in Ω, or `None` for an open circuit.
+    pub fn resistance(&self) -> Option<f64> {
+        match self {
+            Load::Open => None,
+            Load::Resistor { resistance } => Some(*resistance),
+        }
+    }
+}
+
+impl ModelDefinition {
+    /// Parse and validate a TOML model definition.
+    pub fn from_toml(text: &str) -> Result<Self, SpecError> {
+        Self::from_toml_with_overrides(text, &[])
+    }
+
+    /// The embedded default model (fully covered flag).
+    pub fn default_model() -> Self {
+        Self::from_toml(DEFAULT_MODEL_TOML).expect("embedded default model is valid")
+    }
+
+    /// Read a model file, or the default model when `path` is `None`, applying overrides.
+    pub fn load(path: Option<&std::path::Path>, overrides: &[String]) -> Result<Self, SpecError> {
+        let text = match path {
+            None => DEFAULT_MODEL_TOML.to_string(),
+            Some(p) => std::fs::read_to_string(p).map_err(|e| SpecError::Io {
+                path: p.display().to_string(),
+                reason: e.to_string(),
+            })?,
+        };
+        Self::from_toml_with_overrides(&text, overrides)
+    }
+
+    /// Parse TOML, apply `key.path=value` overrides, deserialise and validate.
+    pub fn from_toml_with_overrides(text: &str, overrides: &[String]) -> Result<Self, SpecError> {
+        let table: toml::Table = toml::from_str(text).map_err(|e| SpecError::Parse {
+            message: one_line(&e.to_string()),
+        })?;
+        let mut value = toml::Value::Table(table);
+        for o in overrides {
+            apply_override(&mut value, o)?;
+        }
+        let def: ModelDefinition =
+            value
+                .try_into()
+                .map_err(|e: toml::de::Error| SpecError::Parse {
+                    message: one_line(&e.to_string()),
+                })?;
+        def.validate()?;
+        Ok(def)
+    }
+
+    /// Serialise back to TOML (used for the FMU's `resources/model.toml`).
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("model definition serialises")
+    }
+
+    /// The ports as defined, or one port per sheet when none are given.
+    pub fn effective_ports(&self) -> Vec<Port> {
+        if !self.ports.is_empty() {
+            return self.ports.clone();
+        }
+        self.sheets
+            .iter()
+            .map(|s| Port {
+                name: s.name.clone(),
+                sheets: vec![s.name.clone()],
+                wiring: Wiring::Parallel,
+                load: None,
+            })
+            .collect()
+    }
+
+    /// Check every value; the first problem found is returned.
+    pub fn validate(&self) -> Result<(), SpecError> {
+        fn positive(key: &str, v: f64) -> Result<(), SpecError> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(key, v, "a finite number > 0"))
+            }
+        }
+        fn nonneg(key: &str, v: f64) -> Result<(), SpecError> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(invalid(key, v, "a finite number ≥ 0"))
+            }
+        }
+        if self.name.trim().is_empty() {
+            return Err(invalid("name", "\"\"", "a non-empty model name"));
+        }
+        let s = &self.substrate;
+        positive("substrate.length", s.length)?;
+        positive("substrate.width", s.width)?;
+        positive("substrate.thickness", s.thickness)?;
+        positive("substrate.density", s.density)?;
+        positive("substrate.modulus", s.modulus)?;
+        let l = s.length;
+        let tol = 1e-9 * l;
+
+        if let Some(u) = &self.uniform_section {
+            if let Some(m) = u.mass_per_length {
+                positive("uniform_section.mass_per_length", m)?;
+            }
+            match (u.bending_stiffness, u.fitted_first_frequency) {
+                (Some(ei), None) => positive("uniform_section.bending_stiffness", ei)?,
+                (None, Some(f)) => positive("uniform_section.fitted_first_frequency", f)?,
+                (Some(_), Some(_)) => {
+                    return Err(invalid(
+                        "uniform_section",
+                        "both bending_stiffness and fitted_first_frequency",
+                        "exactly one of them",
+                    ));
+                }
+                (None, None) => {
+                    return Err(invalid(
+                        "uniform_section",
+                        "neither bending_stiffness nor fitted_first_frequency",
+                        "exactly one of them",
+                    ));
+                }
+            }
+        }
+
+        for (name, m) in &self.materials {
+            let k = |f: &str| format!("materials.{name}.{f}");
+            positive(&k("modulus"), m.modulus)?;
+            positive(&k("density"), m.density)?;
+            positive(&k("permittivity"), m.permittivity)?;
+            positive(&k("thickness"), m.thickness)?;
+            if !m.e31.is_finite() {
+                return Err(invalid(k("e31"), m.e31, "a finite number (C/m²)"));
+            }
+        }
+
+        let mut names = std::collections::BTreeSet::new();
+        for (i, sh) in self.sheets.iter().enumerate() {
+            let k = |f: &str| format!("sheets.{i}.{f} (sheet \"{}\")", sh.name);
+            if sh.name.is_empty() || sh.name.starts_with('-') {
+                return Err(invalid(
+                    format!("sheets.{i}.name"),
+                    format!("{:?}", sh.name),
+                    "a non-empty name not starting with '-'",
+                ));
+            }
+            if !names.insert(sh.name.clone()) {
+                return Err(invalid(
+                    k("name"),
+                    &sh.name,
+                    "a name used by no other sheet",
+                ));
+            }
+            if !self.materials.contains_key(&sh.material) {
+                return Err(invalid(
+                    k("material"),
+                    format!("{:?}", sh.material),
+                    format!(
+                        "one of the defined materials {:?}",
+                        self.materials.keys().collect::<Vec<_>>()
+                    ),
+                ));
+            }
+            nonneg(&k("x_start"), sh.x_start)?;
+            positive(&k("length"), sh.length)?;
+            positive(&k("width"), sh.width)?;
+            if sh.x_start + sh.length > l + tol {
+                return Err(invalid(
+                    k("length"),
+                    sh.length,
+                    format!(
+                        "x_start + length ≤ substrate.length = {l} m (sheet ends at {} m, off the plate)",
+                        sh.x_start + sh.length
+                    ),
+                ));
+            }
+            if !sh.y_center.is_finite()
+                || sh.y_center.abs() + 0.5 * sh.width > 0.5 * s.width + 1e-9 * s.width
+            {
+                return Err(invalid(
+                    k("y_center"),
+                    sh.y_center,
+                    format!(
+                        "|y_center| + width/2 ≤ substrate.width/2 = {} m (sheet off the plate)",
+                        0.5 * s.width
+                    ),
+                ));
+            }
+        }
+        // Overlaps on one surface.
+        for (i, a) in self.sheets.iter().enumerate() {
+            for b in &self.sheets[i + 1..] {
+                if a.surface != b.surface {
+                    continue;
+                }
+                let overlap_x = a.x_start < b.x_start + b.length - tol
+                    && b.x_start < a.x_start + a.length - tol;
+                let (ay0, ay1) = (a.y_center - 0.5 * a.width, a.y_center + 0.5 * a.width);
+                let (by0, by1) = (b.y_center - 0.5 * b.width, b.y_center + 0.5 * b.width);
+                let ty = 1e-9 * s.width;
+                let overlap_y = ay0 < by1 - ty && by0 < ay1 - ty;
+                if overlap_x && overlap_y {
+                    return Err(invalid(
+                        format!("sheets \"{}\" and \"{}\"", a.name, b.name),
+                        format!("{:?} surface", a.surface).to_lowercase(),
+                        "sheets on one surface that do not overlap",
+                    ));
+                }
+            }
+        }
+
+        let mut port_names = std::collections::BTreeSet::new();
+        let mut used = std::collections::BTreeSet::new();
+        for (i, p) in self.ports.iter().enumerate() {
+            if p.name.is_empty() || !port_names.insert(p.name.clone()) {
+                return Err(invalid(
+                    format!("ports.{i}.name"),
+                    format!("{:?}", p.name),
+                    "a non-empty name used by no other port",
+                ));
+            }
+            if p.sheets.is_empty() {
+                return Err(invalid(
+                    format!("ports.{i}.sheets"),
+                    "[]",
+                    "at least one sheet name",
+                ));
+            }
+            for sname in &p.sheets {
+                let bare = sname.strip_prefix('-').unwrap_or(sname);
+                if !names.contains(bare) {
+                    return Err(invalid(
+                        format!("ports.{i}.sheets"),
+                        format!("{sname:?}"),
+                        "the name of a defined sheet (optionally prefixed by '-')",
+                    ));
+                }
+                if !used.insert(bare.to_string()) {
+                    return Err(invalid(
+                        format!("ports.{i}.sheets"),
+                        format!("{sname:?}"),
+                        "a sheet that belongs to no other port",
+                    ));
+                }
+            }
+            if let Some(load) = &p.load {
+                check_load(&format!("ports.{i}.load"), load)?;
+            }
+        }
+        check_load("default_load", &self.default_load)?;
+
+        for (i, pm) in self.point_masses.iter().enumerate() {
+            let k = format!("point_masses.{i}.x");
+            if !(pm.x.is_finite() && pm.x > 0.0 && pm.x <= l + tol) {
+                return Err(invalid(k, pm.x, format!("a position in (0, {l}] m")));
+            }
+            nonneg(&format!("point_masses.{i}.mass"), pm.mass)?;
+        }
+        for (i, am) in self.added_masses.iter().enumerate() {
+            nonneg(&format!("added_masses.{i}.x_start"), am.x_start)?;
+            positive(&format!("added_masses.{i}.length"), am.length)?;
+            nonneg(
+                &format!("added_masses.{i}.mass_per_length"),
+                am.mass_per_length,
+            )?;
+            if am.x_start + am.length > l + tol {
+                return Err(invalid(
+                    format!("added_masses.{i}.length"),
+                    am.length,
+                    format!("x_start + length ≤ substrate.length = {l} m"),
+                ));
+            }
+        }
+        if self.mesh.elements < 1 || self.mesh.elements > 5000 {
+            return Err(invalid(
+                "mesh.elements",
+                self.mesh.elements,
+                "an integer in 1..=5000",
+            ));
+        }
+        if self.modes.count < 1 || self.modes.count > 12 {
+            return Err(invalid(
+                "modes.count",
+                self.modes.count,
+                "an integer in 1..=12",
+            ));
+        }
+        if self.modes.count > self.mesh.elements {
+            return Err(invalid(
+                "modes.count",
+                self.modes.count,
+                format!("at most mesh.elements = {}", self.mesh.elements),
+            ));
+        }
+        if !(self.modes.damping.is_finite() && (0.0..1.0).contains(&self.modes.damping)) {
+            return Err(invalid(
+                "modes.damping",
+                self.modes.damping,
+                "a damping ratio in [0, 1)",
+            ));
+        }
+        positive("flow.density", self.flow.density)?;
+        nonneg("flow.speed", self.flow.speed)?;
+        let a = &self.aero;
+        if a.chordwise < 1 || a.chordwise > 400 {
+            return Err(invalid(
+                "aero.chordwise",
+                a.chordwise,
+                "an integer in 1..=400",
+            ));
+        }
+        if a.spanwise < 1 || a.spanwise > 200 {
+            return Err(invalid(
+                "aero.spanwise",
+                a.spanwise,
+                "an integer in 1..=200",
+            ));
+        }
+        if a.wake_rows < 1 || a.wake_rows > 20000 {
+            return Err(invalid(
+                "aero.wake_rows",
+                a.wake_rows,
+                "an integer in 1..=20000",
+            ));
+        }
+        if !(a.relaxation.is_finite() && (0.0..=1.0).contains(&a.relaxation)) {
+            return Err(invalid(
+                "aero.relaxation",
+                a.relaxation,
+                "a factor in [0, 1]",
+            ));
+        }
+        nonneg("shaker.amplitude", self.shaker.amplitude)?;
+        nonneg("shaker.frequency", self.shaker.frequency)?;
+        if !(self.shaker.position.is_finite()
+            && self.shaker.position >= 0.0
+            && self.shaker.position <= l + tol)
+        {
+            return Err(invalid(
+                "shaker.position",
+                self.shaker.position,
+                format!("a position in [0, {l}] m"),
+            ));
+        }
+        if !self.initial.tip_deflection.is_finite() {
+            return Err(invalid(
+                "initial.tip_deflection",
+                self.initial.tip_deflection,
+                "a finite deflection in m",
+            ));
+        }
+        positive("simulation.max_time_step", self.simulation.max_time_step)?;
+        positive(
+            "simulation.max_tip_deflection_ratio",
+            self.simulation.max_tip_deflection_ratio,
+        )?;
+        Ok(())
+    }
+}
+
+fn check_load(key: &str, load: &Load) -> Result<(), SpecError> {
+    if let Load::Resistor { resistance } = load {
+        if !(resistance.is_finite() && *resistance > 0.0) {
+            return Err(invalid(
+                format!("{key}.resistance"),
+                resistance,
+                "a resistance > 0 Ω",
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Parse the value part of an override: a TOML value if it is one, else a bare string.
+fn parse_override_value(text: &str) -> toml::Value {
+    let doc = format!("v = {text}");
+    match toml::from_str::<toml::Table>(&doc) {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or(toml::Value::String(text.to_string())),
+        Err(_) => toml::Value::String(text.to_string()),
+    }
+}
+
+/// Apply one `a.b.c=value` override to a TOML table. Missing tables are created; array entries
+/// are addressed by index or by their `name` field.
+pub fn apply_override(root: &mut toml::Value, text: &str) -> Result<(), SpecError> {
+    let err = |reason: String| SpecError::Override {
+        text: text.to_string(),
+        reason,
+    };
+    let (path, raw) = text
+        .split_once('=')
+        .ok_or_else(|| err("expected KEY=VALUE, e.g. shaker.amplitude=4".into()))?;
+    let path = path.trim();
+    let keys: Vec<&str> = path.split('.').collect();
+    if keys.iter().any(|k| k.is_empty()) {
+        return Err(err(format!("empty key segment in {path:?}")));
+    }
+    let value = parse_override_value(raw.trim());
+    let mut cur: &mut toml::Value = root;
+    for (depth, key) in keys.iter().enumerate() {
+        let last = depth + 1 == keys.len();
+        cur = match cur {
+            toml::Value::Table(t) => {
+                if last {
+                    t.insert(key.to_string(), value);
+                    return Ok(());
+                }
+                t.entry(key.to_string())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            }
+            toml::Value::Array(a) => {
+                let idx = match key.parse::<usize>() {
+                    Ok(i) => i,
+                    Err(_) => a
+                        .iter()
+                        .position(|e| e.get("name").and_then(|n| n.as_str()) == Some(*key))
+                        .ok_or_else(|| {
+                            err(format!(
+                                "no entry named {key:?} in {}",
+                                keys[..depth].join(".")
+                            ))
+                        })?,
+                };
+                let len = a.len();
+                let entry = a.get_mut(idx).ok_or_else(|| {
+                    err(format!(
+                        "index {idx} out of range for {} (it has {len} entries)",
+                        keys[..depth].join(".")
+                    ))
+                })?;
+                if last {
+                    *entry = value;
+                    return Ok(());
+                }
+                entry
+            }
+            other => {
+                return Err(err(format!(
+                    "{} is a {}, not a table",
+                    keys[..depth].join("."),
+                    other.type_str()
+                )));
+            }
+        };
+    }
+    Ok(())
+}
