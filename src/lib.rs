@@ -11,3 +11,4 @@ pub mod electric;
 pub mod spec;
 pub mod structure;
 pub mod system;
+pub mod fmi2;

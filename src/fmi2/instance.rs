@@ -1,0 +1,677 @@
+//! One FMU instance: the state machine, variable access rules, logging and FMU-state handling
+//! around a [`Slave`]. Entirely safe code; the C layer converts pointers and calls these
+//! methods.
+
+use super::logging::{LogFilter, LogSink, category_of};
+use super::slave::{InstantiateArgs, Slave, SlaveError};
+use super::state::{Call, Phase};
+use super::types::Status;
+use super::variables::VarType;
+
+/// Errors of the generic layer; every message names the function and the values.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Fmi2Error {
+    /// A call not allowed in the current state.
+    #[error("{function}: illegal call sequence (state {state})")]
+    IllegalCall {
+        /// The function.
+        function: &'static str,
+        /// The state it was called in.
+        state: Phase,
+    },
+    /// A NULL pointer where data was required.
+    #[error("{function}: argument {argument} is NULL (n = {count})")]
+    NullArgument {
+        /// The function.
+        function: &'static str,
+        /// The argument.
+        argument: &'static str,
+        /// The element count given with it.
+        count: usize,
+    },
+    /// No variable of this type has the value reference.
+    #[error("{function}: unknown value reference {vr} for type {ty}")]
+    UnknownReference {
+        /// The function.
+        function: &'static str,
+        /// The value reference.
+        vr: u32,
+        /// The type of the call.
+        ty: VarType,
+    },
+    /// Setting a variable the standard forbids to set now.
+    #[error(
+        "{function}: variable {name} (vr {vr}, causality {causality}, variability {variability}) cannot be set in state {state}"
+    )]
+    NotSettable {
+        /// The function.
+        function: &'static str,
+        /// Variable name.
+        name: String,
+        /// Value reference.
+        vr: u32,
+        /// Its causality.
+        causality: &'static str,
+        /// Its variability.
+        variability: &'static str,
+        /// The current state.
+        state: Phase,
+    },
+    /// An argument outside its range.
+    #[error("{function}: {name} = {value}: expected {expected}")]
+    InvalidArgument {
+        /// The function.
+        function: &'static str,
+        /// The argument.
+        name: &'static str,
+        /// The value.
+        value: String,
+        /// The valid range.
+        expected: String,
+    },
+    /// `currentCommunicationPoint` is not the FMU's time.
+    #[error(
+        "fmi2DoStep: currentCommunicationPoint = {got:e} s but the FMU is at t = {expected:e} s (difference {diff:e} s)"
+    )]
+    TimeMismatch {
+        /// Given.
+        got: f64,
+        /// The FMU's time.
+        expected: f64,
+        /// got − expected.
+        diff: f64,
+    },
+    /// A capability the FMU does not declare.
+    #[error("{function}: not supported: {reason}")]
+    Unsupported {
+        /// The function.
+        function: &'static str,
+        /// Why.
+        reason: &'static str,
+    },
+    /// The model rejected the call.
+    #[error("{function}: {source}")]
+    Model {
+        /// The function.
+        function: &'static str,
+        /// The model's error.
+        source: SlaveError,
+    },
+    /// A panic was caught at the C boundary.
+    #[error("{function}: internal error (panic): {message}")]
+    Panic {
+        /// The function.
+        function: &'static str,
+        /// The panic payload.
+        message: String,
+    },
+}
+
+impl Fmi2Error {
+    /// The status returned for this error.
+    pub fn status(&self) -> Status {
+        match self {
+            Fmi2Error::Model { source, .. } => source.status(),
+            _ => Status::Error,
+        }
+    }
+}
+
+/// An FMU state (`fmi2FMUstate`): the machine state plus the model's snapshot.
+pub struct FmuState<S: Slave> {
+    phase: Phase,
+    snapshot: S::Snapshot,
+    bytes: Option<Vec<u8>>,
+}
+
+const STATE_MAGIC: &[u8; 8] = b"FMI2CS\x00\x01";
+
+/// One instance.
+pub struct Instance<S: Slave> {
+    name: String,
+    phase: Phase,
+    sink: Box<dyn LogSink>,
+    filter: LogFilter,
+    slave: S,
+}
+
+impl<S: Slave> Instance<S> {
+    /// `fmi2Instantiate` after the C layer has checked the interface type and converted the
+    /// strings. On failure the reason has been logged through `sink`.
+    pub fn instantiate(
+        args: InstantiateArgs,
+        logging_on: bool,
+        sink: Box<dyn LogSink>,
+    ) -> Option<Self> {
+        let filter = LogFilter::new(logging_on);
+        match S::instantiate(&args) {
+            Ok(slave) => {
+                let mut inst = Instance {
+                    name: args.instance_name,
+                    phase: Phase::Instantiated,
+                    sink,
+                    filter,
+                    slave,
+                };
+                inst.debug("logCalls", || "fmi2Instantiate: OK".to_string());
+                inst.flush_events();
+                Some(inst)
+            }
+            Err(e) => {
+                sink.log(
+                    Status::Error,
+                    "logStatusError",
+                    &format!("fmi2Instantiate: {e}"),
+                );
+                None
+            }
+        }
+    }
+
+    /// The copied `instanceName`.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    /// The state.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+    /// The model (read-only).
+    pub fn slave(&self) -> &S {
+        &self.slave
+    }
+
+    fn debug(&self, category: &str, msg: impl FnOnce() -> String) {
+        if self.filter.passes(Status::Ok, category) {
+            self.sink.log(Status::Ok, category, &msg());
+        }
+    }
+
+    fn flush_events(&mut self) {
+        for e in self.slave.drain_events() {
+            if self.filter.passes(Status::Ok, "logEvents") {
+                self.sink.log(Status::Ok, "logEvents", &e);
+            }
+        }
+    }
+
+    /// Log `err` and move to the state the standard prescribes; returns the status to hand back.
+    /// An illegal call sequence leaves the state as it was (it did nothing).
+    pub fn fail(&mut self, err: Fmi2Error) -> Status {
+        let status = err.status();
+        self.sink.log(status, category_of(status), &err.to_string());
+        match (&err, status) {
+            (Fmi2Error::IllegalCall { .. }, _) => {}
+            (_, Status::Error) => self.phase = Phase::Error,
+            (_, Status::Fatal) => self.phase = Phase::Fatal,
+            _ => {}
+        }
+        status
+    }
+
+    fn finish(&mut self, r: Result<(), Fmi2Error>) -> Status {
+        self.flush_events();
+        match r {
+            Ok(()) => Status::Ok,
+            Err(e) => self.fail(e),
+        }
+    }
+
+    /// `Ok` when `call` is allowed now.
+    pub fn check(&self, call: Call) -> Result<(), Fmi2Error> {
+        if call.allowed_in(self.phase) {
+            Ok(())
+        } else {
+            Err(Fmi2Error::IllegalCall {
+                function: call.name(),
+                state: self.phase,
+            })
+        }
+    }
+
+    /// `fmi2SetDebugLogging`.
+    pub fn set_debug_logging(&mut self, on: bool, categories: &[String]) -> Status {
+        let r = self.check(Call::SetDebugLogging).and_then(|()| {
+            self.filter
+                .set(on, categories)
+                .map_err(|c| Fmi2Error::InvalidArgument {
+                    function: Call::SetDebugLogging.name(),
+                    name: "categories",
+                    value: format!("\"{c}\""),
+                    expected: format!(
+                        "one of {}",
+                        super::logging::CATEGORIES
+                            .iter()
+                            .map(|(n, _)| *n)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                })
+        });
+        self.finish(r)
+    }
+
+    /// `fmi2FreeInstance` check (the C layer frees).
+    pub fn check_free(&mut self) -> Status {
+        self.debug("logCalls", || "fmi2FreeInstance".to_string());
+        match self.check(Call::FreeInstance) {
+            Ok(()) => Status::Ok,
+            Err(e) => self.fail(e),
+        }
+    }
+
+    /// `fmi2SetupExperiment`.
+    pub fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Status {
+        self.debug("logCalls", || {
+            format!("fmi2SetupExperiment(tolerance={tolerance:?}, start={start}, stop={stop:?})")
+        });
+        let f = Call::SetupExperiment.name();
+        let r = self.check(Call::SetupExperiment).and_then(|()| {
+            if !start.is_finite() {
+                return Err(Fmi2Error::InvalidArgument {
+                    function: f,
+                    name: "startTime",
+                    value: start.to_string(),
+                    expected: "a finite number".into(),
+                });
+            }
+            if let Some(stop) = stop
+                && !(stop.is_finite() && stop >= start)
+            {
+                return Err(Fmi2Error::InvalidArgument {
+                    function: f,
+                    name: "stopTime",
+                    value: stop.to_string(),
+                    expected: format!("a finite number ≥ startTime = {start}"),
+                });
+            }
+            if let Some(tol) = tolerance
+                && !(tol.is_finite() && tol > 0.0)
+            {
+                return Err(Fmi2Error::InvalidArgument {
+                    function: f,
+                    name: "tolerance",
+                    value: tol.to_string(),
+                    expected: "a finite number > 0".into(),
+                });
+            }
+            self.slave
+                .setup_experiment(tolerance, start, stop)
+                .map_err(|source| Fmi2Error::Model {
+                    function: f,
+                    source,
+                })
+        });
+        self.finish(r)
+    }
+
+    fn transition(
+        &mut self,
+        call: Call,
+        to: Phase,
+        act: impl FnOnce(&mut S) -> Result<(), SlaveError>,
+    ) -> Status {
+        self.debug("logCalls", || call.name().to_string());
+        let r = self.check(call).and_then(|()| {
+            act(&mut self.slave).map_err(|source| Fmi2Error::Model {
+                function: call.name(),
+                source,
+            })
+        });
+        let ok = r.is_ok();
+        let st = self.finish(r);
+        if ok {
+            self.phase = to;
+        }
+        st
+    }
+
+    /// `fmi2EnterInitializationMode`.
+    pub fn enter_initialization_mode(&mut self) -> Status {
+        self.transition(
+            Call::EnterInitializationMode,
+            Phase::InitializationMode,
+            |s| s.enter_initialization(),
+        )
+    }
+    /// `fmi2ExitInitializationMode`.
+    pub fn exit_initialization_mode(&mut self) -> Status {
+        self.transition(Call::ExitInitializationMode, Phase::StepComplete, |s| {
+            s.exit_initialization()
+        })
+    }
+    /// `fmi2Terminate`.
+    pub fn terminate(&mut self) -> Status {
+        self.transition(Call::Terminate, Phase::Terminated, |_| Ok(()))
+    }
+    /// `fmi2Reset`.
+    pub fn reset(&mut self) -> Status {
+        self.transition(Call::Reset, Phase::Instantiated, |s| s.reset())
+    }
+
+    fn lookup(&self, call: Call, ty: VarType, vr: u32) -> Result<(), Fmi2Error> {
+        self.slave
+            .variable(ty, vr)
+            .map(|_| ())
+            .ok_or(Fmi2Error::UnknownReference {
+                function: call.name(),
+                vr,
+                ty,
+            })
+    }
+
+    fn check_settable(&self, call: Call, ty: VarType, vr: u32) -> Result<(), Fmi2Error> {
+        let v = self
+            .slave
+            .variable(ty, vr)
+            .ok_or(Fmi2Error::UnknownReference {
+                function: call.name(),
+                vr,
+                ty,
+            })?;
+        if v.settable_in(self.phase) {
+            Ok(())
+        } else {
+            Err(Fmi2Error::NotSettable {
+                function: call.name(),
+                name: v.name.clone(),
+                vr,
+                causality: v.causality.as_str(),
+                variability: v.variability.as_str(),
+                state: self.phase,
+            })
+        }
+    }
+
+    fn get_generic<T>(
+        &mut self,
+        call: Call,
+        ty: VarType,
+        vrs: &[u32],
+        out: &mut [T],
+        get: impl Fn(&S, u32) -> Result<T, SlaveError>,
+    ) -> Status {
+        let r = self.check(call).and_then(|()| {
+            for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
+                self.lookup(call, ty, vr)?;
+                *o = get(&self.slave, vr).map_err(|source| Fmi2Error::Model {
+                    function: call.name(),
+                    source,
+                })?;
+            }
+            Ok(())
+        });
+        self.finish(r)
+    }
+
+    fn set_generic<T: Copy + std::fmt::Debug>(
+        &mut self,
+        call: Call,
+        ty: VarType,
+        vrs: &[u32],
+        vals: &[T],
+        set: impl Fn(&mut S, u32, T) -> Result<(), SlaveError>,
+    ) -> Status {
+        self.debug("logCalls", || format!("{}(vr={vrs:?}, value={vals:?})", call.name()));
+        let r = self.check(call).and_then(|()| {
+            for (&vr, &v) in vrs.iter().zip(vals) {
+                self.check_settable(call, ty, vr)?;
+                set(&mut self.slave, vr, v).map_err(|source| Fmi2Error::Model {
+                    function: call.name(),
+                    source,
+                })?;
+            }
+            Ok(())
+        });
+        self.finish(r)
+    }
+
+    /// `fmi2GetReal`.
+    pub fn get_real(&mut self, vrs: &[u32], out: &mut [f64]) -> Status {
+        self.get_generic(Call::GetReal, VarType::Real, vrs, out, |s, vr| {
+            s.get_real(vr)
+        })
+    }
+    /// `fmi2GetInteger`.
+    pub fn get_integer(&mut self, vrs: &[u32], out: &mut [i32]) -> Status {
+        self.get_generic(Call::GetInteger, VarType::Integer, vrs, out, |s, vr| {
+            s.get_integer(vr)
+        })
+    }
+    /// `fmi2GetBoolean`.
+    pub fn get_boolean(&mut self, vrs: &[u32], out: &mut [bool]) -> Status {
+        self.get_generic(Call::GetBoolean, VarType::Boolean, vrs, out, |s, vr| {
+            s.get_boolean(vr)
+        })
+    }
+    /// `fmi2GetString`.
+    pub fn get_string(&mut self, vrs: &[u32], out: &mut [String]) -> Status {
+        self.get_generic(Call::GetString, VarType::String, vrs, out, |s, vr| {
+            s.get_string(vr)
+        })
+    }
+    /// `fmi2SetReal`.
+    pub fn set_real(&mut self, vrs: &[u32], vals: &[f64]) -> Status {
+        self.set_generic(Call::SetReal, VarType::Real, vrs, vals, |s, vr, v| {
+            s.set_real(vr, v)
+        })
+    }
+    /// `fmi2SetInteger`.
+    pub fn set_integer(&mut self, vrs: &[u32], vals: &[i32]) -> Status {
+        self.set_generic(Call::SetInteger, VarType::Integer, vrs, vals, |s, vr, v| {
+            s.set_integer(vr, v)
+        })
+    }
+    /// `fmi2SetBoolean`.
+    pub fn set_boolean(&mut self, vrs: &[u32], vals: &[bool]) -> Status {
+        self.set_generic(Call::SetBoolean, VarType::Boolean, vrs, vals, |s, vr, v| {
+            s.set_boolean(vr, v)
+        })
+    }
+    /// `fmi2SetString`.
+    pub fn set_string(&mut self, vrs: &[u32], vals: &[&str]) -> Status {
+        self.set_generic(Call::SetString, VarType::String, vrs, vals, |s, vr, v| {
+            s.set_string(vr, v)
+        })
+    }
+
+    /// `fmi2DoStep`: checks t against the FMU's time (tolerance 1e-9·max(1, |t|)) and h > 0.
+    pub fn do_step(&mut self, t: f64, h: f64) -> Status {
+        self.debug("logCalls", || format!("fmi2DoStep(t={t}, h={h})"));
+        if let Err(e) = self.check(Call::DoStep) {
+            return self.fail(e);
+        }
+        let f = Call::DoStep.name();
+        if !(h.is_finite() && h > 0.0) {
+            return self.fail(Fmi2Error::InvalidArgument {
+                function: f,
+                name: "communicationStepSize",
+                value: h.to_string(),
+                expected: "a finite number > 0".into(),
+            });
+        }
+        let now = self.slave.time();
+        if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
+            return self.fail(Fmi2Error::TimeMismatch {
+                got: t,
+                expected: now,
+                diff: t - now,
+            });
+        }
+        match self.slave.do_step(t, h) {
+            Ok(()) => {
+                self.flush_events();
+                self.phase = Phase::StepComplete;
+                Status::Ok
+            }
+            Err(source) => {
+                let st = self.fail(Fmi2Error::Model {
+                    function: f,
+                    source,
+                });
+                if st == Status::Discard {
+                    self.phase = Phase::StepFailed;
+                }
+                st
+            }
+        }
+    }
+
+    /// A capability that is not provided.
+    pub fn unsupported(&mut self, call: Call, reason: &'static str) -> Status {
+        if let Err(e) = self.check(call) {
+            return self.fail(e);
+        }
+        self.fail(Fmi2Error::Unsupported {
+            function: call.name(),
+            reason,
+        })
+    }
+
+    /// `fmi2GetFMUstate`.
+    pub fn get_fmu_state(&mut self) -> Result<FmuState<S>, Status> {
+        self.debug("logCalls", || "fmi2GetFMUstate".into());
+        match self.check(Call::GetFmuState) {
+            Ok(()) => Ok(FmuState {
+                phase: self.phase,
+                snapshot: self.slave.snapshot(),
+                bytes: None,
+            }),
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+
+    /// `fmi2SetFMUstate`.
+    pub fn set_fmu_state(&mut self, s: &FmuState<S>) -> Status {
+        self.debug("logCalls", || format!("fmi2SetFMUstate (state {})", s.phase));
+        let r = self.check(Call::SetFmuState).and_then(|()| {
+            self.slave
+                .restore(&s.snapshot)
+                .map_err(|source| Fmi2Error::Model {
+                    function: Call::SetFmuState.name(),
+                    source,
+                })
+        });
+        let ok = r.is_ok();
+        let st = self.finish(r);
+        if ok {
+            self.phase = s.phase;
+        }
+        st
+    }
+
+    /// `fmi2FreeFMUstate` check.
+    pub fn check_free_fmu_state(&mut self) -> Status {
+        match self.check(Call::FreeFmuState) {
+            Ok(()) => Status::Ok,
+            Err(e) => self.fail(e),
+        }
+    }
+
+    fn bytes_of<'a>(&self, s: &'a mut FmuState<S>) -> &'a [u8] {
+        s.bytes.get_or_insert_with(|| {
+            let mut b = STATE_MAGIC.to_vec();
+            b.push(s.phase.code());
+            b.extend(self.slave.serialize(&s.snapshot));
+            b
+        })
+    }
+
+    /// `fmi2SerializedFMUstateSize`.
+    pub fn serialized_size(&mut self, s: &mut FmuState<S>) -> Result<usize, Status> {
+        match self.check(Call::SerializedFmuStateSize) {
+            Ok(()) => Ok(self.bytes_of(s).len()),
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+
+    /// `fmi2SerializeFMUstate` into `buf` (exactly the serialized size).
+    pub fn serialize(&mut self, s: &mut FmuState<S>, buf: &mut [u8]) -> Status {
+        if let Err(e) = self.check(Call::SerializeFmuState) {
+            return self.fail(e);
+        }
+        let n = buf.len();
+        let bytes = self.bytes_of(s);
+        if bytes.len() != n {
+            let len = bytes.len();
+            return self.fail(Fmi2Error::InvalidArgument {
+                function: Call::SerializeFmuState.name(),
+                name: "size",
+                value: n.to_string(),
+                expected: format!("{len} (fmi2SerializedFMUstateSize)"),
+            });
+        }
+        buf.copy_from_slice(bytes);
+        Status::Ok
+    }
+
+    /// `fmi2DeSerializeFMUstate`.
+    pub fn deserialize(&mut self, bytes: &[u8]) -> Result<FmuState<S>, Status> {
+        let f = Call::DeSerializeFmuState.name();
+        let r = self.check(Call::DeSerializeFmuState).and_then(|()| {
+            let bad = |what: &str| Fmi2Error::Model {
+                function: f,
+                source: SlaveError::InvalidValue {
+                    name: "serializedState".into(),
+                    value: format!("{} bytes", bytes.len()),
+                    expected: what.to_string(),
+                },
+            };
+            if bytes.len() < STATE_MAGIC.len() + 1 || &bytes[..STATE_MAGIC.len()] != STATE_MAGIC
+            {
+                return Err(bad("bytes written by fmi2SerializeFMUstate of this FMU"));
+            }
+            let phase = Phase::from_code(bytes[STATE_MAGIC.len()])
+                .ok_or_else(|| bad("a valid state code"))?;
+            let snapshot = self
+                .slave
+                .deserialize(&bytes[STATE_MAGIC.len() + 1..])
+                .map_err(|source| Fmi2Error::Model {
+                    function: f,
+                    source,
+                })?;
+            Ok(FmuState {
+                phase,
+                snapshot,
+                bytes: Some(bytes.to_vec()),
+            })
+        });
+        self.flush_events();
+        r.map_err(|e| self.fail(e))
+    }
+
+    /// `fmi2GetRealStatus(fmi2LastSuccessfulTime)`; other kinds are not available.
+    pub fn last_successful_time(&mut self) -> Result<f64, Status> {
+        match self.check(Call::GetRealStatus) {
+            Ok(()) => Ok(self.slave.time()),
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+
+    /// A status query that has no answer here (no asynchronous steps): `fmi2Discard` with a log
+    /// line, as the standard prescribes for unavailable status kinds.
+    pub fn status_unavailable(&mut self, call: Call, kind: i32) -> Status {
+        if let Err(e) = self.check(call) {
+            return self.fail(e);
+        }
+        let msg = format!(
+            "{}: status kind {kind} is not available (fmi2DoStep is synchronous and never returns fmi2Pending)",
+            call.name()
+        );
+        self.sink.log(Status::Discard, "logStatusDiscard", &msg);
+        Status::Discard
+    }
+
+    /// `fmi2GetBooleanStatus(fmi2Terminated)`: the slave never asks to terminate.
+    pub fn terminated_status(&mut self) -> Result<bool, Status> {
+        match self.check(Call::GetBooleanStatus) {
+            Ok(()) => Ok(false),
+            Err(e) => Err(self.fail(e)),
+        }
+    }
+}

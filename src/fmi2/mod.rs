@@ -1,0 +1,25 @@
+//! A generic FMI 2.0 Co-Simulation layer, independent of the model it serves.
+//!
+//! - [`types`]: the C types of the standard;
+//! - [`state`]: the state machine, as a table of which call is allowed in which state;
+//! - [`variables`]: causality/variability/initial and the rule of which variable may be set when;
+//! - [`logging`]: log categories and sinks;
+//! - [`slave`]: the [`Slave`] trait a model implements;
+//! - [`instance`]: the safe [`Instance`] wrapping a slave;
+//! - [`uri`]: `fmuResourceLocation` URIs;
+//! - [`ffi`]: the `extern "C"` functions (the crate's only `unsafe` code).
+
+pub mod ffi;
+pub mod instance;
+pub mod logging;
+pub mod slave;
+pub mod state;
+pub mod types;
+pub mod uri;
+pub mod variables;
+
+pub use instance::{Fmi2Error, FmuState, Instance};
+pub use slave::{InstantiateArgs, Slave, SlaveError};
+pub use state::{Call, Phase};
+pub use types::Status;
+pub use variables::{Causality, Initial, VarType, Variability, VariableInfo};

@@ -1,0 +1,118 @@
+//! The interface a model implements to be served through the FMI 2.0 CS API. The model knows
+//! nothing of C; the generic [`Instance`](super::Instance) enforces the state machine and the
+//! variable access rules before calling it.
+
+use super::types::Status;
+use super::variables::{VarType, VariableInfo};
+use std::path::PathBuf;
+
+/// What `fmi2Instantiate` hands to the model.
+#[derive(Debug, Clone)]
+pub struct InstantiateArgs {
+    /// `instanceName` (copied).
+    pub instance_name: String,
+    /// `fmuGUID` as given by the host.
+    pub guid: String,
+    /// `fmuResourceLocation` converted to a path, if one was given.
+    pub resource_dir: Option<PathBuf>,
+}
+
+/// A model error, with the status it maps to.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SlaveError {
+    /// A value outside its valid range (→ `fmi2Error`).
+    #[error("{name} = {value}: expected {expected}")]
+    InvalidValue {
+        /// Variable or argument name.
+        name: String,
+        /// The value as given.
+        value: String,
+        /// The valid range.
+        expected: String,
+    },
+    /// The step could not be completed; the state at the last good time is kept and can be
+    /// queried (→ `fmi2Discard`).
+    #[error("{message}")]
+    Discard {
+        /// What happened, with the numbers.
+        message: String,
+    },
+    /// The model cannot go on (→ `fmi2Error`).
+    #[error("{message}")]
+    Failed {
+        /// What happened, with the numbers.
+        message: String,
+    },
+}
+
+impl SlaveError {
+    /// The FMI status this error is reported with.
+    pub fn status(&self) -> Status {
+        match self {
+            SlaveError::Discard { .. } => Status::Discard,
+            _ => Status::Error,
+        }
+    }
+}
+
+/// A co-simulation model. `Send` so that an instance may move between host threads; no shared
+/// mutable state between instances is assumed or allowed.
+pub trait Slave: Sized + Send + 'static {
+    /// A complete copy of the model's state (`fmi2GetFMUstate`).
+    type Snapshot: Clone + Send + 'static;
+
+    /// Create the model, checking the GUID and reading resources. The message of the error is
+    /// logged; the host gets NULL.
+    fn instantiate(args: &InstantiateArgs) -> Result<Self, SlaveError>;
+    /// The variable with this type and value reference.
+    fn variable(&self, ty: VarType, vr: u32) -> Option<&VariableInfo>;
+    /// `fmi2SetupExperiment` (start time, optional tolerance and stop time).
+    fn setup_experiment(
+        &mut self,
+        tolerance: Option<f64>,
+        start: f64,
+        stop: Option<f64>,
+    ) -> Result<(), SlaveError>;
+    /// `fmi2EnterInitializationMode`.
+    fn enter_initialization(&mut self) -> Result<(), SlaveError>;
+    /// `fmi2ExitInitializationMode`: build the model from the fixed parameters.
+    fn exit_initialization(&mut self) -> Result<(), SlaveError>;
+    /// Current simulation time.
+    fn time(&self) -> f64;
+    /// Advance from `time()` to exactly `t + h` (`t` already checked against `time()`).
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), SlaveError>;
+    /// Back to the freshly instantiated state.
+    fn reset(&mut self) -> Result<(), SlaveError>;
+
+    /// Read a Real (the reference is known to exist).
+    fn get_real(&self, vr: u32) -> Result<f64, SlaveError>;
+    /// Write a Real (access rules already checked; the model validates the value).
+    fn set_real(&mut self, vr: u32, value: f64) -> Result<(), SlaveError>;
+    /// Read an Integer.
+    fn get_integer(&self, vr: u32) -> Result<i32, SlaveError>;
+    /// Write an Integer.
+    fn set_integer(&mut self, vr: u32, value: i32) -> Result<(), SlaveError>;
+    /// Read a Boolean.
+    fn get_boolean(&self, vr: u32) -> Result<bool, SlaveError>;
+    /// Write a Boolean.
+    fn set_boolean(&mut self, vr: u32, value: bool) -> Result<(), SlaveError>;
+    /// Read a String.
+    fn get_string(&self, vr: u32) -> Result<String, SlaveError>;
+    /// Write a String.
+    fn set_string(&mut self, vr: u32, value: &str) -> Result<(), SlaveError>;
+
+    /// Copy the state.
+    fn snapshot(&self) -> Self::Snapshot;
+    /// Restore a copy.
+    fn restore(&mut self, s: &Self::Snapshot) -> Result<(), SlaveError>;
+    /// Plain bytes of a snapshot, restorable in another process by [`Slave::deserialize`]; they
+    /// must identify the model and version.
+    fn serialize(&self, s: &Self::Snapshot) -> Vec<u8>;
+    /// Inverse of [`Slave::serialize`]; rejects bytes of another model or version.
+    fn deserialize(&self, bytes: &[u8]) -> Result<Self::Snapshot, SlaveError>;
+
+    /// Debug messages collected since the last call (logged under `logEvents` when on).
+    fn drain_events(&mut self) -> Vec<String> {
+        Vec::new()
+    }
+}

@@ -1,0 +1,240 @@
+//! The FMI 2.0 Co-Simulation state machine (standard §4.2.4) as a table: which call is allowed in
+//! which state.
+
+use std::fmt;
+
+/// States of a Co-Simulation slave after `fmi2Instantiate` (the standard's `startAndEnd` is "no
+/// instance", so it has no value here).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Phase {
+    /// After `fmi2Instantiate` / `fmi2Reset`.
+    Instantiated,
+    /// Between `fmi2EnterInitializationMode` and `fmi2ExitInitializationMode`.
+    InitializationMode,
+    /// `slaveInitialized` / step complete: ready for `fmi2DoStep`.
+    StepComplete,
+    /// An asynchronous step is running (never entered: steps are synchronous).
+    StepInProgress,
+    /// The last `fmi2DoStep` returned `fmi2Discard`.
+    StepFailed,
+    /// The last step was cancelled (never entered).
+    StepCanceled,
+    /// After `fmi2Terminate`.
+    Terminated,
+    /// A call returned `fmi2Error`.
+    Error,
+    /// A call returned `fmi2Fatal`.
+    Fatal,
+}
+
+impl Phase {
+    const fn bit(self) -> u16 {
+        1 << (self as u16)
+    }
+    /// The standard's name of the state.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Instantiated => "instantiated",
+            Phase::InitializationMode => "initializationMode",
+            Phase::StepComplete => "stepComplete",
+            Phase::StepInProgress => "stepInProgress",
+            Phase::StepFailed => "stepFailed",
+            Phase::StepCanceled => "stepCanceled",
+            Phase::Terminated => "terminated",
+            Phase::Error => "error",
+            Phase::Fatal => "fatal",
+        }
+    }
+    /// Stable one-byte code (serialized FMU states).
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+    /// Inverse of [`Phase::code`].
+    pub fn from_code(c: u8) -> Option<Phase> {
+        use Phase::*;
+        [
+            Instantiated,
+            InitializationMode,
+            StepComplete,
+            StepInProgress,
+            StepFailed,
+            StepCanceled,
+            Terminated,
+            Error,
+            Fatal,
+        ]
+        .get(c as usize)
+        .copied()
+    }
+}
+
+impl fmt::Display for Phase {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The FMI 2.0 CS functions that take an instance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[allow(missing_docs)]
+pub enum Call {
+    SetDebugLogging,
+    FreeInstance,
+    SetupExperiment,
+    EnterInitializationMode,
+    ExitInitializationMode,
+    Terminate,
+    Reset,
+    GetReal,
+    GetInteger,
+    GetBoolean,
+    GetString,
+    SetReal,
+    SetInteger,
+    SetBoolean,
+    SetString,
+    GetFmuState,
+    SetFmuState,
+    FreeFmuState,
+    SerializedFmuStateSize,
+    SerializeFmuState,
+    DeSerializeFmuState,
+    GetDirectionalDerivative,
+    SetRealInputDerivatives,
+    GetRealOutputDerivatives,
+    DoStep,
+    CancelStep,
+    GetStatus,
+    GetRealStatus,
+    GetIntegerStatus,
+    GetBooleanStatus,
+    GetStringStatus,
+}
+
+use Phase as P;
+const INST: u16 = P::Instantiated.bit();
+const INIT: u16 = P::InitializationMode.bit();
+const DONE: u16 = P::StepComplete.bit();
+const PROG: u16 = P::StepInProgress.bit();
+const FAIL: u16 = P::StepFailed.bit();
+const CANC: u16 = P::StepCanceled.bit();
+const TERM: u16 = P::Terminated.bit();
+const ERR: u16 = P::Error.bit();
+const FATAL: u16 = P::Fatal.bit();
+
+/// The standard's table (FMI 2.0.4, §4.2.4): the states in which each call is allowed.
+/// `fmi2FreeInstance` is also accepted in `fatal` so that the host can always release memory.
+pub const ALLOWED: &[(Call, u16)] = &[
+    (Call::SetDebugLogging, INST | INIT | DONE | PROG | FAIL | CANC | TERM | ERR),
+    (Call::FreeInstance, INST | INIT | DONE | FAIL | CANC | TERM | ERR | FATAL),
+    (Call::SetupExperiment, INST),
+    (Call::EnterInitializationMode, INST),
+    (Call::ExitInitializationMode, INIT),
+    (Call::Terminate, DONE | FAIL),
+    (Call::Reset, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::GetReal, INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::GetInteger, INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::GetBoolean, INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::GetString, INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::SetReal, INST | INIT | DONE),
+    (Call::SetInteger, INST | INIT | DONE),
+    (Call::SetBoolean, INST | INIT | DONE),
+    (Call::SetString, INST | INIT | DONE),
+    (Call::GetFmuState, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::SetFmuState, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::FreeFmuState, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::SerializedFmuStateSize, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::SerializeFmuState, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::DeSerializeFmuState, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::GetDirectionalDerivative, INIT | DONE | FAIL | CANC | TERM | ERR),
+    (Call::SetRealInputDerivatives, INST | INIT | DONE),
+    (Call::GetRealOutputDerivatives, DONE | FAIL | CANC | TERM | ERR),
+    (Call::DoStep, DONE),
+    (Call::CancelStep, PROG),
+    (Call::GetStatus, DONE | PROG | FAIL | TERM),
+    (Call::GetRealStatus, DONE | PROG | FAIL | TERM),
+    (Call::GetIntegerStatus, DONE | PROG | FAIL | TERM),
+    (Call::GetBooleanStatus, DONE | PROG | FAIL | TERM),
+    (Call::GetStringStatus, DONE | PROG | FAIL | TERM),
+];
+
+impl Call {
+    /// The C function name (`fmi2DoStep`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            Call::SetDebugLogging => "fmi2SetDebugLogging",
+            Call::FreeInstance => "fmi2FreeInstance",
+            Call::SetupExperiment => "fmi2SetupExperiment",
+            Call::EnterInitializationMode => "fmi2EnterInitializationMode",
+            Call::ExitInitializationMode => "fmi2ExitInitializationMode",
+            Call::Terminate => "fmi2Terminate",
+            Call::Reset => "fmi2Reset",
+            Call::GetReal => "fmi2GetReal",
+            Call::GetInteger => "fmi2GetInteger",
+            Call::GetBoolean => "fmi2GetBoolean",
+            Call::GetString => "fmi2GetString",
+            Call::SetReal => "fmi2SetReal",
+            Call::SetInteger => "fmi2SetInteger",
+            Call::SetBoolean => "fmi2SetBoolean",
+            Call::SetString => "fmi2SetString",
+            Call::GetFmuState => "fmi2GetFMUstate",
+            Call::SetFmuState => "fmi2SetFMUstate",
+            Call::FreeFmuState => "fmi2FreeFMUstate",
+            Call::SerializedFmuStateSize => "fmi2SerializedFMUstateSize",
+            Call::SerializeFmuState => "fmi2SerializeFMUstate",
+            Call::DeSerializeFmuState => "fmi2DeSerializeFMUstate",
+            Call::GetDirectionalDerivative => "fmi2GetDirectionalDerivative",
+            Call::SetRealInputDerivatives => "fmi2SetRealInputDerivatives",
+            Call::GetRealOutputDerivatives => "fmi2GetRealOutputDerivatives",
+            Call::DoStep => "fmi2DoStep",
+            Call::CancelStep => "fmi2CancelStep",
+            Call::GetStatus => "fmi2GetStatus",
+            Call::GetRealStatus => "fmi2GetRealStatus",
+            Call::GetIntegerStatus => "fmi2GetIntegerStatus",
+            Call::GetBooleanStatus => "fmi2GetBooleanStatus",
+            Call::GetStringStatus => "fmi2GetStringStatus",
+        }
+    }
+
+    /// Whether the call is allowed in `phase`.
+    pub fn allowed_in(self, phase: Phase) -> bool {
+        ALLOWED
+            .iter()
+            .find(|(c, _)| *c == self)
+            .is_some_and(|(_, mask)| mask & phase.bit() != 0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_call_has_a_row() {
+        let calls = [
+            Call::SetDebugLogging,
+            Call::DoStep,
+            Call::GetStringStatus,
+            Call::CancelStep,
+        ];
+        for c in calls {
+            assert!(ALLOWED.iter().any(|(x, _)| *x == c), "{c:?}");
+        }
+        assert_eq!(ALLOWED.len(), 31);
+    }
+
+    #[test]
+    fn table_matches_standard_samples() {
+        assert!(Call::DoStep.allowed_in(Phase::StepComplete));
+        assert!(!Call::DoStep.allowed_in(Phase::Instantiated));
+        assert!(!Call::GetReal.allowed_in(Phase::Instantiated));
+        assert!(Call::SetReal.allowed_in(Phase::Instantiated));
+        assert!(!Call::SetReal.allowed_in(Phase::Terminated));
+        assert!(Call::Reset.allowed_in(Phase::Error));
+        assert!(!Call::Terminate.allowed_in(Phase::Instantiated));
+        for c in [0u8, 3, 8] {
+            assert_eq!(Phase::from_code(c).unwrap().code(), c);
+        }
+        assert!(Phase::from_code(9).is_none());
+    }
+}
