@@ -1,1 +1,123 @@
+//! Electric: piezo sheets, their grouping into ports, and the built-in loads.
+//!
+//! Sheet m (spec §2) has capacitance C_m = ε33 b_m l_m / t_m and coupling
+//! Θ_m = ±½ e31 b_m (t_s + t_m) (C/m; + on the top surface, − on the bottom: the lever arm of the
+//! layer from the substrate mid-plane). Its bending measure is the slope jump over the sheet
+//!
+//! ```text
+//! g_m(q) = [w′ + w′³/6]_fore^aft,   ∂g_m/∂q_i = [φ′_i (1 + ½ w′²)]_fore^aft
+//! ```
+//!
+//! (the cubic part only with `nonlinear.electric = on`). A **port** groups sheets:
+//!
+//! - parallel: one voltage V across all, `Σ C_m V̇ + V/R + i = Σ p_m Θ_m ġ_m`;
+//! - series: one current I = V/R + i through all, `C_m V̇_m = Θ_m ġ_m − p_m I`, V = Σ p_m V_m;
+//!
+//! with p_m = ±1 the sheet's polarity in the group. The force on the beam is
+//! −Σ_m Θ_m V_m ∂g_m/∂q_i, so the mechanical power Σ Θ_m V_m ġ_m leaving the beam is exactly
+//! the electrical power entering the sheets.
 
+use crate::spec::{Load, ModelDefinition, Wiring};
+use crate::structure::surface_sign;
+
+/// Electrical constants of one sheet.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SheetElectric {
+    /// Sheet name.
+    pub name: String,
+    /// Capacitance C_m = ε33 b l / t, F.
+    pub capacitance: f64,
+    /// Coupling Θ_m = ±½ e31 b (t_s + t), C/m.
+    pub coupling: f64,
+    /// Fore edge x, m.
+    pub fore: f64,
+    /// Aft edge x, m.
+    pub aft: f64,
+}
+
+/// One member of a port: sheet index and polarity ±1.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PortMember {
+    /// Index into the model's sheets.
+    pub sheet: usize,
+    /// +1 or −1.
+    pub polarity: f64,
+}
+
+/// An electrical port as built from the definition.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PortInfo {
+    /// Port name.
+    pub name: String,
+    /// Member sheets.
+    pub members: Vec<PortMember>,
+    /// Parallel or series.
+    pub wiring: Wiring,
+    /// Built-in load.
+    pub load: Load,
+    /// Effective capacitance seen at the terminals, F (Σ C_m parallel, 1/Σ(1/C_m) series).
+    pub capacitance: f64,
+    /// Σ p_m Θ_m, C/m (for a single sheet: its Θ).
+    pub coupling: f64,
+}
+
+/// Build the sheets' electrical constants.
+pub fn sheets(def: &ModelDefinition) -> Vec<SheetElectric> {
+    let ts = def.substrate.thickness;
+    def.sheets
+        .iter()
+        .map(|s| {
+            let mat = &def.materials[&s.material];
+            SheetElectric {
+                name: s.name.clone(),
+                capacitance: mat.permittivity * s.width * s.length / mat.thickness,
+                coupling: surface_sign(s.surface) * 0.5 * mat.e31 * s.width * (ts + mat.thickness),
+                fore: s.x_start,
+                aft: s.x_start + s.length,
+            }
+        })
+        .collect()
+}
+
+/// Build the ports (one per sheet when the definition names none).
+pub fn ports(def: &ModelDefinition, sheets: &[SheetElectric]) -> Vec<PortInfo> {
+    def.effective_ports()
+        .iter()
+        .map(|p| {
+            let members: Vec<PortMember> = p
+                .sheets
+                .iter()
+                .map(|n| {
+                    let (bare, pol) = match n.strip_prefix('-') {
+                        Some(b) => (b, -1.0),
+                        None => (n.as_str(), 1.0),
+                    };
+                    PortMember {
+                        sheet: sheets.iter().position(|s| s.name == bare).expect("validated"),
+                        polarity: pol,
+                    }
+                })
+                .collect();
+            let capacitance = match p.wiring {
+                Wiring::Parallel => members.iter().map(|m| sheets[m.sheet].capacitance).sum(),
+                Wiring::Series => {
+                    1.0 / members
+                        .iter()
+                        .map(|m| 1.0 / sheets[m.sheet].capacitance)
+                        .sum::<f64>()
+                }
+            };
+            PortInfo {
+                name: p.name.clone(),
+                coupling: members
+                    .iter()
+                    .map(|m| m.polarity * sheets[m.sheet].coupling)
+                    .sum(),
+                members,
+                wiring: p.wiring,
+                load: p.load.unwrap_or(def.default_load),
+                capacitance,
+            }
+        })
+        .collect()
+}

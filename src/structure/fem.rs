@@ -14,6 +14,7 @@
 //! form with the Cholesky factor of M and solved with faer.
 
 use super::StructureError;
+use faer::prelude::*;
 use faer::{Mat, Side};
 
 /// Properties of one element.
@@ -164,14 +165,31 @@ impl Beam {
         let mut omegas = Vec::with_capacity(count);
         let mut vectors = Vec::with_capacity(count);
         for j in 0..count {
-            let lam = s.column_vector()[j];
-            if !(lam > 0.0) {
+            let lam0 = s.column_vector()[j];
+            if !(lam0 > 0.0) {
+                return Err(StructureError::EigenFailed);
+            }
+            // One step of shifted inverse iteration, (K − λM) x = M φ, removes the error the
+            // Cholesky reduction leaves along the stiff high modes (backward error ~ε κ(M)).
+            let phi = Mat::from_fn(nf, 1, |i, _| y[(i, j)]);
+            let shifted = Mat::from_fn(nf, nf, |a, b| k[(a, b)] - lam0 * m[(a, b)]);
+            let rhs = &m * &phi;
+            let refined = shifted.partial_piv_lu().solve(&rhs);
+            let ok = refined.col(0).iter().all(|v| v.is_finite());
+            let x = if ok { refined } else { phi };
+            let mx = &m * &x;
+            let kx = &k * &x;
+            let xmx: f64 = (0..nf).map(|i| x[(i, 0)] * mx[(i, 0)]).sum();
+            let xkx: f64 = (0..nf).map(|i| x[(i, 0)] * kx[(i, 0)]).sum();
+            let lam = xkx / xmx;
+            if !(lam > 0.0 && xmx > 0.0) {
                 return Err(StructureError::EigenFailed);
             }
             omegas.push(lam.sqrt());
+            let scale = 1.0 / xmx.sqrt();
             let mut v = vec![0.0; nf + 2];
             for i in 0..nf {
-                v[i + 2] = y[(i, j)];
+                v[i + 2] = x[(i, 0)] * scale;
             }
             vectors.push(v);
         }

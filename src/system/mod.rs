@@ -1,1 +1,1198 @@
+//! The coupled modal + electric system and its RK4 integrator.
+//!
+//! Equations of motion (spec §3), from Lagrange's equations of the energies of spec §2, for
+//! tip-normalised modes φ_i (φ_i(L) = 1) with generalised masses M_i:
+//!
+//! ```text
+//! (M_i δ_il + N_il(q)) q̈_l = F(t) φ_i(x_f) + Q_i − M_i (2ζ ω_i q̇_i + ω_i² q_i)
+//!                            − F^BN_i(q) − Σ_jkl M_ijkl q_j q̇_k q̇_l − Σ_m Θ_m V_m ∂g_m/∂q_i
+//! N_il(q) = Σ_jk M_ijkl q_j q_k
+//! ```
+//!
+//! plus the port equations of [`crate::electric`]. With `nonlinear.inertia = printed` the extra
+//! term Σ_jkl M_ijkl q̇_j q_k q̇_l of the paper's eq. 9 is added (it breaks energy conservation;
+//! see the tests). The state-dependent mass matrix is factorised (Cholesky) at every RK4 stage.
+//!
+//! Energy: E = ½ q̇ᵀ(M + N(q))q̇ + ½ Σ M_i ω_i² q_i² + ¼ q·F^BN(q) + ½ Σ C_m V_m² obeys
+//! dE/dt = F ẇ(x_f) + Q·q̇ − Σ 2ζω_i M_i q̇_i² − Σ V²/R − Σ V i. The [`EnergyLedger`] integrates
+//! each power with the same RK4 steps, so its residual measures the integrator's error.
+//!
+//! Time marching: classical RK4 with steps no longer than `simulation.max_time_step`, landing
+//! exactly on every requested time.
 
+use crate::electric::{self, PortInfo, SheetElectric};
+use crate::spec::{InertiaVariant, ModelDefinition, Switch, Wiring};
+use crate::structure::{ModeSet, NonlinearCoefficients, StructureError};
+use sha2::Digest;
+use std::sync::Arc;
+
+/// Errors building a coupled model.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BuildError {
+    /// The structural model could not be built.
+    #[error(transparent)]
+    Structure(#[from] StructureError),
+    /// A feature combination that is not supported.
+    #[error("{0}")]
+    Unsupported(String),
+}
+
+/// Errors while marching or setting inputs.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// An input value is outside its range.
+    #[error("{name} = {value}: expected {expected}")]
+    InvalidInput {
+        name: String,
+        value: f64,
+        expected: String,
+    },
+    /// The response left the model's range; the state is left at the last good step.
+    #[error(
+        "no bounded response: diverged at t = {time:.6} s, |w_tip|/L = {tip_ratio:.4} ({reason})"
+    )]
+    Diverged {
+        time: f64,
+        tip_ratio: f64,
+        reason: String,
+    },
+    /// A serialized state that does not belong to this model.
+    #[error("cannot restore state: {reason}")]
+    BadState { reason: String },
+}
+
+/// How the host is connected to a port.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PortMode {
+    /// The FMU integrates the sheet capacitance: input host current i (A), output voltage V.
+    #[default]
+    Voltage,
+    /// The host holds the capacitance: input voltage V (V), output source current Θġ − V/R (A).
+    Current,
+}
+
+/// Distinct sheet-edge position with the slopes of all modes there.
+#[derive(Debug, Clone)]
+struct EdgePoint {
+    slope: Vec<f64>,
+}
+
+/// Sheet coupling data referencing edge points.
+#[derive(Debug, Clone)]
+struct SheetLink {
+    fore: usize,
+    aft: usize,
+    coupling: f64,
+}
+
+/// The immutable part of the model: modes, coefficients, sheets and ports.
+#[derive(Debug, Clone)]
+pub struct CoupledModel {
+    def: ModelDefinition,
+    modes: ModeSet,
+    coefficients: NonlinearCoefficients,
+    sheets: Vec<SheetElectric>,
+    ports: Vec<PortInfo>,
+    edges: Vec<EdgePoint>,
+    links: Vec<SheetLink>,
+    shaker_phi: Vec<f64>,
+    damping: Vec<f64>,
+    stiffness: Vec<f64>,
+    hash: u64,
+}
+
+impl CoupledModel {
+    /// Build modes, nonlinear coefficients, sheets and ports of a definition.
+    pub fn new(def: &ModelDefinition) -> Result<Self, BuildError> {
+        let modes = ModeSet::from_definition(def)?;
+        let coefficients = NonlinearCoefficients::new(&modes);
+        let sheets = electric::sheets(def);
+        let ports = electric::ports(def, &sheets);
+        let l = def.substrate.length;
+        let mut xs: Vec<f64> = Vec::new();
+        let mut links = Vec::new();
+        let mut find = |x: f64| -> usize {
+            match xs.iter().position(|&p| (p - x).abs() <= 1e-12 * l) {
+                Some(i) => i,
+                None => {
+                    xs.push(x);
+                    xs.len() - 1
+                }
+            }
+        };
+        for s in &sheets {
+            let fore = find(s.fore);
+            let aft = find(s.aft);
+            links.push(SheetLink {
+                fore,
+                aft,
+                coupling: s.coupling,
+            });
+        }
+        let edges = xs
+            .iter()
+            .map(|&x| EdgePoint {
+                slope: modes.eval(x).slope,
+            })
+            .collect();
+        let shaker_phi = modes.eval(def.shaker.position).phi;
+        let zeta = def.modes.damping;
+        let damping = modes
+            .omegas
+            .iter()
+            .zip(&modes.generalized_masses)
+            .map(|(w, m)| 2.0 * zeta * w * m)
+            .collect();
+        let stiffness = modes
+            .omegas
+            .iter()
+            .zip(&modes.generalized_masses)
+            .map(|(w, m)| w * w * m)
+            .collect();
+        let mut hasher = sha2::Sha256::new();
+        hasher.update(env!("CARGO_PKG_VERSION").as_bytes());
+        hasher.update(def.to_toml().as_bytes());
+        let digest = hasher.finalize();
+        let hash = u64::from_le_bytes(digest[..8].try_into().unwrap());
+        Ok(CoupledModel {
+            def: def.clone(),
+            modes,
+            coefficients,
+            sheets,
+            ports,
+            edges,
+            links,
+            shaker_phi,
+            damping,
+            stiffness,
+            hash,
+        })
+    }
+
+    /// The definition the model was built from.
+    pub fn definition(&self) -> &ModelDefinition {
+        &self.def
+    }
+    /// Natural modes.
+    pub fn modes(&self) -> &ModeSet {
+        &self.modes
+    }
+    /// Nonlinear modal coefficients.
+    pub fn coefficients(&self) -> &NonlinearCoefficients {
+        &self.coefficients
+    }
+    /// Sheets' electrical constants.
+    pub fn sheets(&self) -> &[SheetElectric] {
+        &self.sheets
+    }
+    /// Ports.
+    pub fn ports(&self) -> &[PortInfo] {
+        &self.ports
+    }
+    /// Identifies the model and the library version (for serialized states).
+    pub fn state_hash(&self) -> u64 {
+        self.hash
+    }
+    /// Number of modes.
+    pub fn mode_count(&self) -> usize {
+        self.modes.count()
+    }
+
+    /// Linear modal coupling of port k to mode i, Σ_m p_m Θ_m G1_im (N/V for tip-normalised q).
+    pub fn port_modal_coupling(&self, k: usize) -> Vec<f64> {
+        let n = self.mode_count();
+        let mut out = vec![0.0; n];
+        for m in &self.ports[k].members {
+            let link = &self.links[m.sheet];
+            for (i, o) in out.iter_mut().enumerate() {
+                *o += m.polarity
+                    * link.coupling
+                    * (self.edges[link.aft].slope[i] - self.edges[link.fore].slope[i]);
+            }
+        }
+        out
+    }
+
+    /// Electric state count for a port mode.
+    fn electric_states(&self, mode: PortMode) -> usize {
+        match mode {
+            PortMode::Current => 0,
+            PortMode::Voltage => self
+                .ports
+                .iter()
+                .map(|p| match p.wiring {
+                    Wiring::Parallel => 1,
+                    Wiring::Series => p.members.len(),
+                })
+                .sum(),
+        }
+    }
+}
+
+/// Tip outputs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TipOutputs {
+    /// w(L), m.
+    pub deflection: f64,
+    /// ẇ(L), m/s.
+    pub velocity: f64,
+    /// ẅ(L), m/s².
+    pub acceleration: f64,
+}
+
+/// Outputs of one port.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PortOutputs {
+    /// Terminal voltage, V.
+    pub voltage: f64,
+    /// Source current Σ p Θ ġ − V/R, A (the current the host receives in current-port mode).
+    pub source_current: f64,
+    /// Power delivered to the host's network V·i, W.
+    pub host_power: f64,
+    /// Power dissipated in the built-in load V²/R, W.
+    pub load_power: f64,
+}
+
+/// Energies (J) at the current time and the integrated powers since t = 0.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EnergyLedger {
+    /// ½ q̇ᵀ(M + N(q))q̇.
+    pub kinetic: f64,
+    /// ½ Σ K_i q_i² + ¼ q·F^BN(q).
+    pub strain: f64,
+    /// ½ Σ C_m V_m².
+    pub electric: f64,
+    /// ∫ Σ 2ζω_i M_i q̇_i² dt.
+    pub damping_dissipated: f64,
+    /// ∫ Σ V²/R dt in the built-in loads.
+    pub load_dissipated: f64,
+    /// ∫ Σ V i dt delivered to the host.
+    pub host_delivered: f64,
+    /// ∫ F ẇ(x_f) dt by the shaker and external force.
+    pub force_work: f64,
+    /// ∫ Q·q̇ dt by the air.
+    pub aero_work: f64,
+    /// Stored energy at t = 0.
+    pub initial: f64,
+}
+
+impl EnergyLedger {
+    /// Stored energy now.
+    pub fn stored(&self) -> f64 {
+        self.kinetic + self.strain + self.electric
+    }
+    /// (E − E₀) − (work in − dissipated − delivered), J: zero for an exact integration.
+    pub fn residual(&self) -> f64 {
+        (self.stored() - self.initial)
+            - (self.force_work + self.aero_work
+                - self.damping_dissipated
+                - self.load_dissipated
+                - self.host_delivered)
+    }
+    /// |residual| relative to the largest energy scale of the run.
+    pub fn relative_residual(&self) -> f64 {
+        let scale = [
+            self.stored(),
+            self.initial,
+            self.force_work.abs(),
+            self.aero_work.abs(),
+            self.damping_dissipated,
+            self.load_dissipated,
+            self.host_delivered.abs(),
+        ]
+        .into_iter()
+        .fold(0.0_f64, f64::max);
+        if scale > 0.0 {
+            self.residual().abs() / scale
+        } else {
+            0.0
+        }
+    }
+}
+
+const LEDGER: usize = 6; // damping, load, host, force, aero, (spare: unused)
+
+/// Everything that changes during a run (inputs included), for save/restore.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimState {
+    time: f64,
+    y: Vec<f64>,
+    inputs: Inputs,
+    initial_energy: f64,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct Inputs {
+    flow_speed: f64,
+    port_input: Vec<f64>,
+    resistance: Vec<Option<f64>>,
+    external_force: f64,
+    shaker_amplitude: f64,
+    shaker_frequency: f64,
+    aero_force: Vec<f64>,
+}
+
+/// Scratch buffers for the right-hand side (no allocation per step).
+#[derive(Debug, Clone)]
+struct Work {
+    mass: Vec<f64>,
+    rhs: Vec<f64>,
+    w3: Vec<f64>,
+    slopes: Vec<f64>,
+    slope_rates: Vec<f64>,
+    edge_charge: Vec<f64>,
+    dg: Vec<f64>,
+    sheet_v: Vec<f64>,
+}
+
+/// A running simulation of one coupled model.
+#[derive(Debug, Clone)]
+pub struct Simulator {
+    model: Arc<CoupledModel>,
+    mode: PortMode,
+    n: usize,
+    ne: usize,
+    /// Offset of each port's electric states after q, q̇.
+    offsets: Vec<usize>,
+    /// State layout: q (n), q̇ (n), electric (ne), ledger (LEDGER).
+    state: SimState,
+    work: Work,
+    stages: [Vec<f64>; 5],
+}
+
+/// The right-hand side, borrowing what it needs.
+struct Dynamics<'a> {
+    model: &'a CoupledModel,
+    mode: PortMode,
+    n: usize,
+    ne: usize,
+    offsets: &'a [usize],
+    inputs: &'a Inputs,
+}
+
+impl Simulator {
+    /// A simulator at t = 0 with the definition's initial condition and inputs.
+    pub fn new(model: Arc<CoupledModel>, mode: PortMode) -> Result<Self, SimError> {
+        if mode == PortMode::Current
+            && model.ports.iter().any(|p| p.wiring == Wiring::Series && p.members.len() > 1)
+        {
+            return Err(SimError::InvalidInput {
+                name: "port mode".into(),
+                value: f64::NAN,
+                expected: "voltage ports when a port wires several sheets in series".into(),
+            });
+        }
+        let n = model.mode_count();
+        let ne = model.electric_states(mode);
+        let def = &model.def;
+        let np = model.ports.len();
+        let mut y = vec![0.0; 2 * n + ne + LEDGER];
+        y[0] = def.initial.tip_deflection;
+        let inputs = Inputs {
+            flow_speed: def.flow.speed,
+            port_input: vec![0.0; np],
+            resistance: model.ports.iter().map(|p| p.load.resistance()).collect(),
+            external_force: 0.0,
+            shaker_amplitude: def.shaker.amplitude,
+            shaker_frequency: def.shaker.frequency,
+            aero_force: vec![0.0; n],
+        };
+        let nsheets = model.sheets.len();
+        let nedges = model.edges.len();
+        let len = y.len();
+        let work = Work {
+            mass: vec![0.0; n * n],
+            rhs: vec![0.0; n],
+            w3: vec![0.0; n * n * n],
+            slopes: vec![0.0; nedges],
+            slope_rates: vec![0.0; nedges],
+            edge_charge: vec![0.0; nedges],
+            dg: vec![0.0; nsheets],
+            sheet_v: vec![0.0; nsheets],
+        };
+        let mut offsets = Vec::with_capacity(np);
+        let mut acc = 0;
+        for p in &model.ports {
+            offsets.push(acc);
+            acc += match (mode, p.wiring) {
+                (PortMode::Current, _) => 0,
+                (_, Wiring::Parallel) => 1,
+                (_, Wiring::Series) => p.members.len(),
+            };
+        }
+        let mut sim = Simulator {
+            model,
+            mode,
+            n,
+            ne,
+            offsets,
+            stages: std::array::from_fn(|_| vec![0.0; len]),
+            state: SimState {
+                time: 0.0,
+                y,
+                inputs,
+                initial_energy: 0.0,
+            },
+            work,
+        };
+        sim.state.initial_energy = sim.energy_now().0;
+        if sim.state.inputs.flow_speed > 0.0 {
+            // The aerodynamic model is attached by the aero layer; until then a flow speed
+            // other than zero cannot be honoured.
+            return Err(SimError::InvalidInput {
+                name: "flow.speed".into(),
+                value: sim.state.inputs.flow_speed,
+                expected: "0 (this build has no aerodynamic model)".into(),
+            });
+        }
+        Ok(sim)
+    }
+
+    fn dynamics(&self) -> Dynamics<'_> {
+        Dynamics {
+            model: &self.model,
+            mode: self.mode,
+            n: self.n,
+            ne: self.ne,
+            offsets: &self.offsets,
+            inputs: &self.state.inputs,
+        }
+    }
+
+    /// The model.
+    pub fn model(&self) -> &Arc<CoupledModel> {
+        &self.model
+    }
+    /// The port mode.
+    pub fn port_mode(&self) -> PortMode {
+        self.mode
+    }
+    /// Current time, s.
+    pub fn time(&self) -> f64 {
+        self.state.time
+    }
+    /// Modal coordinates q_i (m, tip-normalised modes).
+    pub fn modal_coordinates(&self) -> &[f64] {
+        &self.state.y[..self.n]
+    }
+    /// Modal velocities q̇_i, m/s.
+    pub fn modal_velocities(&self) -> &[f64] {
+        &self.state.y[self.n..2 * self.n]
+    }
+    /// Flow speed U, m/s.
+    pub fn flow_speed(&self) -> f64 {
+        self.state.inputs.flow_speed
+    }
+
+    /// Set the flow speed U (m/s, finite, ≥ 0).
+    pub fn set_flow_speed(&mut self, u: f64) -> Result<(), SimError> {
+        if !(u.is_finite() && u >= 0.0) {
+            return Err(SimError::InvalidInput {
+                name: "U".into(),
+                value: u,
+                expected: "a finite flow speed ≥ 0 m/s".into(),
+            });
+        }
+        if u > 0.0 {
+            return Err(SimError::InvalidInput {
+                name: "U".into(),
+                value: u,
+                expected: "0 (this build has no aerodynamic model)".into(),
+            });
+        }
+        self.state.inputs.flow_speed = u;
+        Ok(())
+    }
+
+    /// Host input of port k: current drawn (A) in voltage mode, imposed voltage (V) in current mode.
+    pub fn set_port_input(&mut self, k: usize, value: f64) -> Result<(), SimError> {
+        let np = self.model.ports.len();
+        if k >= np {
+            return Err(SimError::InvalidInput {
+                name: "port index".into(),
+                value: k as f64,
+                expected: format!("an index below {np}"),
+            });
+        }
+        if !value.is_finite() {
+            return Err(SimError::InvalidInput {
+                name: format!("port[{}] input", k + 1),
+                value,
+                expected: "a finite value".into(),
+            });
+        }
+        self.state.inputs.port_input[k] = value;
+        Ok(())
+    }
+
+    /// External point force (N) at the shaker position, added to the shaker's.
+    pub fn set_external_force(&mut self, newtons: f64) -> Result<(), SimError> {
+        if !newtons.is_finite() {
+            return Err(SimError::InvalidInput {
+                name: "external force".into(),
+                value: newtons,
+                expected: "a finite force in N".into(),
+            });
+        }
+        self.state.inputs.external_force = newtons;
+        Ok(())
+    }
+
+    /// Shaker amplitude F₀ (N, ≥ 0) and frequency (Hz, ≥ 0).
+    pub fn set_shaker(&mut self, amplitude: f64, frequency_hz: f64) -> Result<(), SimError> {
+        for (name, v) in [("shaker.amplitude", amplitude), ("shaker.frequency", frequency_hz)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(SimError::InvalidInput {
+                    name: name.into(),
+                    value: v,
+                    expected: "a finite value ≥ 0".into(),
+                });
+            }
+        }
+        self.state.inputs.shaker_amplitude = amplitude;
+        self.state.inputs.shaker_frequency = frequency_hz;
+        Ok(())
+    }
+
+    /// Built-in resistor of port k (Ω > 0), or `None` for open circuit.
+    pub fn set_port_resistance(&mut self, k: usize, ohms: Option<f64>) -> Result<(), SimError> {
+        if k >= self.model.ports.len() {
+            return Err(SimError::InvalidInput {
+                name: "port index".into(),
+                value: k as f64,
+                expected: format!("an index below {}", self.model.ports.len()),
+            });
+        }
+        if let Some(r) = ohms {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(SimError::InvalidInput {
+                    name: format!("port[{}].R", k + 1),
+                    value: r,
+                    expected: "a resistance > 0 Ω".into(),
+                });
+            }
+        }
+        self.state.inputs.resistance[k] = ohms;
+        Ok(())
+    }
+
+    /// Hold these aerodynamic generalised forces (N) until changed (used by the aero coupling).
+    pub fn set_aero_forces(&mut self, q: &[f64]) {
+        self.state.inputs.aero_force.copy_from_slice(q);
+    }
+
+    /// Tip deflection, velocity and acceleration.
+    pub fn tip(&self) -> TipOutputs {
+        let n = self.n;
+        let y = &self.state.y;
+        let mut w = self.work.clone();
+        let mut dy = vec![0.0; y.len()];
+        self.dynamics()
+            .derivative(self.state.time, y, &mut dy, &mut w);
+        TipOutputs {
+            deflection: y[..n].iter().sum(),
+            velocity: y[n..2 * n].iter().sum(),
+            acceleration: dy[n..2 * n].iter().sum(),
+        }
+    }
+
+    /// Outputs of port k.
+    pub fn port(&self, k: usize) -> PortOutputs {
+        let mut w = self.work.clone();
+        self.dynamics().port_outputs(&self.state.y, k, &mut w)
+    }
+
+    fn energy_now(&self) -> (f64, f64, f64, f64) {
+        self.dynamics().energies(&self.state.y)
+    }
+
+    /// The energy ledger now.
+    pub fn energy(&self) -> EnergyLedger {
+        let (_, kinetic, strain, electric) = self.energy_now();
+        let l = &self.state.y[2 * self.n + self.ne..];
+        EnergyLedger {
+            kinetic,
+            strain,
+            electric,
+            damping_dissipated: l[0],
+            load_dissipated: l[1],
+            host_delivered: l[2],
+            force_work: l[3],
+            aero_work: l[4],
+            initial: self.state.initial_energy,
+        }
+    }
+
+    /// One classical RK4 step of length h.
+    fn rk4_step(&mut self, h: f64) {
+        let t = self.state.time;
+        let dynamics = Dynamics {
+            model: &self.model,
+            mode: self.mode,
+            n: self.n,
+            ne: self.ne,
+            offsets: &self.offsets,
+            inputs: &self.state.inputs,
+        };
+        let y = &mut self.state.y;
+        let w = &mut self.work;
+        let [k1, k2, k3, k4, yt] = &mut self.stages;
+        let len = y.len();
+        dynamics.derivative(t, y, k1, w);
+        for i in 0..len {
+            yt[i] = y[i] + 0.5 * h * k1[i];
+        }
+        dynamics.derivative(t + 0.5 * h, yt, k2, w);
+        for i in 0..len {
+            yt[i] = y[i] + 0.5 * h * k2[i];
+        }
+        dynamics.derivative(t + 0.5 * h, yt, k3, w);
+        for i in 0..len {
+            yt[i] = y[i] + h * k3[i];
+        }
+        dynamics.derivative(t + h, yt, k4, w);
+        for i in 0..len {
+            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        self.state.time = t + h;
+    }
+
+    fn check(&self) -> Result<(), (f64, String)> {
+        let n = self.n;
+        let tip: f64 = self.state.y[..n].iter().sum();
+        let l = self.model.def.substrate.length;
+        let ratio = tip.abs() / l;
+        if !self.state.y.iter().all(|v| v.is_finite()) {
+            return Err((f64::INFINITY, "state not finite".into()));
+        }
+        let lim = self.model.def.simulation.max_tip_deflection_ratio;
+        if ratio > lim {
+            return Err((ratio, format!("beyond simulation.max_tip_deflection_ratio = {lim}")));
+        }
+        Ok(())
+    }
+
+    /// March to `t_end` (s), landing exactly on it. On divergence the state stays at the last
+    /// good step and [`SimError::Diverged`] is returned.
+    pub fn advance_to(&mut self, t_end: f64) -> Result<(), SimError> {
+        let t0 = self.state.time;
+        if !(t_end.is_finite() && t_end >= t0) {
+            return Err(SimError::InvalidInput {
+                name: "end time".into(),
+                value: t_end,
+                expected: format!("a finite time ≥ the current time {t0} s"),
+            });
+        }
+        let span = t_end - t0;
+        if span <= 1e-14 * t_end.abs().max(1.0) {
+            self.state.time = t_end;
+            return Ok(());
+        }
+        let hmax = self.model.def.simulation.max_time_step;
+        let steps = ((span / hmax) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
+        let h = span / steps as f64;
+        for s in 0..steps {
+            let saved_y = self.state.y.clone();
+            let saved_t = self.state.time;
+            self.rk4_step(h);
+            if s + 1 == steps {
+                self.state.time = t_end;
+            }
+            if let Err((ratio, reason)) = self.check() {
+                let time = self.state.time;
+                self.state.y = saved_y;
+                self.state.time = saved_t;
+                return Err(SimError::Diverged {
+                    time,
+                    tip_ratio: ratio,
+                    reason,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Save the whole state (inputs included).
+    pub fn snapshot(&self) -> SimState {
+        self.state.clone()
+    }
+
+    /// Restore a state taken from a simulator of the same model and port mode.
+    pub fn restore(&mut self, s: &SimState) -> Result<(), SimError> {
+        if s.y.len() != self.state.y.len() || s.inputs.port_input.len() != self.model.ports.len()
+        {
+            return Err(SimError::BadState {
+                reason: format!(
+                    "state has {} values, this model needs {}",
+                    s.y.len(),
+                    self.state.y.len()
+                ),
+            });
+        }
+        self.state = s.clone();
+        Ok(())
+    }
+
+    /// Serialize the state to bytes: magic, format version, model hash, port mode, values.
+    pub fn serialize_state(&self) -> Vec<u8> {
+        let s = &self.state;
+        let mut out = Vec::new();
+        out.extend_from_slice(STATE_MAGIC);
+        out.extend_from_slice(&STATE_VERSION.to_le_bytes());
+        out.extend_from_slice(&self.model.hash.to_le_bytes());
+        out.push(match self.mode {
+            PortMode::Voltage => 0,
+            PortMode::Current => 1,
+        });
+        let mut vals: Vec<f64> = vec![s.time, s.initial_energy];
+        vals.extend_from_slice(&s.y);
+        let i = &s.inputs;
+        vals.push(i.flow_speed);
+        vals.extend_from_slice(&i.port_input);
+        vals.extend(i.resistance.iter().map(|r| r.unwrap_or(f64::NAN)));
+        vals.push(i.external_force);
+        vals.push(i.shaker_amplitude);
+        vals.push(i.shaker_frequency);
+        vals.extend_from_slice(&i.aero_force);
+        out.extend_from_slice(&(vals.len() as u64).to_le_bytes());
+        for v in vals {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+        out
+    }
+
+    /// Restore a state serialized by [`Simulator::serialize_state`] of the same model.
+    pub fn deserialize_state(&mut self, bytes: &[u8]) -> Result<(), SimError> {
+        let bad = |reason: String| SimError::BadState { reason };
+        let head = STATE_MAGIC.len() + 4 + 8 + 1 + 8;
+        if bytes.len() < head || &bytes[..4] != STATE_MAGIC {
+            return Err(bad("not a piezoflag state (bad magic or too short)".into()));
+        }
+        let version = u32::from_le_bytes(bytes[4..8].try_into().unwrap());
+        if version != STATE_VERSION {
+            return Err(bad(format!(
+                "state format version {version}, this library reads {STATE_VERSION}"
+            )));
+        }
+        let hash = u64::from_le_bytes(bytes[8..16].try_into().unwrap());
+        if hash != self.model.hash {
+            return Err(bad(format!(
+                "state belongs to another model or library version (hash {hash:016x}, this model {:016x})",
+                self.model.hash
+            )));
+        }
+        let mode = match bytes[16] {
+            0 => PortMode::Voltage,
+            1 => PortMode::Current,
+            b => return Err(bad(format!("unknown port mode byte {b}"))),
+        };
+        if mode != self.mode {
+            return Err(bad(format!("state is for port mode {mode:?}, this instance uses {:?}", self.mode)));
+        }
+        let count = u64::from_le_bytes(bytes[17..25].try_into().unwrap()) as usize;
+        let np = self.model.ports.len();
+        let n = self.n;
+        let ylen = self.state.y.len();
+        let expect = 2 + ylen + 1 + 2 * np + 3 + n;
+        if count != expect || bytes.len() != head + 8 * count {
+            return Err(bad(format!(
+                "state holds {count} values in {} bytes, this model needs {expect} values",
+                bytes.len()
+            )));
+        }
+        let vals: Vec<f64> = bytes[head..]
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap()))
+            .collect();
+        let mut it = vals.into_iter();
+        let mut take = |k: usize| -> Vec<f64> { (&mut it).take(k).collect() };
+        let tv = take(2);
+        let y = take(ylen);
+        let u = take(1)[0];
+        let port_input = take(np);
+        let resistance = take(np)
+            .into_iter()
+            .map(|r| if r.is_nan() { None } else { Some(r) })
+            .collect();
+        let rest = take(3);
+        let aero_force = take(n);
+        self.state = SimState {
+            time: tv[0],
+            initial_energy: tv[1],
+            y,
+            inputs: Inputs {
+                flow_speed: u,
+                port_input,
+                resistance,
+                external_force: rest[0],
+                shaker_amplitude: rest[1],
+                shaker_frequency: rest[2],
+                aero_force,
+            },
+        };
+        Ok(())
+    }
+}
+
+const STATE_MAGIC: &[u8; 4] = b"PZFS";
+const STATE_VERSION: u32 = 1;
+
+/// Solve A x = b in place for a small SPD matrix (row-major n×n); b becomes x.
+fn cholesky_solve(a: &mut [f64], b: &mut [f64], n: usize) {
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= a[j * n + k] * a[j * n + k];
+        }
+        let d = d.sqrt();
+        a[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= a[i * n + k] * a[j * n + k];
+            }
+            a[i * n + j] = s / d;
+        }
+    }
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= a[i * n + k] * b[k];
+        }
+        b[i] = s / a[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= a[k * n + i] * b[k];
+        }
+        b[i] = s / a[i * n + i];
+    }
+}
+
+impl Dynamics<'_> {
+    fn port_outputs(&self, y: &[f64], k: usize, w: &mut Work) -> PortOutputs {
+        let n = self.n;
+        self.sheet_rates(y, w);
+        let p = &self.model.ports[k];
+        let v = self.port_voltage(y, k);
+        let r = self.inputs.resistance[k];
+        let load_i = r.map_or(0.0, |r| v / r);
+        let src: f64 = p
+            .members
+            .iter()
+            .map(|m| m.polarity * self.model.links[m.sheet].coupling * w.dg[m.sheet])
+            .sum();
+        let _ = n;
+        let host_i = match self.mode {
+            PortMode::Voltage => self.inputs.port_input[k],
+            PortMode::Current => src - load_i,
+        };
+        PortOutputs {
+            voltage: v,
+            source_current: src - load_i,
+            host_power: v * host_i,
+            load_power: v * load_i,
+        }
+    }
+
+    /// Terminal voltage of port k from a state vector.
+    pub(crate) fn port_voltage(&self, y: &[f64], k: usize) -> f64 {
+        if self.mode == PortMode::Current {
+            return self.inputs.port_input[k];
+        }
+        let base = 2 * self.n + self.offsets[k];
+        let p = &self.model.ports[k];
+        match p.wiring {
+            Wiring::Parallel => y[base],
+            Wiring::Series => p
+                .members
+                .iter()
+                .enumerate()
+                .map(|(j, m)| m.polarity * y[base + j])
+                .sum(),
+        }
+    }
+
+    /// Slopes and ġ_m at the sheet edges for state y: fills w.slopes, w.slope_rates, w.dg (ġ_m).
+    pub(crate) fn sheet_rates(&self, y: &[f64], w: &mut Work) {
+        let n = self.n;
+        let m = &self.model;
+        let nl = m.def.nonlinear.electric == Switch::On;
+        for (e, edge) in m.edges.iter().enumerate() {
+            let mut s = 0.0;
+            let mut sd = 0.0;
+            for i in 0..n {
+                s += edge.slope[i] * y[i];
+                sd += edge.slope[i] * y[n + i];
+            }
+            let f = if nl { 1.0 + 0.5 * s * s } else { 1.0 };
+            w.slopes[e] = s;
+            w.slope_rates[e] = f * sd;
+        }
+        for (j, link) in m.links.iter().enumerate() {
+            w.dg[j] = w.slope_rates[link.aft] - w.slope_rates[link.fore];
+        }
+    }
+
+    /// Energies of state y: (stored total, kinetic, strain, electric).
+    pub(crate) fn energies(&self, y: &[f64]) -> (f64, f64, f64, f64) {
+        let n = self.n;
+        let m = &self.model;
+        let q = &y[..n];
+        let qd = &y[n..2 * n];
+        let c = &m.coefficients;
+        let mut kin = 0.0;
+        let mut strain = 0.0;
+        for i in 0..n {
+            kin += 0.5 * m.modes.generalized_masses[i] * qd[i] * qd[i];
+            strain += 0.5 * m.stiffness[i] * q[i] * q[i];
+        }
+        if m.def.nonlinear.inertia != InertiaVariant::Off {
+            // ½ Σ M_ijkl q_i q̇_j q_k q̇_l
+            let mut t = 0.0;
+            for i in 0..n {
+                for j in 0..n {
+                    for k in 0..n {
+                        for l in 0..n {
+                            t += c.m(i, j, k, l) * q[i] * qd[j] * q[k] * qd[l];
+                        }
+                    }
+                }
+            }
+            kin += 0.5 * t;
+        }
+        if m.def.nonlinear.stiffness == Switch::On {
+            let mut u = 0.0;
+            for i in 0..n {
+                for j in 0..n {
+                    for k in 0..n {
+                        for l in 0..n {
+                            u += c.p(i, j, k, l) * q[i] * q[j] * q[k] * q[l];
+                        }
+                    }
+                }
+            }
+            strain += 0.25 * u;
+        }
+        let mut el = 0.0;
+        if self.mode == PortMode::Voltage {
+            for (k, p) in m.ports.iter().enumerate() {
+                let base = 2 * n + self.offsets[k];
+                match p.wiring {
+                    Wiring::Parallel => el += 0.5 * p.capacitance * y[base] * y[base],
+                    Wiring::Series => {
+                        for (j, mm) in p.members.iter().enumerate() {
+                            el += 0.5 * m.sheets[mm.sheet].capacitance * y[base + j] * y[base + j];
+                        }
+                    }
+                }
+            }
+        }
+        (kin + strain + el, kin, strain, el)
+    }
+
+    /// Total point force at x_f at time t, N.
+    pub(crate) fn point_force(&self, t: f64) -> f64 {
+        let i = &self.inputs;
+        i.external_force
+            + i.shaker_amplitude * (2.0 * std::f64::consts::PI * i.shaker_frequency * t).sin()
+    }
+
+    /// dy/dt at (t, y).
+    pub(crate) fn derivative(&self, t: f64, y: &[f64], dy: &mut [f64], w: &mut Work) {
+        let n = self.n;
+        let m = &*self.model;
+        let c = &m.coefficients;
+        let (q, rest) = y.split_at(n);
+        let qd = &rest[..n];
+        let inp = &self.inputs;
+        let f = self.point_force(t);
+
+        // electric: sheet voltages
+        self.sheet_rates(y, w);
+        for (k, p) in m.ports.iter().enumerate() {
+            let v = self.port_voltage(y, k);
+            match p.wiring {
+                Wiring::Parallel => {
+                    for mm in &p.members {
+                        w.sheet_v[mm.sheet] = mm.polarity * v;
+                    }
+                }
+                Wiring::Series => {
+                    let base = 2 * n + self.offsets[k];
+                    for (j, mm) in p.members.iter().enumerate() {
+                        w.sheet_v[mm.sheet] = y[base + j];
+                    }
+                }
+            }
+        }
+        // generalised electric force: Σ_m Θ_m V_m [φ′_i (1 + ½ w′²)]
+        w.edge_charge.iter_mut().for_each(|x| *x = 0.0);
+        for (j, link) in m.links.iter().enumerate() {
+            let cv = link.coupling * w.sheet_v[j];
+            w.edge_charge[link.aft] += cv;
+            w.edge_charge[link.fore] -= cv;
+        }
+        let nl_el = m.def.nonlinear.electric == Switch::On;
+        for i in 0..n {
+            w.rhs[i] = f * m.shaker_phi[i] + inp.aero_force[i]
+                - m.damping[i] * qd[i]
+                - m.stiffness[i] * q[i];
+        }
+        for (e, edge) in m.edges.iter().enumerate() {
+            let ce = w.edge_charge[e];
+            if ce == 0.0 {
+                continue;
+            }
+            let s = w.slopes[e];
+            let fac = if nl_el { 1.0 + 0.5 * s * s } else { 1.0 };
+            for i in 0..n {
+                w.rhs[i] -= ce * fac * edge.slope[i];
+            }
+        }
+        // cubic stiffness
+        if m.def.nonlinear.stiffness == Switch::On {
+            let p = &c.stiffness;
+            for i in 0..n {
+                let mut acc = 0.0;
+                for j in 0..n {
+                    let mut aj = 0.0;
+                    for k in 0..n {
+                        let base = ((i * n + j) * n + k) * n;
+                        let mut ak = 0.0;
+                        for l in 0..n {
+                            ak += p[base + l] * q[l];
+                        }
+                        aj += ak * q[k];
+                    }
+                    acc += aj * q[j];
+                }
+                w.rhs[i] -= acc;
+            }
+        }
+        // mass matrix
+        for i in 0..n {
+            for l in 0..n {
+                w.mass[i * n + l] = if i == l {
+                    m.modes.generalized_masses[i]
+                } else {
+                    0.0
+                };
+            }
+        }
+        if m.def.nonlinear.inertia != InertiaVariant::Off {
+            let mi = &c.inertia;
+            // W_ikl = Σ_j M_ijkl q_j
+            for i in 0..n {
+                for k in 0..n {
+                    for l in 0..n {
+                        let mut s = 0.0;
+                        for j in 0..n {
+                            s += mi[((i * n + j) * n + k) * n + l] * q[j];
+                        }
+                        w.w3[(i * n + k) * n + l] = s;
+                    }
+                }
+            }
+            for i in 0..n {
+                let mut vel = 0.0;
+                for k in 0..n {
+                    let mut nk = 0.0;
+                    for l in 0..n {
+                        let wv = w.w3[(i * n + k) * n + l];
+                        vel += wv * qd[k] * qd[l];
+                        nk += 0.0;
+                        let _ = nk;
+                    }
+                }
+                for l in 0..n {
+                    let mut nil = 0.0;
+                    for k in 0..n {
+                        nil += w.w3[(i * n + k) * n + l] * q[k];
+                    }
+                    w.mass[i * n + l] += nil;
+                }
+                w.rhs[i] -= vel;
+            }
+            if m.def.nonlinear.inertia == InertiaVariant::Printed {
+                // extra Σ_jkl M_ijkl q̇_j q_k q̇_l
+                for i in 0..n {
+                    let mut s = 0.0;
+                    for j in 0..n {
+                        for k in 0..n {
+                            for l in 0..n {
+                                s += mi[((i * n + j) * n + k) * n + l] * qd[j] * q[k] * qd[l];
+                            }
+                        }
+                    }
+                    w.rhs[i] -= s;
+                }
+            }
+        }
+        // solve (M + N) q̈ = rhs by Cholesky
+        cholesky_solve(&mut w.mass, &mut w.rhs, n);
+        dy[..n].copy_from_slice(qd);
+        dy[n..2 * n].copy_from_slice(&w.rhs);
+
+        // port equations and ledger powers
+        let mut p_load = 0.0;
+        let mut p_host = 0.0;
+        for (k, p) in m.ports.iter().enumerate() {
+            let v = self.port_voltage(y, k);
+            let r = inp.resistance[k];
+            let i_load = r.map_or(0.0, |r| v / r);
+            match self.mode {
+                PortMode::Voltage => {
+                    let i_host = inp.port_input[k];
+                    let base = 2 * n + self.offsets[k];
+                    match p.wiring {
+                        Wiring::Parallel => {
+                            let src: f64 = p
+                                .members
+                                .iter()
+                                .map(|mm| mm.polarity * m.links[mm.sheet].coupling * w.dg[mm.sheet])
+                                .sum();
+                            dy[base] = (src - i_load - i_host) / p.capacitance;
+                        }
+                        Wiring::Series => {
+                            let current = i_load + i_host;
+                            for (j, mm) in p.members.iter().enumerate() {
+                                let sheet = &m.sheets[mm.sheet];
+                                dy[base + j] = (m.links[mm.sheet].coupling * w.dg[mm.sheet]
+                                    - mm.polarity * current)
+                                    / sheet.capacitance;
+                            }
+                        }
+                    }
+                    p_host += v * i_host;
+                }
+                PortMode::Current => {
+                    let src: f64 = p
+                        .members
+                        .iter()
+                        .map(|mm| mm.polarity * m.links[mm.sheet].coupling * w.dg[mm.sheet])
+                        .sum();
+                    p_host += v * (src - i_load);
+                }
+            }
+            p_load += v * i_load;
+        }
+        let lo = 2 * n + self.ne;
+        let mut p_damp = 0.0;
+        let mut p_aero = 0.0;
+        let mut wdot_f = 0.0;
+        for i in 0..n {
+            p_damp += m.damping[i] * qd[i] * qd[i];
+            p_aero += inp.aero_force[i] * qd[i];
+            wdot_f += m.shaker_phi[i] * qd[i];
+        }
+        dy[lo] = p_damp;
+        dy[lo + 1] = p_load;
+        dy[lo + 2] = p_host;
+        dy[lo + 3] = f * wdot_f;
+        dy[lo + 4] = p_aero;
+        dy[lo + 5] = 0.0;
+    }
+
+}
