@@ -12,3 +12,4 @@ pub mod spec;
 pub mod structure;
 pub mod system;
 pub mod fmi2;
+pub mod fmu;

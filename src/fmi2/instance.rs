@@ -394,12 +394,12 @@ impl<S: Slave> Instance<S> {
         ty: VarType,
         vrs: &[u32],
         out: &mut [T],
-        get: impl Fn(&S, u32) -> Result<T, SlaveError>,
+        get: impl Fn(&mut S, u32) -> Result<T, SlaveError>,
     ) -> Status {
         let r = self.check(call).and_then(|()| {
             for (&vr, o) in vrs.iter().zip(out.iter_mut()) {
                 self.lookup(call, ty, vr)?;
-                *o = get(&self.slave, vr).map_err(|source| Fmi2Error::Model {
+                *o = get(&mut self.slave, vr).map_err(|source| Fmi2Error::Model {
                     function: call.name(),
                     source,
                 })?;

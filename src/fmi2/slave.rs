@@ -85,19 +85,19 @@ pub trait Slave: Sized + Send + 'static {
     fn reset(&mut self) -> Result<(), SlaveError>;
 
     /// Read a Real (the reference is known to exist).
-    fn get_real(&self, vr: u32) -> Result<f64, SlaveError>;
+    fn get_real(&mut self, vr: u32) -> Result<f64, SlaveError>;
     /// Write a Real (access rules already checked; the model validates the value).
     fn set_real(&mut self, vr: u32, value: f64) -> Result<(), SlaveError>;
     /// Read an Integer.
-    fn get_integer(&self, vr: u32) -> Result<i32, SlaveError>;
+    fn get_integer(&mut self, vr: u32) -> Result<i32, SlaveError>;
     /// Write an Integer.
     fn set_integer(&mut self, vr: u32, value: i32) -> Result<(), SlaveError>;
     /// Read a Boolean.
-    fn get_boolean(&self, vr: u32) -> Result<bool, SlaveError>;
+    fn get_boolean(&mut self, vr: u32) -> Result<bool, SlaveError>;
     /// Write a Boolean.
     fn set_boolean(&mut self, vr: u32, value: bool) -> Result<(), SlaveError>;
     /// Read a String.
-    fn get_string(&self, vr: u32) -> Result<String, SlaveError>;
+    fn get_string(&mut self, vr: u32) -> Result<String, SlaveError>;
     /// Write a String.
     fn set_string(&mut self, vr: u32, value: &str) -> Result<(), SlaveError>;
 

@@ -1,0 +1,221 @@
+//! Packaging: write the `.fmu` zip.
+
+use super::bridge::Exported;
+use super::{ExportSettings, build_id, doc, png, xml};
+use crate::spec::ModelDefinition;
+use crate::system::PortMode;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Why an export failed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// The model could not be built.
+    #[error("cannot build the model: {0}")]
+    Model(String),
+    /// Export settings out of range.
+    #[error("{name} = {value}: expected {expected}")]
+    Invalid {
+        /// Option name.
+        name: &'static str,
+        /// Value.
+        value: String,
+        /// Valid range.
+        expected: String,
+    },
+    /// No shared library found.
+    #[error(
+        "cannot find the FMU library libpiezoflag.so (looked in: {searched}); build it with `cargo build --release` (the library is built together with the binary)"
+    )]
+    LibraryNotFound {
+        /// The paths tried.
+        searched: String,
+    },
+    /// The library is from another build.
+    #[error(
+        "{path}: stale FMU library (build id {found}, this executable is build {expected}); rebuild with `cargo build --release`"
+    )]
+    StaleLibrary {
+        /// The library path.
+        path: PathBuf,
+        /// Its id (or "none").
+        found: String,
+        /// The executable's id.
+        expected: String,
+    },
+    /// I/O.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// Zip writing.
+    #[error("{path}: {source}")]
+    Zip {
+        /// The file.
+        path: PathBuf,
+        /// The error.
+        source: zip::result::ZipError,
+    },
+}
+
+/// Export options besides the port mode.
+#[derive(Debug, Clone, Default)]
+pub struct ExportOptions {
+    /// Use this shared library instead of searching next to the executable (it must still carry
+    /// this build's id).
+    pub library: Option<PathBuf>,
+    /// DefaultExperiment stop time (default 10 s).
+    pub stop_time: Option<f64>,
+    /// DefaultExperiment communication step (default 1 ms).
+    pub step_size: Option<f64>,
+}
+
+/// What was written.
+#[derive(Debug, Clone)]
+pub struct ExportReport {
+    /// The `.fmu` path.
+    pub path: PathBuf,
+    /// `modelIdentifier`.
+    pub model_identifier: String,
+    /// GUID.
+    pub guid: String,
+    /// The library that was packaged.
+    pub library: PathBuf,
+    /// Number of variables.
+    pub variables: usize,
+    /// Number of ports.
+    pub ports: usize,
+}
+
+/// Where the library is looked for: next to the executable, and in its parent when the
+/// executable lives in `deps/` (test binaries).
+pub fn library_candidates() -> Vec<PathBuf> {
+    let mut v = Vec::new();
+    if let Ok(exe) = std::env::current_exe()
+        && let Some(dir) = exe.parent()
+    {
+        v.push(dir.join("libpiezoflag.so"));
+        if dir.file_name().is_some_and(|n| n == "deps")
+            && let Some(up) = dir.parent()
+        {
+            v.push(up.join("libpiezoflag.so"));
+        }
+    }
+    v
+}
+
+/// The build id embedded in a library file, if any.
+pub fn library_build_id(bytes: &[u8]) -> Option<String> {
+    let marker = b"PIEZOFLAG-BUILD-ID:";
+    let pos = bytes.windows(marker.len()).position(|w| w == marker)?;
+    let id = &bytes[pos + marker.len()..];
+    let n = id.iter().take_while(|c| c.is_ascii_hexdigit()).count();
+    (n >= 32).then(|| String::from_utf8_lossy(&id[..32]).into_owned())
+}
+
+/// Find the library and check that it belongs to this build.
+pub fn find_library(explicit: Option<&Path>) -> Result<(PathBuf, Vec<u8>), ExportError> {
+    let candidates = match explicit {
+        Some(p) => vec![p.to_path_buf()],
+        None => library_candidates(),
+    };
+    for p in &candidates {
+        if let Ok(bytes) = std::fs::read(p) {
+            let found = library_build_id(&bytes);
+            if found.as_deref() != Some(build_id()) {
+                return Err(ExportError::StaleLibrary {
+                    path: p.clone(),
+                    found: found.unwrap_or_else(|| "none".into()),
+                    expected: build_id().into(),
+                });
+            }
+            return Ok((p.clone(), bytes));
+        }
+    }
+    Err(ExportError::LibraryNotFound {
+        searched: candidates
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
+    })
+}
+
+/// Write the complete FMU for `def` with ports of `mode` to `out`:
+/// `modelDescription.xml`, `binaries/linux64/<modelIdentifier>.so`, `resources/model.toml`,
+/// `resources/export.toml`, `documentation/index.html`, `model.png`.
+pub fn export(
+    def: &ModelDefinition,
+    out: &Path,
+    mode: PortMode,
+    options: &ExportOptions,
+) -> Result<ExportReport, ExportError> {
+    let mut settings = ExportSettings::new(mode);
+    if let Some(t) = options.stop_time {
+        settings.stop_time = t;
+    }
+    if let Some(h) = options.step_size {
+        settings.step_size = h;
+    }
+    ExportSettings::from_toml(&settings.to_toml()).map_err(|e| ExportError::Invalid {
+        name: "experiment",
+        value: format!("stop {} s, step {} s", settings.stop_time, settings.step_size),
+        expected: e,
+    })?;
+    let exported =
+        Exported::new(def.clone(), settings.clone()).map_err(|e| ExportError::Model(e.to_string()))?;
+    let (lib_path, lib) = find_library(options.library.as_deref())?;
+    let (xml_text, guid) = xml::model_description(&exported.table, &exported.info);
+    debug_assert_eq!(guid, exported.guid);
+    let html = doc::render(&exported.model, &exported.table, &exported.info, &guid);
+    let icon = png::draw(def).to_png();
+    let id = &exported.info.model_identifier;
+
+    let io = |source| ExportError::Io {
+        path: out.to_path_buf(),
+        source,
+    };
+    let zerr = |source| ExportError::Zip {
+        path: out.to_path_buf(),
+        source,
+    };
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(io)?;
+    }
+    let tmp = out.with_extension("fmu.partial");
+    let file = std::fs::File::create(&tmp).map_err(|source| ExportError::Io {
+        path: tmp.clone(),
+        source,
+    })?;
+    let mut zip = zip::ZipWriter::new(file);
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .unix_permissions(0o644);
+    let model_toml = def.to_toml();
+    let export_toml = settings.to_toml();
+    let entries: Vec<(String, &[u8], u32)> = vec![
+        ("modelDescription.xml".into(), xml_text.as_bytes(), 0o644),
+        (format!("binaries/linux64/{id}.so"), &lib, 0o755),
+        ("resources/model.toml".into(), model_toml.as_bytes(), 0o644),
+        ("resources/export.toml".into(), export_toml.as_bytes(), 0o644),
+        ("documentation/index.html".into(), html.as_bytes(), 0o644),
+        ("model.png".into(), &icon, 0o644),
+    ];
+    for (name, data, perm) in entries {
+        zip.start_file(name, opts.unix_permissions(perm)).map_err(zerr)?;
+        zip.write_all(data).map_err(io)?;
+    }
+    zip.finish().map_err(zerr)?;
+    std::fs::rename(&tmp, out).map_err(io)?;
+    Ok(ExportReport {
+        path: out.to_path_buf(),
+        model_identifier: id.clone(),
+        guid,
+        library: lib_path,
+        variables: exported.table.variables().len(),
+        ports: exported.table.ports,
+    })
+}

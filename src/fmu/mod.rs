@@ -1,0 +1,120 @@
+//! The piezoflag FMU: the variable table built from a [`CoupledModel`](crate::system::CoupledModel),
+//! `modelDescription.xml` and its GUID, the bridge to the simulator, documentation, icon and
+//! packaging.
+//!
+//! Export: [`export`] writes a complete `.fmu`; its shared library is this crate's own cdylib,
+//! found next to the running executable and checked against the executable's build id so that
+//! a stale library is never packaged.
+
+pub mod bridge;
+pub mod doc;
+pub mod export;
+pub mod png;
+pub mod table;
+pub mod xml;
+
+pub use bridge::FlagSlave;
+pub use export::{ExportError, ExportOptions, ExportReport, export};
+
+use crate::spec::ModelDefinition;
+use crate::system::PortMode;
+use serde::{Deserialize, Serialize};
+
+/// Marker + build id as it appears in the library's bytes (found by [`export`]).
+pub const BUILD_ID_MARKER: &str =
+    concat!("PIEZOFLAG-BUILD-ID:", include!(concat!(env!("OUT_DIR"), "/build_id.txt")));
+
+/// The build id of this binary/library (hash of the sources it was built from).
+pub fn build_id() -> &'static str {
+    // Read through the marker so that the marker string is kept in the library.
+    let m = std::hint::black_box(BUILD_ID_MARKER);
+    &m["PIEZOFLAG-BUILD-ID:".len()..]
+}
+
+/// Port causality as written in `resources/export.toml`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PortModeName {
+    /// Input current, output voltage.
+    Voltage,
+    /// Input voltage, output source current.
+    Current,
+}
+
+/// Settings of one export, stored in `resources/export.toml` next to the model definition.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExportSettings {
+    /// Port causality.
+    #[serde(with = "port_mode_serde")]
+    pub port_mode: PortMode,
+    /// DefaultExperiment stop time, s.
+    pub stop_time: f64,
+    /// DefaultExperiment communication step, s.
+    pub step_size: f64,
+}
+
+mod port_mode_serde {
+    use super::PortModeName;
+    use crate::system::PortMode;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+    pub fn serialize<S: Serializer>(m: &PortMode, s: S) -> Result<S::Ok, S::Error> {
+        match m {
+            PortMode::Voltage => PortModeName::Voltage,
+            PortMode::Current => PortModeName::Current,
+        }
+        .serialize(s)
+    }
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<PortMode, D::Error> {
+        Ok(match PortModeName::deserialize(d)? {
+            PortModeName::Voltage => PortMode::Voltage,
+            PortModeName::Current => PortMode::Current,
+        })
+    }
+}
+
+impl ExportSettings {
+    /// Defaults for a port mode: 10 s at a 1 ms communication step.
+    pub fn new(port_mode: PortMode) -> Self {
+        ExportSettings {
+            port_mode,
+            stop_time: 10.0,
+            step_size: 1e-3,
+        }
+    }
+    /// Parse `export.toml`.
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        let s: ExportSettings = toml::from_str(text).map_err(|e| e.to_string())?;
+        if !(s.stop_time.is_finite() && s.stop_time > 0.0) {
+            return Err(format!("stop_time = {}: expected a finite time > 0 s", s.stop_time));
+        }
+        if !(s.step_size.is_finite() && s.step_size > 0.0 && s.step_size <= s.stop_time) {
+            return Err(format!(
+                "step_size = {}: expected a finite step in (0, stop_time] s",
+                s.step_size
+            ));
+        }
+        Ok(s)
+    }
+    /// Text of `export.toml`.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("export settings serialise")
+    }
+}
+
+/// The description facts of a definition.
+pub fn description_info(def: &ModelDefinition, s: &ExportSettings) -> xml::DescriptionInfo {
+    xml::DescriptionInfo {
+        model_name: def.name.clone(),
+        model_identifier: xml::model_identifier(&def.name),
+        description: if def.description.is_empty() {
+            format!("piezoflag flapping-flag harvester \"{}\"", def.name)
+        } else {
+            def.description.clone()
+        },
+        stop_time: s.stop_time,
+        step_size: s.step_size,
+    }
+}
+
+crate::fmi2::ffi::export_fmi2!(crate::fmu::FlagSlave);

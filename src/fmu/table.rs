@@ -1,0 +1,600 @@
+//! The one variable table of the FMU. It is the single source of the XML `<ModelVariables>`
+//! and `<ModelStructure>`, of the get/set dispatch of the bridge, and (through the XML) of the
+//! GUID.
+
+use crate::fmi2::{Causality, Initial, VarType, Variability, VariableInfo};
+use crate::spec::{InertiaVariant, ModelDefinition, Switch};
+use crate::system::{CoupledModel, PortMode};
+
+/// What a variable is bound to in the model. Port and mode indices are 0-based here; names are
+/// 1-based.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Binding {
+    /// Input: flow speed U.
+    FlowSpeed,
+    /// Input: external point force at the shaker position.
+    ExternalForce,
+    /// Input: host current (voltage mode) or imposed voltage (current mode) of port k.
+    PortInput(usize),
+    /// Output: port voltage (voltage mode) or source current (current mode).
+    PortOutput(usize),
+    /// Output: power delivered to the host at port k.
+    PortHostPower(usize),
+    /// Output: power dissipated in the built-in load of port k.
+    PortLoadPower(usize),
+    /// Output: Σ over ports of host and built-in load power.
+    TotalPower,
+    /// Output: tip deflection.
+    TipDeflection,
+    /// Output: tip velocity.
+    TipVelocity,
+    /// Output: tip acceleration.
+    TipAcceleration,
+    /// Output: modal coordinate i.
+    Modal(usize),
+    /// Output: aerodynamic lift.
+    Lift,
+    /// Fixed parameter: air density.
+    AirDensity,
+    /// Fixed parameter: modal damping ratio.
+    ModalDamping,
+    /// Fixed parameter: number of modes.
+    ModeCount,
+    /// Fixed parameter: cubic stiffness switch.
+    NonlinearStiffness,
+    /// Fixed parameter: cubic electric coupling switch.
+    NonlinearElectric,
+    /// Fixed parameter: nonlinear inertia variant (0 off, 1 consistent, 2 printed).
+    NonlinearInertia,
+    /// Tunable parameter: built-in resistor of port k (0 = open).
+    PortResistance(usize),
+    /// Tunable parameter: shaker amplitude.
+    ShakerAmplitude,
+    /// Tunable parameter: shaker frequency.
+    ShakerFrequency,
+    /// Fixed parameter: shaker position.
+    ShakerPosition,
+    /// Fixed parameter: initial tip deflection.
+    InitialTip,
+    /// Fixed parameter: largest RK4 step.
+    MaxTimeStep,
+    /// Fixed parameter: divergence limit |w_tip|/L.
+    MaxTipRatio,
+    /// Calculated parameter: port capacitance.
+    PortCapacitance(usize),
+    /// Calculated parameter: port coupling Θ.
+    PortCoupling(usize),
+    /// Calculated parameter: natural frequency of mode i.
+    NaturalFrequency(usize),
+}
+
+/// A start value.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Start {
+    /// Real start.
+    Real(f64),
+    /// Integer start.
+    Integer(i32),
+    /// Boolean start.
+    Boolean(bool),
+}
+
+/// One variable: access facts, binding and documentation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Variable {
+    /// Name, vr, type, causality, variability, initial.
+    pub info: VariableInfo,
+    /// What it is bound to.
+    pub binding: Binding,
+    /// Unit (Reals), declared in `<UnitDefinitions>`.
+    pub unit: Option<&'static str>,
+    /// Description.
+    pub description: String,
+    /// Start value (inputs, parameters).
+    pub start: Option<Start>,
+    /// Lower bound.
+    pub min: Option<f64>,
+    /// Upper bound.
+    pub max: Option<f64>,
+}
+
+/// Units used, with their SI base-unit exponents (kg, m, s, A) and factor.
+pub const UNITS: &[(&str, [i32; 4])] = &[
+    ("1", [0, 0, 0, 0]),
+    ("m", [0, 1, 0, 0]),
+    ("m/s", [0, 1, -1, 0]),
+    ("m/s2", [0, 1, -2, 0]),
+    ("N", [1, 1, -2, 0]),
+    ("V", [1, 2, -3, -1]),
+    ("A", [0, 0, 0, 1]),
+    ("W", [1, 2, -3, 0]),
+    ("F", [-1, -2, 4, 2]),
+    ("Ohm", [1, 2, -3, -2]),
+    ("C", [0, 0, 1, 1]),
+    ("Hz", [0, 0, -1, 0]),
+    ("kg/m3", [1, -3, 0, 0]),
+    ("s", [0, 0, 1, 0]),
+];
+
+/// The table of one exported model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VariableTable {
+    vars: Vec<Variable>,
+    /// Port mode the table was built for.
+    pub mode: PortMode,
+    /// Number of ports.
+    pub ports: usize,
+    /// Number of modes exported (q[i], f[i]).
+    pub modes: usize,
+}
+
+struct Builder {
+    vars: Vec<Variable>,
+    next: [u32; 3],
+}
+
+impl Builder {
+    #[allow(clippy::too_many_arguments)]
+    fn add(
+        &mut self,
+        name: String,
+        ty: VarType,
+        causality: Causality,
+        variability: Variability,
+        initial: Option<Initial>,
+        binding: Binding,
+        unit: Option<&'static str>,
+        description: String,
+        start: Option<Start>,
+        range: (Option<f64>, Option<f64>),
+    ) {
+        let slot = match ty {
+            VarType::Real => 0,
+            VarType::Integer => 1,
+            _ => 2,
+        };
+        let vr = self.next[slot];
+        self.next[slot] += 1;
+        self.vars.push(Variable {
+            info: VariableInfo {
+                name,
+                vr,
+                ty,
+                causality,
+                variability,
+                initial,
+            },
+            binding,
+            unit,
+            description,
+            start,
+            min: range.0,
+            max: range.1,
+        });
+    }
+    #[allow(clippy::too_many_arguments)]
+    fn real(
+        &mut self,
+        name: impl Into<String>,
+        causality: Causality,
+        variability: Variability,
+        binding: Binding,
+        unit: &'static str,
+        description: impl Into<String>,
+        start: Option<f64>,
+        range: (Option<f64>, Option<f64>),
+    ) {
+        let initial = match causality {
+            Causality::Parameter => Some(Initial::Exact),
+            Causality::CalculatedParameter => Some(Initial::Calculated),
+            Causality::Output => Some(Initial::Calculated),
+            _ => None,
+        };
+        self.add(
+            name.into(),
+            VarType::Real,
+            causality,
+            variability,
+            initial,
+            binding,
+            Some(unit),
+            description.into(),
+            start.map(Start::Real),
+            range,
+        );
+    }
+    fn output(&mut self, name: impl Into<String>, b: Binding, unit: &'static str, d: impl Into<String>) {
+        self.real(name, Causality::Output, Variability::Continuous, b, unit, d, None, (None, None));
+    }
+    #[allow(clippy::too_many_arguments)]
+    fn param(
+        &mut self,
+        name: &str,
+        var: Variability,
+        b: Binding,
+        unit: &'static str,
+        d: impl Into<String>,
+        start: f64,
+        range: (Option<f64>, Option<f64>),
+    ) {
+        self.real(name, Causality::Parameter, var, b, unit, d, Some(start), range);
+    }
+}
+
+const POS: (Option<f64>, Option<f64>) = (Some(0.0), None);
+
+impl VariableTable {
+    /// Build the table of `model` for port mode `mode`.
+    pub fn build(model: &CoupledModel, mode: PortMode) -> Self {
+        let def: &ModelDefinition = model.definition();
+        let ports = model.ports();
+        let n = model.mode_count();
+        let mut b = Builder {
+            vars: Vec::new(),
+            next: [1, 1, 1],
+        };
+        use Causality::*;
+        use Variability::*;
+        // Inputs.
+        b.real(
+            "U",
+            Input,
+            Continuous,
+            Binding::FlowSpeed,
+            "m/s",
+            "Flow speed (finite, >= 0; 0 = still air); may change at any communication point",
+            Some(def.flow.speed),
+            POS,
+        );
+        b.real(
+            "force",
+            Input,
+            Continuous,
+            Binding::ExternalForce,
+            "N",
+            format!(
+                "External transverse point force at x = shaker.position = {} m, added to the shaker's",
+                def.shaker.position
+            ),
+            Some(0.0),
+            (None, None),
+        );
+        for (k, p) in ports.iter().enumerate() {
+            let (name, unit, d) = match mode {
+                PortMode::Voltage => (
+                    format!("port[{}].i", k + 1),
+                    "A",
+                    format!(
+                        "Current drawn by the host's network from port {} ({}), in parallel with the sheet capacitance and the built-in load",
+                        k + 1,
+                        p.name
+                    ),
+                ),
+                PortMode::Current => (
+                    format!("port[{}].v", k + 1),
+                    "V",
+                    format!(
+                        "Voltage imposed by the host across port {} ({}); the sheet capacitance belongs to the host's network",
+                        k + 1,
+                        p.name
+                    ),
+                ),
+            };
+            b.real(name, Input, Continuous, Binding::PortInput(k), unit, d, Some(0.0), (None, None));
+        }
+        // Outputs.
+        for (k, p) in ports.iter().enumerate() {
+            match mode {
+                PortMode::Voltage => b.output(
+                    format!("port[{}].v", k + 1),
+                    Binding::PortOutput(k),
+                    "V",
+                    format!("Terminal voltage of port {} ({}), a state of the FMU", k + 1, p.name),
+                ),
+                PortMode::Current => b.output(
+                    format!("port[{}].i", k + 1),
+                    Binding::PortOutput(k),
+                    "A",
+                    format!(
+                        "Source current of port {} ({}): piezo current minus the built-in load's current, flowing into the host's network",
+                        k + 1,
+                        p.name
+                    ),
+                ),
+            }
+            b.output(
+                format!("port[{}].P", k + 1),
+                Binding::PortHostPower(k),
+                "W",
+                format!("Electrical power delivered to the host's network at port {} ({})", k + 1, p.name),
+            );
+            b.output(
+                format!("port[{}].P_load", k + 1),
+                Binding::PortLoadPower(k),
+                "W",
+                format!("Power dissipated in the built-in load of port {} ({})", k + 1, p.name),
+            );
+        }
+        b.output(
+            "P_total",
+            Binding::TotalPower,
+            "W",
+            "Total electrical power: host plus built-in loads, all ports",
+        );
+        b.output("tip.deflection", Binding::TipDeflection, "m", "Tip deflection w(L)");
+        b.output("tip.velocity", Binding::TipVelocity, "m/s", "Tip velocity dw(L)/dt");
+        b.output(
+            "tip.acceleration",
+            Binding::TipAcceleration,
+            "m/s2",
+            "Tip acceleration d2w(L)/dt2",
+        );
+        for i in 0..n {
+            b.output(
+                format!("q[{}]", i + 1),
+                Binding::Modal(i),
+                "m",
+                format!(
+                    "Modal coordinate of mode {} (tip-normalised mode shape; 0 if modes < {})",
+                    i + 1,
+                    i + 1
+                ),
+            );
+        }
+        b.output(
+            "lift",
+            Binding::Lift,
+            "N",
+            "Aerodynamic lift on the plate (0 in still air)",
+        );
+        // Parameters.
+        b.param(
+            "air_density",
+            Fixed,
+            Binding::AirDensity,
+            "kg/m3",
+            "Air density rho",
+            def.flow.density,
+            POS,
+        );
+        b.param(
+            "modal_damping",
+            Fixed,
+            Binding::ModalDamping,
+            "1",
+            "Modal damping ratio zeta, the same for every mode",
+            def.modes.damping,
+            (Some(0.0), Some(1.0)),
+        );
+        b.add(
+            "modes".into(),
+            VarType::Integer,
+            Parameter,
+            Fixed,
+            Some(Initial::Exact),
+            Binding::ModeCount,
+            None,
+            format!("Number of retained modes (1..{n}; q[i] and f[i] of dropped modes read 0)"),
+            Some(Start::Integer(n as i32)),
+            (Some(1.0), Some(n as f64)),
+        );
+        b.add(
+            "nonlinear.stiffness".into(),
+            VarType::Boolean,
+            Parameter,
+            Fixed,
+            Some(Initial::Exact),
+            Binding::NonlinearStiffness,
+            None,
+            "Include the cubic curvature stiffness".into(),
+            Some(Start::Boolean(def.nonlinear.stiffness == Switch::On)),
+            (None, None),
+        );
+        b.add(
+            "nonlinear.electric".into(),
+            VarType::Boolean,
+            Parameter,
+            Fixed,
+            Some(Initial::Exact),
+            Binding::NonlinearElectric,
+            None,
+            "Include the cubic part of the piezo coupling".into(),
+            Some(Start::Boolean(def.nonlinear.electric == Switch::On)),
+            (None, None),
+        );
+        b.add(
+            "nonlinear.inertia".into(),
+            VarType::Integer,
+            Parameter,
+            Fixed,
+            Some(Initial::Exact),
+            Binding::NonlinearInertia,
+            None,
+            "Nonlinear axial inertia: 0 = off, 1 = consistent (Lagrange), 2 = as printed in the paper"
+                .into(),
+            Some(Start::Integer(inertia_code(def.nonlinear.inertia))),
+            (Some(0.0), Some(2.0)),
+        );
+        for (k, p) in ports.iter().enumerate() {
+            b.param(
+                &format!("port[{}].R", k + 1),
+                Tunable,
+                Binding::PortResistance(k),
+                "Ohm",
+                format!("Built-in resistor across port {} ({}); 0 = none (open)", k + 1, p.name),
+                p.load.resistance().unwrap_or(0.0),
+                POS,
+            );
+        }
+        b.param(
+            "shaker.amplitude",
+            Tunable,
+            Binding::ShakerAmplitude,
+            "N",
+            "Shaker force amplitude F0 of F0 sin(2 pi f t)",
+            def.shaker.amplitude,
+            POS,
+        );
+        b.param(
+            "shaker.frequency",
+            Tunable,
+            Binding::ShakerFrequency,
+            "Hz",
+            "Shaker frequency f",
+            def.shaker.frequency,
+            POS,
+        );
+        b.param(
+            "shaker.position",
+            Fixed,
+            Binding::ShakerPosition,
+            "m",
+            "Position x_f of the shaker and of the external force, from the clamp",
+            def.shaker.position,
+            (Some(0.0), Some(def.substrate.length)),
+        );
+        b.param(
+            "initial.tip_deflection",
+            Fixed,
+            Binding::InitialTip,
+            "m",
+            "Initial tip deflection given to the first mode (seeds flutter)",
+            def.initial.tip_deflection,
+            (None, None),
+        );
+        b.param(
+            "simulation.max_time_step",
+            Fixed,
+            Binding::MaxTimeStep,
+            "s",
+            "Largest internal RK4 step",
+            def.simulation.max_time_step,
+            POS,
+        );
+        b.param(
+            "simulation.max_tip_deflection_ratio",
+            Fixed,
+            Binding::MaxTipRatio,
+            "1",
+            "Divergence limit on |w(L)|/L: beyond it fmi2DoStep returns fmi2Discard",
+            def.simulation.max_tip_deflection_ratio,
+            POS,
+        );
+        // Calculated parameters.
+        for (k, p) in ports.iter().enumerate() {
+            b.real(
+                format!("port[{}].C", k + 1),
+                CalculatedParameter,
+                Fixed,
+                Binding::PortCapacitance(k),
+                "F",
+                format!("Capacitance of port {} ({}) seen at its terminals", k + 1, p.name),
+                None,
+                (None, None),
+            );
+            b.real(
+                format!("port[{}].Theta", k + 1),
+                CalculatedParameter,
+                Fixed,
+                Binding::PortCoupling(k),
+                "C",
+                format!(
+                    "Electromechanical coupling Theta of port {} ({}): sum of polarity x e31 b (t_s + t)/2 over its sheets",
+                    k + 1,
+                    p.name
+                ),
+                None,
+                (None, None),
+            );
+        }
+        for i in 0..n {
+            b.real(
+                format!("f[{}]", i + 1),
+                CalculatedParameter,
+                Fixed,
+                Binding::NaturalFrequency(i),
+                "Hz",
+                format!("Natural frequency of mode {} (short circuit, no flow)", i + 1),
+                None,
+                (None, None),
+            );
+        }
+        VariableTable {
+            vars: b.vars,
+            mode,
+            ports: ports.len(),
+            modes: n,
+        }
+    }
+
+    /// All variables, in `<ModelVariables>` order (index = position + 1).
+    pub fn variables(&self) -> &[Variable] {
+        &self.vars
+    }
+
+    /// Find by type and value reference.
+    pub fn find(&self, ty: VarType, vr: u32) -> Option<&Variable> {
+        // vrs are dense per type, starting at 1, in table order.
+        self.vars
+            .iter()
+            .filter(|v| v.info.ty == ty)
+            .nth((vr as usize).checked_sub(1)?)
+            .filter(|v| v.info.vr == vr)
+    }
+
+    /// Find by name.
+    pub fn by_name(&self, name: &str) -> Option<&Variable> {
+        self.vars.iter().find(|v| v.info.name == name)
+    }
+
+    /// 1-based index of the variable with this binding.
+    pub fn index_of(&self, b: Binding) -> Option<usize> {
+        self.vars.iter().position(|v| v.binding == b).map(|i| i + 1)
+    }
+
+    /// Inputs that an output depends on directly (1-based indices), per the model equations:
+    /// the port voltage (voltage mode), tip position/velocity, modal coordinates and lift are
+    /// states; the host power V·i needs the input i; in current mode the imposed voltage enters
+    /// the source current (V/R), the powers and, through the coupling force, the acceleration;
+    /// the acceleration always depends on the external force.
+    pub fn output_dependencies(&self, b: Binding) -> Vec<usize> {
+        let idx = |b| self.index_of(b).expect("binding in table");
+        let all_ports = || (0..self.ports).map(|k| idx(Binding::PortInput(k))).collect::<Vec<_>>();
+        let mut d = match (self.mode, b) {
+            (PortMode::Voltage, Binding::PortHostPower(k)) => vec![idx(Binding::PortInput(k))],
+            (PortMode::Voltage, Binding::TotalPower) => all_ports(),
+            (PortMode::Current, Binding::PortOutput(k))
+            | (PortMode::Current, Binding::PortHostPower(k))
+            | (PortMode::Current, Binding::PortLoadPower(k)) => vec![idx(Binding::PortInput(k))],
+            (PortMode::Current, Binding::TotalPower) => all_ports(),
+            (PortMode::Current, Binding::TipAcceleration) => {
+                let mut v = all_ports();
+                v.push(idx(Binding::ExternalForce));
+                v
+            }
+            (PortMode::Voltage, Binding::TipAcceleration) => vec![idx(Binding::ExternalForce)],
+            _ => vec![],
+        };
+        d.sort_unstable();
+        d
+    }
+}
+
+/// Integer code of the inertia variant.
+pub fn inertia_code(v: InertiaVariant) -> i32 {
+    match v {
+        InertiaVariant::Off => 0,
+        InertiaVariant::Consistent => 1,
+        InertiaVariant::Printed => 2,
+    }
+}
+
+/// Inverse of [`inertia_code`].
+pub fn inertia_from_code(c: i32) -> Option<InertiaVariant> {
+    match c {
+        0 => Some(InertiaVariant::Off),
+        1 => Some(InertiaVariant::Consistent),
+        2 => Some(InertiaVariant::Printed),
+        _ => None,
+    }
+}
