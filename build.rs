@@ -38,7 +38,10 @@ fn main() {
         }
     }
     h.update(std::env::var("PROFILE").unwrap_or_default().as_bytes());
-    let id: String = h.finalize()[..16].iter().map(|b| format!("{b:02x}")).collect();
+    let id: String = h.finalize()[..16]
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
     let out = std::env::var("OUT_DIR").expect("OUT_DIR");
     std::fs::write(Path::new(&out).join("build_id.txt"), format!("\"{id}\""))
         .expect("write build_id.txt");

@@ -8,8 +8,8 @@
 //! - [`system`]: the coupled modal + electric equations and the RK4 integrator;
 
 pub mod electric;
+pub mod fmi2;
+pub mod fmu;
 pub mod spec;
 pub mod structure;
 pub mod system;
-pub mod fmi2;
-pub mod fmu;

@@ -745,10 +745,10 @@ pub mod generic {
 macro_rules! export_fmi2 {
     ($S:ty) => {
         const _: () = {
-            use $crate::fmi2::ffi::{generic as g, Component, FmuStatePtr};
+            use std::ffi::{c_char, c_int};
+            use $crate::fmi2::ffi::{Component, FmuStatePtr, generic as g};
             use $crate::fmi2::state::Call;
             use $crate::fmi2::types::CallbackFunctions;
-            use std::ffi::{c_char, c_int};
             type S = $S;
             const NO_DIRECTIONAL: &str =
                 "providesDirectionalDerivative is false in modelDescription.xml";
@@ -770,15 +770,23 @@ macro_rules! export_fmi2 {
             /// `fmi2SetDebugLogging`
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SetDebugLogging(
-                c: Component, on: c_int, n: usize, cats: *const *const c_char,
+                c: Component,
+                on: c_int,
+                n: usize,
+                cats: *const *const c_char,
             ) -> c_int {
                 unsafe { g::set_debug_logging::<S>(c, on, n, cats) }
             }
             /// `fmi2Instantiate`
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2Instantiate(
-                name: *const c_char, ty: c_int, guid: *const c_char, res: *const c_char,
-                f: *const CallbackFunctions, visible: c_int, logging: c_int,
+                name: *const c_char,
+                ty: c_int,
+                guid: *const c_char,
+                res: *const c_char,
+                f: *const CallbackFunctions,
+                visible: c_int,
+                logging: c_int,
             ) -> Component {
                 unsafe { g::instantiate::<S>(name, ty, guid, res, f, visible, logging) }
             }
@@ -790,7 +798,12 @@ macro_rules! export_fmi2 {
             /// `fmi2SetupExperiment`
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SetupExperiment(
-                c: Component, td: c_int, tol: f64, start: f64, sd: c_int, stop: f64,
+                c: Component,
+                td: c_int,
+                tol: f64,
+                start: f64,
+                sd: c_int,
+                stop: f64,
             ) -> c_int {
                 unsafe { g::setup_experiment::<S>(c, td, tol, start, sd, stop) }
             }
@@ -816,42 +829,82 @@ macro_rules! export_fmi2 {
             }
             /// `fmi2GetReal`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetReal(c: Component, vr: *const u32, n: usize, v: *mut f64) -> c_int {
+            pub unsafe extern "C" fn fmi2GetReal(
+                c: Component,
+                vr: *const u32,
+                n: usize,
+                v: *mut f64,
+            ) -> c_int {
                 unsafe { g::get_real::<S>(c, vr, n, v) }
             }
             /// `fmi2GetInteger`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetInteger(c: Component, vr: *const u32, n: usize, v: *mut c_int) -> c_int {
+            pub unsafe extern "C" fn fmi2GetInteger(
+                c: Component,
+                vr: *const u32,
+                n: usize,
+                v: *mut c_int,
+            ) -> c_int {
                 unsafe { g::get_integer::<S>(c, vr, n, v) }
             }
             /// `fmi2GetBoolean`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetBoolean(c: Component, vr: *const u32, n: usize, v: *mut c_int) -> c_int {
+            pub unsafe extern "C" fn fmi2GetBoolean(
+                c: Component,
+                vr: *const u32,
+                n: usize,
+                v: *mut c_int,
+            ) -> c_int {
                 unsafe { g::get_boolean::<S>(c, vr, n, v) }
             }
             /// `fmi2GetString`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetString(c: Component, vr: *const u32, n: usize, v: *mut *const c_char) -> c_int {
+            pub unsafe extern "C" fn fmi2GetString(
+                c: Component,
+                vr: *const u32,
+                n: usize,
+                v: *mut *const c_char,
+            ) -> c_int {
                 unsafe { g::get_string::<S>(c, vr, n, v) }
             }
             /// `fmi2SetReal`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetReal(c: Component, vr: *const u32, n: usize, v: *const f64) -> c_int {
+            pub unsafe extern "C" fn fmi2SetReal(
+                c: Component,
+                vr: *const u32,
+                n: usize,
+                v: *const f64,
+            ) -> c_int {
                 unsafe { g::set_real::<S>(c, vr, n, v) }
             }
             /// `fmi2SetInteger`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetInteger(c: Component, vr: *const u32, n: usize, v: *const c_int) -> c_int {
+            pub unsafe extern "C" fn fmi2SetInteger(
+                c: Component,
+                vr: *const u32,
+                n: usize,
+                v: *const c_int,
+            ) -> c_int {
                 unsafe { g::set_integer::<S>(c, vr, n, v) }
             }
             /// `fmi2SetBoolean`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetBoolean(c: Component, vr: *const u32, n: usize, v: *const c_int) -> c_int {
+            pub unsafe extern "C" fn fmi2SetBoolean(
+                c: Component,
+                vr: *const u32,
+                n: usize,
+                v: *const c_int,
+            ) -> c_int {
                 unsafe { g::set_boolean::<S>(c, vr, n, v) }
             }
             /// `fmi2SetString`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SetString(c: Component, vr: *const u32, n: usize, v: *const *const c_char) -> c_int {
+            pub unsafe extern "C" fn fmi2SetString(
+                c: Component,
+                vr: *const u32,
+                n: usize,
+                v: *const *const c_char,
+            ) -> c_int {
                 unsafe { g::set_string::<S>(c, vr, n, v) }
             }
             /// `fmi2GetFMUstate`
@@ -871,40 +924,71 @@ macro_rules! export_fmi2 {
             }
             /// `fmi2SerializedFMUstateSize`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: Component, s: FmuStatePtr, n: *mut usize) -> c_int {
+            pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+                c: Component,
+                s: FmuStatePtr,
+                n: *mut usize,
+            ) -> c_int {
                 unsafe { g::serialized_fmu_state_size::<S>(c, s, n) }
             }
             /// `fmi2SerializeFMUstate`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2SerializeFMUstate(c: Component, s: FmuStatePtr, b: *mut u8, n: usize) -> c_int {
+            pub unsafe extern "C" fn fmi2SerializeFMUstate(
+                c: Component,
+                s: FmuStatePtr,
+                b: *mut u8,
+                n: usize,
+            ) -> c_int {
                 unsafe { g::serialize_fmu_state::<S>(c, s, b, n) }
             }
             /// `fmi2DeSerializeFMUstate`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2DeSerializeFMUstate(c: Component, b: *const u8, n: usize, s: *mut FmuStatePtr) -> c_int {
+            pub unsafe extern "C" fn fmi2DeSerializeFMUstate(
+                c: Component,
+                b: *const u8,
+                n: usize,
+                s: *mut FmuStatePtr,
+            ) -> c_int {
                 unsafe { g::de_serialize_fmu_state::<S>(c, b, n, s) }
             }
             /// `fmi2GetDirectionalDerivative` (not provided)
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
-                c: Component, _u: *const u32, _nu: usize, _k: *const u32, _nk: usize,
-                _dk: *const f64, _du: *mut f64,
+                c: Component,
+                _u: *const u32,
+                _nu: usize,
+                _k: *const u32,
+                _nk: usize,
+                _dk: *const f64,
+                _du: *mut f64,
             ) -> c_int {
                 unsafe { g::unsupported::<S>(c, Call::GetDirectionalDerivative, NO_DIRECTIONAL) }
             }
             /// `fmi2SetRealInputDerivatives` (not provided)
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
-                c: Component, _vr: *const u32, _n: usize, _o: *const c_int, _v: *const f64,
+                c: Component,
+                _vr: *const u32,
+                _n: usize,
+                _o: *const c_int,
+                _v: *const f64,
             ) -> c_int {
-                unsafe { g::unsupported::<S>(c, Call::SetRealInputDerivatives, NO_INPUT_DERIVATIVES) }
+                unsafe {
+                    g::unsupported::<S>(c, Call::SetRealInputDerivatives, NO_INPUT_DERIVATIVES)
+                }
             }
             /// `fmi2GetRealOutputDerivatives` (not provided)
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
-                c: Component, _vr: *const u32, _n: usize, _o: *const c_int, _v: *mut f64,
+                c: Component,
+                _vr: *const u32,
+                _n: usize,
+                _o: *const c_int,
+                _v: *mut f64,
             ) -> c_int {
-                unsafe { g::unsupported::<S>(c, Call::GetRealOutputDerivatives, NO_OUTPUT_DERIVATIVES) }
+                unsafe {
+                    g::unsupported::<S>(c, Call::GetRealOutputDerivatives, NO_OUTPUT_DERIVATIVES)
+                }
             }
             /// `fmi2DoStep`
             #[unsafe(no_mangle)]
@@ -918,27 +1002,47 @@ macro_rules! export_fmi2 {
             }
             /// `fmi2GetStatus`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetStatus(c: Component, k: c_int, _v: *mut c_int) -> c_int {
+            pub unsafe extern "C" fn fmi2GetStatus(
+                c: Component,
+                k: c_int,
+                _v: *mut c_int,
+            ) -> c_int {
                 unsafe { g::status_unavailable::<S>(c, Call::GetStatus, k) }
             }
             /// `fmi2GetRealStatus`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetRealStatus(c: Component, k: c_int, v: *mut f64) -> c_int {
+            pub unsafe extern "C" fn fmi2GetRealStatus(
+                c: Component,
+                k: c_int,
+                v: *mut f64,
+            ) -> c_int {
                 unsafe { g::get_real_status::<S>(c, k, v) }
             }
             /// `fmi2GetIntegerStatus`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetIntegerStatus(c: Component, k: c_int, _v: *mut c_int) -> c_int {
+            pub unsafe extern "C" fn fmi2GetIntegerStatus(
+                c: Component,
+                k: c_int,
+                _v: *mut c_int,
+            ) -> c_int {
                 unsafe { g::status_unavailable::<S>(c, Call::GetIntegerStatus, k) }
             }
             /// `fmi2GetBooleanStatus`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetBooleanStatus(c: Component, k: c_int, v: *mut c_int) -> c_int {
+            pub unsafe extern "C" fn fmi2GetBooleanStatus(
+                c: Component,
+                k: c_int,
+                v: *mut c_int,
+            ) -> c_int {
                 unsafe { g::get_boolean_status::<S>(c, k, v) }
             }
             /// `fmi2GetStringStatus`
             #[unsafe(no_mangle)]
-            pub unsafe extern "C" fn fmi2GetStringStatus(c: Component, k: c_int, _v: *mut *const c_char) -> c_int {
+            pub unsafe extern "C" fn fmi2GetStringStatus(
+                c: Component,
+                k: c_int,
+                _v: *mut *const c_char,
+            ) -> c_int {
                 unsafe { g::status_unavailable::<S>(c, Call::GetStringStatus, k) }
             }
         };

@@ -417,7 +417,9 @@ impl<S: Slave> Instance<S> {
         vals: &[T],
         set: impl Fn(&mut S, u32, T) -> Result<(), SlaveError>,
     ) -> Status {
-        self.debug("logCalls", || format!("{}(vr={vrs:?}, value={vals:?})", call.name()));
+        self.debug("logCalls", || {
+            format!("{}(vr={vrs:?}, value={vals:?})", call.name())
+        });
         let r = self.check(call).and_then(|()| {
             for (&vr, &v) in vrs.iter().zip(vals) {
                 self.check_settable(call, ty, vr)?;
@@ -548,7 +550,9 @@ impl<S: Slave> Instance<S> {
 
     /// `fmi2SetFMUstate`.
     pub fn set_fmu_state(&mut self, s: &FmuState<S>) -> Status {
-        self.debug("logCalls", || format!("fmi2SetFMUstate (state {})", s.phase));
+        self.debug("logCalls", || {
+            format!("fmi2SetFMUstate (state {})", s.phase)
+        });
         let r = self.check(Call::SetFmuState).and_then(|()| {
             self.slave
                 .restore(&s.snapshot)
@@ -622,8 +626,7 @@ impl<S: Slave> Instance<S> {
                     expected: what.to_string(),
                 },
             };
-            if bytes.len() < STATE_MAGIC.len() + 1 || &bytes[..STATE_MAGIC.len()] != STATE_MAGIC
-            {
+            if bytes.len() < STATE_MAGIC.len() + 1 || &bytes[..STATE_MAGIC.len()] != STATE_MAGIC {
                 return Err(bad("bytes written by fmi2SerializeFMUstate of this FMU"));
             }
             let phase = Phase::from_code(bytes[STATE_MAGIC.len()])

@@ -5,7 +5,10 @@ use super::types::Status;
 
 /// Categories declared in `<LogCategories>`.
 pub const CATEGORIES: &[(&str, &str)] = &[
-    ("logEvents", "Model events: rebuilds, parameter changes, state restores"),
+    (
+        "logEvents",
+        "Model events: rebuilds, parameter changes, state restores",
+    ),
     ("logCalls", "Every FMI function call with its arguments"),
     ("logStatusWarning", "Calls that returned fmi2Warning"),
     ("logStatusDiscard", "Calls that returned fmi2Discard"),

@@ -125,8 +125,14 @@ const FATAL: u16 = P::Fatal.bit();
 /// The standard's table (FMI 2.0.4, §4.2.4): the states in which each call is allowed.
 /// `fmi2FreeInstance` is also accepted in `fatal` so that the host can always release memory.
 pub const ALLOWED: &[(Call, u16)] = &[
-    (Call::SetDebugLogging, INST | INIT | DONE | PROG | FAIL | CANC | TERM | ERR),
-    (Call::FreeInstance, INST | INIT | DONE | FAIL | CANC | TERM | ERR | FATAL),
+    (
+        Call::SetDebugLogging,
+        INST | INIT | DONE | PROG | FAIL | CANC | TERM | ERR,
+    ),
+    (
+        Call::FreeInstance,
+        INST | INIT | DONE | FAIL | CANC | TERM | ERR | FATAL,
+    ),
     (Call::SetupExperiment, INST),
     (Call::EnterInitializationMode, INST),
     (Call::ExitInitializationMode, INIT),
@@ -140,15 +146,39 @@ pub const ALLOWED: &[(Call, u16)] = &[
     (Call::SetInteger, INST | INIT | DONE),
     (Call::SetBoolean, INST | INIT | DONE),
     (Call::SetString, INST | INIT | DONE),
-    (Call::GetFmuState, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
-    (Call::SetFmuState, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
-    (Call::FreeFmuState, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
-    (Call::SerializedFmuStateSize, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
-    (Call::SerializeFmuState, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
-    (Call::DeSerializeFmuState, INST | INIT | DONE | FAIL | CANC | TERM | ERR),
-    (Call::GetDirectionalDerivative, INIT | DONE | FAIL | CANC | TERM | ERR),
+    (
+        Call::GetFmuState,
+        INST | INIT | DONE | FAIL | CANC | TERM | ERR,
+    ),
+    (
+        Call::SetFmuState,
+        INST | INIT | DONE | FAIL | CANC | TERM | ERR,
+    ),
+    (
+        Call::FreeFmuState,
+        INST | INIT | DONE | FAIL | CANC | TERM | ERR,
+    ),
+    (
+        Call::SerializedFmuStateSize,
+        INST | INIT | DONE | FAIL | CANC | TERM | ERR,
+    ),
+    (
+        Call::SerializeFmuState,
+        INST | INIT | DONE | FAIL | CANC | TERM | ERR,
+    ),
+    (
+        Call::DeSerializeFmuState,
+        INST | INIT | DONE | FAIL | CANC | TERM | ERR,
+    ),
+    (
+        Call::GetDirectionalDerivative,
+        INIT | DONE | FAIL | CANC | TERM | ERR,
+    ),
     (Call::SetRealInputDerivatives, INST | INIT | DONE),
-    (Call::GetRealOutputDerivatives, DONE | FAIL | CANC | TERM | ERR),
+    (
+        Call::GetRealOutputDerivatives,
+        DONE | FAIL | CANC | TERM | ERR,
+    ),
     (Call::DoStep, DONE),
     (Call::CancelStep, PROG),
     (Call::GetStatus, DONE | PROG | FAIL | TERM),

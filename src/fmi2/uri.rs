@@ -6,7 +6,9 @@ use std::path::PathBuf;
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum UriError {
     /// Not a `file:` URI (or an absolute path).
-    #[error("fmuResourceLocation \"{uri}\": expected a file: URI such as file:///abs/path/resources")]
+    #[error(
+        "fmuResourceLocation \"{uri}\": expected a file: URI such as file:///abs/path/resources"
+    )]
     NotFileUri {
         /// The offending text.
         uri: String,
@@ -76,7 +78,10 @@ fn percent_decode(s: &str) -> Result<Vec<u8>, usize> {
     while i < b.len() {
         if b[i] == b'%' {
             let hex = |c: u8| (c as char).to_digit(16);
-            match (b.get(i + 1).and_then(|&c| hex(c)), b.get(i + 2).and_then(|&c| hex(c))) {
+            match (
+                b.get(i + 1).and_then(|&c| hex(c)),
+                b.get(i + 2).and_then(|&c| hex(c)),
+            ) {
                 (Some(h), Some(l)) => out.push((h * 16 + l) as u8),
                 _ => return Err(i),
             }

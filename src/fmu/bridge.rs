@@ -35,7 +35,7 @@ impl Exported {
         })?;
         let table = VariableTable::build(&model, settings.port_mode);
         let info = super::description_info(&def, &settings);
-        let (_, guid) = model_description(&table, &info);
+        let (_, guid) = model_description(&table, &info, &[&def.to_toml(), &settings.to_toml()]);
         Ok(Exported {
             def,
             model: Arc::new(model),
@@ -88,7 +88,12 @@ impl Values {
     }
 
     fn to_vec(&self) -> Vec<f64> {
-        let mut v = vec![self.u, self.force, self.shaker_amplitude, self.shaker_frequency];
+        let mut v = vec![
+            self.u,
+            self.force,
+            self.shaker_amplitude,
+            self.shaker_frequency,
+        ];
         v.extend(&self.port_input);
         v.extend(&self.resistance);
         v
@@ -176,8 +181,8 @@ impl FlagSlave {
     /// A fresh instance of an exported model (also used by the tests without the C layer).
     pub fn from_exported(exported: Arc<Exported>) -> Result<Self, SlaveError> {
         let values = Values::of(&exported.model);
-        let mut sim =
-            Simulator::new(exported.model.clone(), exported.settings.port_mode).map_err(sim_error)?;
+        let mut sim = Simulator::new(exported.model.clone(), exported.settings.port_mode)
+            .map_err(sim_error)?;
         values.apply(&mut sim).map_err(sim_error)?;
         Ok(FlagSlave {
             def: exported.def.clone(),
@@ -219,9 +224,11 @@ impl FlagSlave {
         let model = if self.def == self.exported.def {
             self.exported.model.clone()
         } else {
-            Arc::new(CoupledModel::new(&self.def).map_err(|e| SlaveError::Failed {
-                message: format!("cannot rebuild the model with the parameters set: {e}"),
-            })?)
+            Arc::new(
+                CoupledModel::new(&self.def).map_err(|e| SlaveError::Failed {
+                    message: format!("cannot rebuild the model with the parameters set: {e}"),
+                })?,
+            )
         };
         let mut sim = Simulator::new(model, self.mode()).map_err(sim_error)?;
         self.values.apply(&mut sim).map_err(sim_error)?;
@@ -321,9 +328,10 @@ impl Slave for FlagSlave {
             message: format!("{}: {e}", dir.join("model.toml").display()),
         })?;
         let settings_text = read_resource(dir, "export.toml")?;
-        let settings = ExportSettings::from_toml(&settings_text).map_err(|e| SlaveError::Failed {
-            message: format!("{}: {e}", dir.join("export.toml").display()),
-        })?;
+        let settings =
+            ExportSettings::from_toml(&settings_text).map_err(|e| SlaveError::Failed {
+                message: format!("{}: {e}", dir.join("export.toml").display()),
+            })?;
         let exported = Exported::new(def, settings)?;
         if args.guid != exported.guid {
             return Err(SlaveError::Failed {
@@ -403,7 +411,12 @@ impl Slave for FlagSlave {
     }
 
     fn get_real(&mut self, vr: u32) -> Result<f64, SlaveError> {
-        let b = self.exported.table.find(VarType::Real, vr).expect("checked").binding;
+        let b = self
+            .exported
+            .table
+            .find(VarType::Real, vr)
+            .expect("checked")
+            .binding;
         let d = &self.def;
         Ok(match b {
             Binding::FlowSpeed => self.values.u,
@@ -468,7 +481,11 @@ impl Slave for FlagSlave {
     }
 
     fn set_real(&mut self, vr: u32, v: f64) -> Result<(), SlaveError> {
-        let var = self.exported.table.find(VarType::Real, vr).expect("checked");
+        let var = self
+            .exported
+            .table
+            .find(VarType::Real, vr)
+            .expect("checked");
         let name = var.info.name.clone();
         let name = name.as_str();
         self.cache = None;
@@ -550,7 +567,12 @@ impl Slave for FlagSlave {
     }
 
     fn get_integer(&mut self, vr: u32) -> Result<i32, SlaveError> {
-        let b = self.exported.table.find(VarType::Integer, vr).expect("checked").binding;
+        let b = self
+            .exported
+            .table
+            .find(VarType::Integer, vr)
+            .expect("checked")
+            .binding;
         Ok(match b {
             Binding::ModeCount => self.def.modes.count as i32,
             Binding::NonlinearInertia => inertia_code(self.def.nonlinear.inertia),
@@ -559,7 +581,11 @@ impl Slave for FlagSlave {
     }
 
     fn set_integer(&mut self, vr: u32, v: i32) -> Result<(), SlaveError> {
-        let var = self.exported.table.find(VarType::Integer, vr).expect("checked");
+        let var = self
+            .exported
+            .table
+            .find(VarType::Integer, vr)
+            .expect("checked");
         let name = var.info.name.clone();
         match var.binding {
             Binding::ModeCount => {
@@ -581,7 +607,12 @@ impl Slave for FlagSlave {
     }
 
     fn get_boolean(&mut self, vr: u32) -> Result<bool, SlaveError> {
-        let b = self.exported.table.find(VarType::Boolean, vr).expect("checked").binding;
+        let b = self
+            .exported
+            .table
+            .find(VarType::Boolean, vr)
+            .expect("checked")
+            .binding;
         Ok(match b {
             Binding::NonlinearStiffness => self.def.nonlinear.stiffness == Switch::On,
             Binding::NonlinearElectric => self.def.nonlinear.electric == Switch::On,
@@ -590,11 +621,19 @@ impl Slave for FlagSlave {
     }
 
     fn set_boolean(&mut self, vr: u32, v: bool) -> Result<(), SlaveError> {
-        let var = self.exported.table.find(VarType::Boolean, vr).expect("checked");
+        let var = self
+            .exported
+            .table
+            .find(VarType::Boolean, vr)
+            .expect("checked");
         let name = var.info.name.clone();
         match var.binding {
-            Binding::NonlinearStiffness => self.set_fixed(&name, |d| d.nonlinear.stiffness = switch(v)),
-            Binding::NonlinearElectric => self.set_fixed(&name, |d| d.nonlinear.electric = switch(v)),
+            Binding::NonlinearStiffness => {
+                self.set_fixed(&name, |d| d.nonlinear.stiffness = switch(v))
+            }
+            Binding::NonlinearElectric => {
+                self.set_fixed(&name, |d| d.nonlinear.electric = switch(v))
+            }
             _ => return Err(invalid(&name, v, "a variable that can be set")),
         }
         self.cache = None;
@@ -655,7 +694,9 @@ impl Slave for FlagSlave {
             expected: why.to_string(),
         };
         if bytes.len() < STATE_MAGIC.len() || &bytes[..STATE_MAGIC.len()] != STATE_MAGIC {
-            return Err(bad("bytes written by this piezoflag FMU version (bad magic)"));
+            return Err(bad(
+                "bytes written by this piezoflag FMU version (bad magic)",
+            ));
         }
         let mut r = Reader {
             b: &bytes[STATE_MAGIC.len()..],
@@ -672,7 +713,8 @@ impl Slave for FlagSlave {
         let start = r.f64().ok_or_else(trunc)?;
         let dirty = r.take(1).ok_or_else(trunc)?[0] != 0;
         let parse = |t: &str| {
-            ModelDefinition::from_toml(t).map_err(|e| bad(&format!("a valid model definition ({e})")))
+            ModelDefinition::from_toml(t)
+                .map_err(|e| bad(&format!("a valid model definition ({e})")))
         };
         let def = parse(r.str().ok_or_else(trunc)?)?;
         let sim_def = parse(r.str().ok_or_else(trunc)?)?;

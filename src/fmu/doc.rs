@@ -32,10 +32,23 @@ fn table(head: &[&str], rows: Vec<Vec<String>>) -> String {
 }
 
 /// Render the page.
-pub fn render(model: &CoupledModel, t: &VariableTable, info: &DescriptionInfo, guid: &str) -> String {
+pub fn render(
+    model: &CoupledModel,
+    t: &VariableTable,
+    info: &DescriptionInfo,
+    guid: &str,
+) -> String {
     let def = model.definition();
     let ports = table(
-        &["k", "name", "sheets", "wiring", "C (F)", "Θ (C)", "built-in load"],
+        &[
+            "k",
+            "name",
+            "sheets",
+            "wiring",
+            "C (F)",
+            "Θ (C)",
+            "built-in load",
+        ],
         model
             .ports()
             .iter()
@@ -48,7 +61,11 @@ pub fn render(model: &CoupledModel, t: &VariableTable, info: &DescriptionInfo, g
                         .iter()
                         .map(|m| {
                             let n = &model.sheets()[m.sheet].name;
-                            if m.polarity < 0.0 { format!("-{n}") } else { n.clone() }
+                            if m.polarity < 0.0 {
+                                format!("-{n}")
+                            } else {
+                                n.clone()
+                            }
                         })
                         .collect::<Vec<_>>()
                         .join(", "),
@@ -64,7 +81,15 @@ pub fn render(model: &CoupledModel, t: &VariableTable, info: &DescriptionInfo, g
             .collect(),
     );
     let sheets = table(
-        &["name", "material", "x from (m)", "length (m)", "width (m)", "y centre (m)", "surface"],
+        &[
+            "name",
+            "material",
+            "x from (m)",
+            "length (m)",
+            "width (m)",
+            "y centre (m)",
+            "surface",
+        ],
         def.sheets
             .iter()
             .map(|s| {
@@ -94,7 +119,15 @@ pub fn render(model: &CoupledModel, t: &VariableTable, info: &DescriptionInfo, g
             .join(", ")
     );
     let vars = table(
-        &["name", "causality", "variability", "type", "unit", "start", "description"],
+        &[
+            "name",
+            "causality",
+            "variability",
+            "type",
+            "unit",
+            "start",
+            "description",
+        ],
         t.variables()
             .iter()
             .map(|v| {
@@ -116,8 +149,12 @@ pub fn render(model: &CoupledModel, t: &VariableTable, info: &DescriptionInfo, g
             .collect(),
     );
     let mode = match t.mode {
-        PortMode::Voltage => "Voltage ports (Norton source seen through the sheet capacitance): the host sets the current port[k].i it draws; the FMU integrates the sheet voltage and outputs port[k].v. The voltage is a state, so there is no direct feedthrough and no algebraic loop.",
-        PortMode::Current => "Current ports: the host imposes port[k].v across the sheets and holds their capacitance in its own network; the FMU outputs the source current port[k].i (piezo current minus the built-in load's current).",
+        PortMode::Voltage => {
+            "Voltage ports (Norton source seen through the sheet capacitance): the host sets the current port[k].i it draws; the FMU integrates the sheet voltage and outputs port[k].v. The voltage is a state, so there is no direct feedthrough and no algebraic loop."
+        }
+        PortMode::Current => {
+            "Current ports: the host imposes port[k].v across the sheets and holds their capacitance in its own network; the FMU outputs the source current port[k].i (piezo current minus the built-in load's current)."
+        }
     };
     TEMPLATE
         .replace("{{model_name}}", &esc(&info.model_name))

@@ -162,13 +162,22 @@ pub fn export(
     }
     ExportSettings::from_toml(&settings.to_toml()).map_err(|e| ExportError::Invalid {
         name: "experiment",
-        value: format!("stop {} s, step {} s", settings.stop_time, settings.step_size),
+        value: format!(
+            "stop {} s, step {} s",
+            settings.stop_time, settings.step_size
+        ),
         expected: e,
     })?;
-    let exported =
-        Exported::new(def.clone(), settings.clone()).map_err(|e| ExportError::Model(e.to_string()))?;
+    let exported = Exported::new(def.clone(), settings.clone())
+        .map_err(|e| ExportError::Model(e.to_string()))?;
     let (lib_path, lib) = find_library(options.library.as_deref())?;
-    let (xml_text, guid) = xml::model_description(&exported.table, &exported.info);
+    let model_toml = def.to_toml();
+    let export_toml = settings.to_toml();
+    let (xml_text, guid) = xml::model_description(
+        &exported.table,
+        &exported.info,
+        &[&model_toml, &export_toml],
+    );
     debug_assert_eq!(guid, exported.guid);
     let html = doc::render(&exported.model, &exported.table, &exported.info, &guid);
     let icon = png::draw(def).to_png();
@@ -194,18 +203,21 @@ pub fn export(
     let opts = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
         .unix_permissions(0o644);
-    let model_toml = def.to_toml();
-    let export_toml = settings.to_toml();
     let entries: Vec<(String, &[u8], u32)> = vec![
         ("modelDescription.xml".into(), xml_text.as_bytes(), 0o644),
         (format!("binaries/linux64/{id}.so"), &lib, 0o755),
         ("resources/model.toml".into(), model_toml.as_bytes(), 0o644),
-        ("resources/export.toml".into(), export_toml.as_bytes(), 0o644),
+        (
+            "resources/export.toml".into(),
+            export_toml.as_bytes(),
+            0o644,
+        ),
         ("documentation/index.html".into(), html.as_bytes(), 0o644),
         ("model.png".into(), &icon, 0o644),
     ];
     for (name, data, perm) in entries {
-        zip.start_file(name, opts.unix_permissions(perm)).map_err(zerr)?;
+        zip.start_file(name, opts.unix_permissions(perm))
+            .map_err(zerr)?;
         zip.write_all(data).map_err(io)?;
     }
     zip.finish().map_err(zerr)?;

@@ -21,8 +21,10 @@ use crate::system::PortMode;
 use serde::{Deserialize, Serialize};
 
 /// Marker + build id as it appears in the library's bytes (found by [`export`]).
-pub const BUILD_ID_MARKER: &str =
-    concat!("PIEZOFLAG-BUILD-ID:", include!(concat!(env!("OUT_DIR"), "/build_id.txt")));
+pub const BUILD_ID_MARKER: &str = concat!(
+    "PIEZOFLAG-BUILD-ID:",
+    include!(concat!(env!("OUT_DIR"), "/build_id.txt"))
+);
 
 /// The build id of this binary/library (hash of the sources it was built from).
 pub fn build_id() -> &'static str {
@@ -86,7 +88,10 @@ impl ExportSettings {
     pub fn from_toml(text: &str) -> Result<Self, String> {
         let s: ExportSettings = toml::from_str(text).map_err(|e| e.to_string())?;
         if !(s.stop_time.is_finite() && s.stop_time > 0.0) {
-            return Err(format!("stop_time = {}: expected a finite time > 0 s", s.stop_time));
+            return Err(format!(
+                "stop_time = {}: expected a finite time > 0 s",
+                s.stop_time
+            ));
         }
         if !(s.step_size.is_finite() && s.step_size > 0.0 && s.step_size <= s.stop_time) {
             return Err(format!(

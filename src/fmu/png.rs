@@ -94,8 +94,22 @@ pub fn draw(def: &ModelDefinition) -> Image {
         let top = margin + panel as f64 * (panel_h + margin);
         let cy = top + panel_h / 2.0;
         let y = |yy: f64| cy - yy * sy;
-        img.rect(margin - 8.0, y(b / 2.0) - 6.0, margin, y(-b / 2.0) + 6.0, [40, 40, 40], None);
-        img.rect(margin, y(b / 2.0), margin + l * sx, y(-b / 2.0), [200, 200, 205], Some([90, 90, 95]));
+        img.rect(
+            margin - 8.0,
+            y(b / 2.0) - 6.0,
+            margin,
+            y(-b / 2.0) + 6.0,
+            [40, 40, 40],
+            None,
+        );
+        img.rect(
+            margin,
+            y(b / 2.0),
+            margin + l * sx,
+            y(-b / 2.0),
+            [200, 200, 205],
+            Some([90, 90, 95]),
+        );
         for (i, s) in def.sheets.iter().enumerate() {
             if s.surface != surface {
                 continue;
@@ -104,10 +118,24 @@ pub fn draw(def: &ModelDefinition) -> Image {
             let x1 = margin + (s.x_start + s.length) * sx;
             let y0 = y(s.y_center + s.width / 2.0);
             let y1 = y(s.y_center - s.width / 2.0);
-            img.rect(x0, y0, x1, y1, PALETTE[i % PALETTE.len()], Some([30, 30, 30]));
+            img.rect(
+                x0,
+                y0,
+                x1,
+                y1,
+                PALETTE[i % PALETTE.len()],
+                Some([30, 30, 30]),
+            );
         }
         let xf = margin + def.shaker.position * sx;
-        img.rect(xf - 1.0, y(b / 2.0) - 8.0, xf + 1.0, y(-b / 2.0) + 8.0, [200, 0, 0], None);
+        img.rect(
+            xf - 1.0,
+            y(b / 2.0) - 8.0,
+            xf + 1.0,
+            y(-b / 2.0) + 8.0,
+            [200, 0, 0],
+            None,
+        );
     }
     img
 }

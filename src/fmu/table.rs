@@ -203,8 +203,23 @@ impl Builder {
             range,
         );
     }
-    fn output(&mut self, name: impl Into<String>, b: Binding, unit: &'static str, d: impl Into<String>) {
-        self.real(name, Causality::Output, Variability::Continuous, b, unit, d, None, (None, None));
+    fn output(
+        &mut self,
+        name: impl Into<String>,
+        b: Binding,
+        unit: &'static str,
+        d: impl Into<String>,
+    ) {
+        self.real(
+            name,
+            Causality::Output,
+            Variability::Continuous,
+            b,
+            unit,
+            d,
+            None,
+            (None, None),
+        );
     }
     #[allow(clippy::too_many_arguments)]
     fn param(
@@ -217,7 +232,16 @@ impl Builder {
         start: f64,
         range: (Option<f64>, Option<f64>),
     ) {
-        self.real(name, Causality::Parameter, var, b, unit, d, Some(start), range);
+        self.real(
+            name,
+            Causality::Parameter,
+            var,
+            b,
+            unit,
+            d,
+            Some(start),
+            range,
+        );
     }
 }
 
@@ -280,7 +304,16 @@ impl VariableTable {
                     ),
                 ),
             };
-            b.real(name, Input, Continuous, Binding::PortInput(k), unit, d, Some(0.0), (None, None));
+            b.real(
+                name,
+                Input,
+                Continuous,
+                Binding::PortInput(k),
+                unit,
+                d,
+                Some(0.0),
+                (None, None),
+            );
         }
         // Outputs.
         for (k, p) in ports.iter().enumerate() {
@@ -306,13 +339,21 @@ impl VariableTable {
                 format!("port[{}].P", k + 1),
                 Binding::PortHostPower(k),
                 "W",
-                format!("Electrical power delivered to the host's network at port {} ({})", k + 1, p.name),
+                format!(
+                    "Electrical power delivered to the host's network at port {} ({})",
+                    k + 1,
+                    p.name
+                ),
             );
             b.output(
                 format!("port[{}].P_load", k + 1),
                 Binding::PortLoadPower(k),
                 "W",
-                format!("Power dissipated in the built-in load of port {} ({})", k + 1, p.name),
+                format!(
+                    "Power dissipated in the built-in load of port {} ({})",
+                    k + 1,
+                    p.name
+                ),
             );
         }
         b.output(
@@ -321,8 +362,18 @@ impl VariableTable {
             "W",
             "Total electrical power: host plus built-in loads, all ports",
         );
-        b.output("tip.deflection", Binding::TipDeflection, "m", "Tip deflection w(L)");
-        b.output("tip.velocity", Binding::TipVelocity, "m/s", "Tip velocity dw(L)/dt");
+        b.output(
+            "tip.deflection",
+            Binding::TipDeflection,
+            "m",
+            "Tip deflection w(L)",
+        );
+        b.output(
+            "tip.velocity",
+            Binding::TipVelocity,
+            "m/s",
+            "Tip velocity dw(L)/dt",
+        );
         b.output(
             "tip.acceleration",
             Binding::TipAcceleration,
@@ -421,7 +472,11 @@ impl VariableTable {
                 Tunable,
                 Binding::PortResistance(k),
                 "Ohm",
-                format!("Built-in resistor across port {} ({}); 0 = none (open)", k + 1, p.name),
+                format!(
+                    "Built-in resistor across port {} ({}); 0 = none (open)",
+                    k + 1,
+                    p.name
+                ),
                 p.load.resistance().unwrap_or(0.0),
                 POS,
             );
@@ -488,7 +543,11 @@ impl VariableTable {
                 Fixed,
                 Binding::PortCapacitance(k),
                 "F",
-                format!("Capacitance of port {} ({}) seen at its terminals", k + 1, p.name),
+                format!(
+                    "Capacitance of port {} ({}) seen at its terminals",
+                    k + 1,
+                    p.name
+                ),
                 None,
                 (None, None),
             );
@@ -514,7 +573,10 @@ impl VariableTable {
                 Fixed,
                 Binding::NaturalFrequency(i),
                 "Hz",
-                format!("Natural frequency of mode {} (short circuit, no flow)", i + 1),
+                format!(
+                    "Natural frequency of mode {} (short circuit, no flow)",
+                    i + 1
+                ),
                 None,
                 (None, None),
             );
@@ -559,7 +621,11 @@ impl VariableTable {
     /// the acceleration always depends on the external force.
     pub fn output_dependencies(&self, b: Binding) -> Vec<usize> {
         let idx = |b| self.index_of(b).expect("binding in table");
-        let all_ports = || (0..self.ports).map(|k| idx(Binding::PortInput(k))).collect::<Vec<_>>();
+        let all_ports = || {
+            (0..self.ports)
+                .map(|k| idx(Binding::PortInput(k)))
+                .collect::<Vec<_>>()
+        };
         let mut d = match (self.mode, b) {
             (PortMode::Voltage, Binding::PortHostPower(k)) => vec![idx(Binding::PortInput(k))],
             (PortMode::Voltage, Binding::TotalPower) => all_ports(),

@@ -2,7 +2,7 @@
 //! the [`VariableTable`]. The GUID is the SHA-256 of the description generated with an empty
 //! GUID, so the same model gives the same GUID and any change to the description changes it.
 
-use super::table::{Binding, Start, UNITS, VariableTable};
+use super::table::{Start, UNITS, VariableTable};
 use crate::fmi2::logging::CATEGORIES;
 use crate::fmi2::{Causality, VarType};
 use serde::Serialize;
@@ -241,7 +241,11 @@ pub fn model_identifier(name: &str) -> String {
 }
 
 /// Build the description (with the given GUID).
-pub fn description(table: &VariableTable, info: &DescriptionInfo, guid: &str) -> FmiModelDescription {
+pub fn description(
+    table: &VariableTable,
+    info: &DescriptionInfo,
+    guid: &str,
+) -> FmiModelDescription {
     let vars = table
         .variables()
         .iter()
@@ -376,11 +380,19 @@ pub fn to_xml(d: &FmiModelDescription) -> String {
     format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{body}\n")
 }
 
-/// The GUID of a table + info: `{8-4-4-4-12}` hex of the SHA-256 of the description generated
-/// with an empty GUID.
-pub fn guid(table: &VariableTable, info: &DescriptionInfo) -> String {
+/// The GUID: `{8-4-4-4-12}` hex of the SHA-256 of the description generated with an empty
+/// GUID, followed by the resources the library builds the model from (`resources` — the model
+/// definition and export settings), so that two models with the same variables (say, another
+/// mesh) still get different GUIDs.
+pub fn guid(table: &VariableTable, info: &DescriptionInfo, resources: &[&str]) -> String {
     let text = to_xml(&description(table, info, ""));
-    let h = sha2::Sha256::digest(text.as_bytes());
+    let mut h = sha2::Sha256::new();
+    h.update(text.as_bytes());
+    for r in resources {
+        h.update([0u8]);
+        h.update(r.as_bytes());
+    }
+    let h = h.finalize();
     let x: String = h[..16].iter().map(|b| format!("{b:02x}")).collect();
     format!(
         "{{{}-{}-{}-{}-{}}}",
@@ -393,14 +405,11 @@ pub fn guid(table: &VariableTable, info: &DescriptionInfo) -> String {
 }
 
 /// The complete `modelDescription.xml` text and its GUID.
-pub fn model_description(table: &VariableTable, info: &DescriptionInfo) -> (String, String) {
-    let g = guid(table, info);
+pub fn model_description(
+    table: &VariableTable,
+    info: &DescriptionInfo,
+    resources: &[&str],
+) -> (String, String) {
+    let g = guid(table, info, resources);
     (to_xml(&description(table, info, &g)), g)
-}
-
-/// Binding of an output, for documentation.
-pub fn is_output(b: Binding, table: &VariableTable) -> bool {
-    table
-        .index_of(b)
-        .is_some_and(|i| table.variables()[i - 1].info.causality == Causality::Output)
 }

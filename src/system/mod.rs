@@ -374,7 +374,10 @@ impl Simulator {
     /// A simulator at t = 0 with the definition's initial condition and inputs.
     pub fn new(model: Arc<CoupledModel>, mode: PortMode) -> Result<Self, SimError> {
         if mode == PortMode::Current
-            && model.ports.iter().any(|p| p.wiring == Wiring::Series && p.members.len() > 1)
+            && model
+                .ports
+                .iter()
+                .any(|p| p.wiring == Wiring::Series && p.members.len() > 1)
         {
             return Err(SimError::InvalidInput {
                 name: "port mode".into(),
@@ -540,7 +543,10 @@ impl Simulator {
 
     /// Shaker amplitude F₀ (N, ≥ 0) and frequency (Hz, ≥ 0).
     pub fn set_shaker(&mut self, amplitude: f64, frequency_hz: f64) -> Result<(), SimError> {
-        for (name, v) in [("shaker.amplitude", amplitude), ("shaker.frequency", frequency_hz)] {
+        for (name, v) in [
+            ("shaker.amplitude", amplitude),
+            ("shaker.frequency", frequency_hz),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SimError::InvalidInput {
                     name: name.into(),
@@ -667,7 +673,10 @@ impl Simulator {
         }
         let lim = self.model.def.simulation.max_tip_deflection_ratio;
         if ratio > lim {
-            return Err((ratio, format!("beyond simulation.max_tip_deflection_ratio = {lim}")));
+            return Err((
+                ratio,
+                format!("beyond simulation.max_tip_deflection_ratio = {lim}"),
+            ));
         }
         Ok(())
     }
@@ -719,8 +728,7 @@ impl Simulator {
 
     /// Restore a state taken from a simulator of the same model and port mode.
     pub fn restore(&mut self, s: &SimState) -> Result<(), SimError> {
-        if s.y.len() != self.state.y.len() || s.inputs.port_input.len() != self.model.ports.len()
-        {
+        if s.y.len() != self.state.y.len() || s.inputs.port_input.len() != self.model.ports.len() {
             return Err(SimError::BadState {
                 reason: format!(
                     "state has {} values, this model needs {}",
@@ -787,7 +795,10 @@ impl Simulator {
             b => return Err(bad(format!("unknown port mode byte {b}"))),
         };
         if mode != self.mode {
-            return Err(bad(format!("state is for port mode {mode:?}, this instance uses {:?}", self.mode)));
+            return Err(bad(format!(
+                "state is for port mode {mode:?}, this instance uses {:?}",
+                self.mode
+            )));
         }
         let count = u64::from_le_bytes(bytes[17..25].try_into().unwrap()) as usize;
         let np = self.model.ports.len();
@@ -1194,5 +1205,4 @@ impl Dynamics<'_> {
         dy[lo + 4] = p_aero;
         dy[lo + 5] = 0.0;
     }
-
 }

@@ -1,0 +1,727 @@
+//! The FMU's C ABI, called through libloading on the exported `.so`: state machine, bad input,
+//! states, threads, resources, unloading.
+
+mod common;
+use common::*;
+use piezoflag::system::PortMode;
+use std::ffi::c_void;
+use std::sync::{Arc, OnceLock};
+
+fn fmu() -> &'static Unpacked {
+    static F: OnceLock<Unpacked> = OnceLock::new();
+    F.get_or_init(|| {
+        export_unpacked(
+            &small_model(),
+            PortMode::Voltage,
+            &scratch(&format!("abi_voltage_{}", std::process::id())),
+        )
+    })
+}
+
+fn api() -> Api {
+    Api::load(&fmu().lib)
+}
+
+struct Inst {
+    api: Api,
+    c: Comp,
+    log: Box<Log>,
+    _cb: Box<piezoflag::fmi2::types::CallbackFunctions>,
+}
+
+impl Inst {
+    fn new(logging: bool) -> Inst {
+        let f = fmu();
+        let api = api();
+        let log = Box::<Log>::default();
+        let cb = Box::new(callbacks(&log));
+        let c = api.instantiate_with("inst", &f.guid, &f.resource_uri(), &cb, logging);
+        assert!(!c.is_null(), "instantiate failed: {}", log.text());
+        Inst {
+            api,
+            c,
+            log,
+            _cb: cb,
+        }
+    }
+}
+
+impl Drop for Inst {
+    fn drop(&mut self) {
+        unsafe { (self.api.free)(self.c) };
+        assert!(
+            !*self.log.bad_format.lock().unwrap(),
+            "logger called without \"%s\" or with NULL category"
+        );
+    }
+}
+
+fn outputs(f: &Unpacked) -> Vec<u32> {
+    [
+        "tip.deflection",
+        "tip.velocity",
+        "tip.acceleration",
+        "port[1].v",
+        "port[1].P_load",
+        "P_total",
+        "q[1]",
+        "q[2]",
+    ]
+    .iter()
+    .map(|n| f.vr(n))
+    .collect()
+}
+
+#[test]
+fn exports_all_34_functions_and_nothing_else_of_note() {
+    let a = api();
+    for name in ALL_FUNCTIONS {
+        let s: Result<libloading::Symbol<*const c_void>, _> =
+            unsafe { a.lib.get(format!("{name}\0").as_bytes()) };
+        assert!(s.is_ok(), "{name} missing");
+    }
+    let out = std::process::Command::new("nm")
+        .args(["-D", "--defined-only"])
+        .arg(&fmu().lib)
+        .output();
+    if let Ok(out) = out {
+        let text = String::from_utf8_lossy(&out.stdout);
+        let names: Vec<&str> = text
+            .lines()
+            .filter_map(|l| l.split_whitespace().nth(2))
+            .collect();
+        assert_eq!(names.iter().filter(|n| n.starts_with("fmi2")).count(), 34);
+        let other: Vec<_> = names.iter().filter(|n| !n.starts_with("fmi2")).collect();
+        assert!(other.is_empty(), "other exported symbols: {other:?}");
+    }
+}
+
+#[test]
+fn happy_path_matches_the_engine_bit_for_bit() {
+    let f = fmu();
+    let i = Inst::new(true);
+    i.api.init(i.c);
+    // Calculated parameters equal the model's.
+    let model = piezoflag::system::CoupledModel::new(&small_model()).unwrap();
+    let c1 = i.api.get(
+        i.c,
+        &[f.vr("port[1].C"), f.vr("port[1].Theta"), f.vr("f[1]")],
+    );
+    assert_eq!(c1[0], model.ports()[0].capacitance);
+    assert_eq!(c1[1], model.ports()[0].coupling);
+    assert_eq!(c1[2], model.modes().natural_frequencies()[0]);
+    let vrs = [f.vr("tip.deflection"), f.vr("port[1].v")];
+    let (t, out) = i.api.run(i.c, 0.0, &[1e-3; 200], &vrs);
+    assert!((t - 0.2).abs() < 1e-12);
+    // Same numbers as the engine driven directly.
+    let mut sim = piezoflag::system::Simulator::new(Arc::new(model), PortMode::Voltage).unwrap();
+    let mut t = 0.0;
+    for (k, row) in out.iter().enumerate() {
+        t += 1e-3;
+        sim.advance_to(t).unwrap();
+        assert_eq!(row[0].to_bits(), sim.tip().deflection.to_bits(), "step {k}");
+        assert_eq!(row[1].to_bits(), sim.port(0).voltage.to_bits(), "step {k}");
+    }
+    assert!(
+        out.last().unwrap()[1].abs() > 0.0,
+        "the port produces a voltage"
+    );
+    assert!(
+        i.log.contains("fmi2DoStep(t="),
+        "debug log of calls: {}",
+        i.log.text()
+    );
+    unsafe { assert_eq!((i.api.terminate)(i.c), OK) };
+}
+
+#[test]
+fn no_debug_messages_when_logging_is_off() {
+    let i = Inst::new(false);
+    i.api.init(i.c);
+    i.api.run(i.c, 0.0, &[1e-3; 3], &[]);
+    assert!(i.log.lines.lock().unwrap().is_empty(), "{}", i.log.text());
+}
+
+#[test]
+fn wrong_guid_gives_null_and_a_log_line() {
+    let f = fmu();
+    let a = api();
+    let log = Log::default();
+    let cb = callbacks(&log);
+    let c = a.instantiate_with(
+        "x",
+        "{00000000-0000-0000-0000-000000000000}",
+        &f.resource_uri(),
+        &cb,
+        false,
+    );
+    assert!(c.is_null());
+    assert!(
+        log.contains("fmuGUID \"{00000000-0000-0000-0000-000000000000}\" does not match"),
+        "{}",
+        log.text()
+    );
+    // Missing resources: NULL and a line naming the file.
+    log.clear();
+    let c = a.instantiate_with("x", &f.guid, "file:///nonexistent/dir", &cb, false);
+    assert!(c.is_null());
+    assert!(
+        log.contains("/nonexistent/dir/model.toml"),
+        "{}",
+        log.text()
+    );
+    // Model exchange is refused.
+    log.clear();
+    let n = std::ffi::CString::new("x").unwrap();
+    let g = std::ffi::CString::new(f.guid.clone()).unwrap();
+    let u = std::ffi::CString::new(f.resource_uri()).unwrap();
+    let c = unsafe { (a.instantiate)(n.as_ptr(), 0, g.as_ptr(), u.as_ptr(), &cb, 0, 0) };
+    assert!(c.is_null());
+    assert!(log.contains("fmuType = 0"), "{}", log.text());
+    // NULL callbacks: NULL, no crash.
+    let c = unsafe {
+        (a.instantiate)(
+            n.as_ptr(),
+            1,
+            g.as_ptr(),
+            u.as_ptr(),
+            std::ptr::null(),
+            0,
+            0,
+        )
+    };
+    assert!(c.is_null());
+}
+
+#[test]
+fn null_and_zero_length_arrays() {
+    let f = fmu();
+    let i = Inst::new(false);
+    i.api.init(i.c);
+    unsafe {
+        assert_eq!(
+            (i.api.get_real)(i.c, std::ptr::null(), 0, std::ptr::null_mut()),
+            OK
+        );
+        assert_eq!(
+            (i.api.set_real)(i.c, std::ptr::null(), 0, std::ptr::null()),
+            OK
+        );
+        let vr = f.vr("tip.deflection");
+        assert_eq!((i.api.get_real)(i.c, &vr, 1, std::ptr::null_mut()), ERROR);
+        assert!(
+            i.log
+                .contains("fmi2GetReal: argument value is NULL (n = 1)"),
+            "{}",
+            i.log.text()
+        );
+        assert_eq!(
+            (i.api.get_real)(std::ptr::null_mut(), &vr, 1, std::ptr::null_mut()),
+            ERROR
+        );
+        assert_eq!((i.api.do_step)(std::ptr::null_mut(), 0.0, 1e-3, 0), ERROR);
+        (i.api.free)(std::ptr::null_mut());
+        let mut s: *mut c_void = std::ptr::null_mut();
+        assert_eq!((i.api.free_state)(i.c, &mut s), OK);
+    }
+}
+
+#[test]
+fn wrong_call_order_names_function_and_state() {
+    let i = Inst::new(false);
+    unsafe {
+        assert_eq!((i.api.do_step)(i.c, 0.0, 1e-3, 0), ERROR);
+        assert!(
+            i.log
+                .contains("fmi2DoStep: illegal call sequence (state instantiated)"),
+            "{}",
+            i.log.text()
+        );
+        let vr = fmu().vr("tip.deflection");
+        let mut v = 0.0;
+        assert_eq!((i.api.get_real)(i.c, &vr, 1, &mut v), ERROR);
+        assert!(
+            i.log
+                .contains("fmi2GetReal: illegal call sequence (state instantiated)")
+        );
+        assert_eq!((i.api.exit)(i.c), ERROR);
+        assert!(
+            i.log
+                .contains("fmi2ExitInitializationMode: illegal call sequence (state instantiated)")
+        );
+        // The state was not changed: the normal sequence still works.
+        i.api.init(i.c);
+        assert_eq!((i.api.enter)(i.c), ERROR);
+        assert!(
+            i.log.contains(
+                "fmi2EnterInitializationMode: illegal call sequence (state stepComplete)"
+            )
+        );
+        assert_eq!((i.api.do_step)(i.c, 0.0, 1e-3, 0), OK);
+    }
+}
+
+#[test]
+fn bad_flow_speed_is_rejected_with_the_value() {
+    let f = fmu();
+    let u = f.vr("U");
+    for (v, text) in [
+        (f64::NAN, "U = NaN"),
+        (f64::INFINITY, "U = inf"),
+        (-1.0, "U = -1"),
+    ] {
+        let i = Inst::new(false);
+        i.api.init(i.c);
+        assert_eq!(i.api.set(i.c, u, v), ERROR, "{v}");
+        assert!(
+            i.log.contains(&format!("fmi2SetReal: {text}")),
+            "{v}: {}",
+            i.log.text()
+        );
+        // The instance can still be queried and reset.
+        let mut x = 0.0;
+        unsafe {
+            assert_eq!((i.api.get_real)(i.c, &u, 1, &mut x), OK);
+            assert_eq!(x, 0.0);
+            assert_eq!((i.api.reset)(i.c), OK);
+        }
+        i.api.init(i.c);
+    }
+}
+
+#[test]
+fn bad_step_size_and_time() {
+    let i = Inst::new(false);
+    i.api.init(i.c);
+    unsafe {
+        assert_eq!((i.api.do_step)(i.c, 0.0, 0.0, 0), ERROR);
+        assert!(
+            i.log
+                .contains("fmi2DoStep: communicationStepSize = 0: expected a finite number > 0")
+        );
+        (i.api.reset)(i.c);
+        i.api.init(i.c);
+        assert_eq!((i.api.do_step)(i.c, 0.5, 1e-3, 0), ERROR);
+        assert!(
+            i.log
+                .contains("currentCommunicationPoint = 5e-1 s but the FMU is at t = 0e0 s"),
+            "{}",
+            i.log.text()
+        );
+    }
+}
+
+#[test]
+fn unknown_value_reference() {
+    let i = Inst::new(false);
+    i.api.init(i.c);
+    let vr = 99_999u32;
+    let mut v = 0.0;
+    unsafe {
+        assert_eq!((i.api.get_real)(i.c, &vr, 1, &mut v), ERROR);
+    }
+    assert!(
+        i.log
+            .contains("fmi2GetReal: unknown value reference 99999 for type Real"),
+        "{}",
+        i.log.text()
+    );
+}
+
+#[test]
+fn fixed_parameter_after_initialization_is_refused() {
+    let f = fmu();
+    let i = Inst::new(false);
+    i.api.init(i.c);
+    assert_eq!(i.api.set(i.c, f.vr("modal_damping"), 0.02), ERROR);
+    assert!(
+        i.log.contains("fmi2SetReal: variable modal_damping")
+            && i.log.contains("cannot be set in state stepComplete"),
+        "{}",
+        i.log.text()
+    );
+    // A tunable one is fine (after reset).
+    unsafe { (i.api.reset)(i.c) };
+    i.api.init(i.c);
+    assert_eq!(i.api.set(i.c, f.vr("port[1].R"), 1e5), OK);
+    assert_eq!(i.api.set(i.c, f.vr("port[1].R"), -5.0), ERROR);
+    assert!(i.log.contains("port[1].R = -5"));
+}
+
+#[test]
+fn fixed_parameter_before_initialization_rebuilds_the_model() {
+    let f = fmu();
+    let i = Inst::new(true);
+    assert_eq!(i.api.set(i.c, f.vr("initial.tip_deflection"), 0.02), OK);
+    let vr = f.vr("modes");
+    unsafe { assert_eq!((i.api.set_integer)(i.c, &vr, 1, &3), OK) };
+    i.api.init(i.c);
+    let w = i
+        .api
+        .get(i.c, &[f.vr("tip.deflection"), f.vr("q[4]"), f.vr("f[4]")]);
+    assert_eq!(w, vec![0.02, 0.0, 0.0]);
+    assert!(i.log.contains("model rebuilt"), "{}", i.log.text());
+    unsafe { assert_eq!((i.api.set_integer)(i.c, &vr, 1, &9), ERROR) };
+}
+
+#[test]
+fn diverging_run_discards_and_stays_usable() {
+    let f = fmu();
+    let i = Inst::new(false);
+    assert_eq!(
+        i.api
+            .set(i.c, f.vr("simulation.max_tip_deflection_ratio"), 1e-3),
+        OK
+    );
+    i.api.init(i.c);
+    let st = unsafe { (i.api.do_step)(i.c, 0.0, 1e-2, 0) };
+    assert_eq!(st, DISCARD, "{}", i.log.text());
+    assert!(i.log.contains("diverged at t = "), "{}", i.log.text());
+    assert!(
+        i.log.contains("max_tip_deflection_ratio = 0.001"),
+        "{}",
+        i.log.text()
+    );
+    let w = i.api.get(i.c, &[f.vr("tip.deflection")]);
+    assert!(w[0].is_finite());
+    let mut t = -1.0;
+    unsafe {
+        assert_eq!((i.api.get_real_status)(i.c, 2, &mut t), OK);
+        assert!((0.0..1e-2).contains(&t));
+        assert_eq!((i.api.do_step)(i.c, t, 1e-3, 0), ERROR);
+        assert!(i.log.contains("illegal call sequence (state stepFailed)"));
+        assert_eq!((i.api.terminate)(i.c), OK);
+        assert_eq!((i.api.reset)(i.c), OK);
+    }
+    i.api.init(i.c);
+}
+
+fn reference_run(n: usize) -> Vec<Vec<f64>> {
+    let i = Inst::new(false);
+    i.api.init(i.c);
+    i.api.run(i.c, 0.0, &vec![1e-3; n], &outputs(fmu())).1
+}
+
+#[test]
+fn two_instances_in_two_threads_are_bit_identical_to_one() {
+    let one = reference_run(300);
+    let hs: Vec<_> = (0..2)
+        .map(|_| std::thread::spawn(|| bits(&reference_run(300))))
+        .collect();
+    for h in hs {
+        assert_eq!(h.join().unwrap(), bits(&one));
+    }
+}
+
+#[test]
+fn reset_gives_the_fresh_instance() {
+    let f = fmu();
+    let i = Inst::new(false);
+    i.api.init(i.c);
+    let a = i.api.run(i.c, 0.0, &[1e-3; 100], &outputs(f)).1;
+    unsafe { assert_eq!((i.api.reset)(i.c), OK) };
+    i.api.init(i.c);
+    let b = i.api.run(i.c, 0.0, &[1e-3; 100], &outputs(f)).1;
+    assert_eq!(bits(&a), bits(&b));
+}
+
+#[test]
+fn state_round_trips_continue_bit_identically() {
+    let f = fmu();
+    let vrs = outputs(f);
+    let i = Inst::new(false);
+    i.api.init(i.c);
+    let (t1, _) = i.api.run(i.c, 0.0, &[1e-3; 50], &vrs);
+    let mut s: *mut c_void = std::ptr::null_mut();
+    unsafe { assert_eq!((i.api.get_state)(i.c, &mut s), OK) };
+    let a = i.api.run(i.c, t1, &[1e-3; 50], &vrs).1;
+    unsafe { assert_eq!((i.api.set_state)(i.c, s), OK) };
+    let b = i.api.run(i.c, t1, &[1e-3; 50], &vrs).1;
+    assert_eq!(bits(&a), bits(&b), "get/set state");
+    // Serialize, restore into another instance.
+    let mut n = 0usize;
+    unsafe { assert_eq!((i.api.state_size)(i.c, s, &mut n), OK) };
+    let mut bytes = vec![0u8; n];
+    unsafe { assert_eq!((i.api.serialize)(i.c, s, bytes.as_mut_ptr(), n), OK) };
+    let j = Inst::new(false);
+    let mut s2: *mut c_void = std::ptr::null_mut();
+    unsafe {
+        assert_eq!(
+            (j.api.deserialize)(j.c, bytes.as_ptr(), n, &mut s2),
+            OK,
+            "{}",
+            j.log.text()
+        );
+        assert_eq!((j.api.set_state)(j.c, s2), OK);
+    }
+    let c = j.api.run(j.c, t1, &[1e-3; 50], &vrs).1;
+    assert_eq!(bits(&a), bits(&c), "serialized state");
+    // Corrupted / foreign bytes are rejected with a message.
+    let mut bad = bytes.clone();
+    bad[20] ^= 0xff;
+    let mut s3: *mut c_void = std::ptr::null_mut();
+    unsafe {
+        assert_eq!(
+            (j.api.deserialize)(j.c, bad.as_ptr(), bad.len(), &mut s3),
+            ERROR
+        );
+        assert!(s3.is_null());
+        assert!(
+            j.log.contains("fmi2DeSerializeFMUstate"),
+            "{}",
+            j.log.text()
+        );
+        (i.api.free_state)(i.c, &mut s);
+        (j.api.free_state)(j.c, &mut s2);
+        assert!(s.is_null());
+    }
+}
+
+#[test]
+fn state_of_another_model_is_rejected() {
+    let other = export_unpacked(
+        &piezoflag::spec::ModelDefinition::from_toml_with_overrides(
+            piezoflag::spec::DEFAULT_MODEL_TOML,
+            &["mesh.elements=30".to_string()],
+        )
+        .unwrap(),
+        PortMode::Voltage,
+        &scratch("abi_other"),
+    );
+    assert_ne!(
+        other.guid,
+        fmu().guid,
+        "a different model has a different GUID"
+    );
+    let a = Api::load(&other.lib);
+    let log = Log::default();
+    let cb = callbacks(&log);
+    let c = a.instantiate_with("o", &other.guid, &other.resource_uri(), &cb, false);
+    assert!(!c.is_null(), "{}", log.text());
+    a.init(c);
+    let mut s: *mut c_void = std::ptr::null_mut();
+    let mut n = 0;
+    unsafe {
+        (a.get_state)(c, &mut s);
+        (a.state_size)(c, s, &mut n);
+        let mut bytes = vec![0u8; n];
+        (a.serialize)(c, s, bytes.as_mut_ptr(), n);
+        let i = Inst::new(false);
+        let mut s2: *mut c_void = std::ptr::null_mut();
+        assert_eq!((i.api.deserialize)(i.c, bytes.as_ptr(), n, &mut s2), ERROR);
+        assert!(i.log.contains("not of GUID"), "{}", i.log.text());
+        (a.free_state)(c, &mut s);
+        (a.free)(c);
+    }
+}
+
+const CHILD_ENV: &str = "PIEZOFLAG_FMI_CHILD_STATE";
+
+#[test]
+fn serialized_state_restores_in_a_fresh_process() {
+    if let Ok(path) = std::env::var(CHILD_ENV) {
+        // Child: restore and continue, print the outputs' bits.
+        let bytes = std::fs::read(&path).unwrap();
+        let i = Inst::new(false);
+        let mut s: *mut c_void = std::ptr::null_mut();
+        unsafe {
+            assert_eq!(
+                (i.api.deserialize)(i.c, bytes.as_ptr(), bytes.len(), &mut s),
+                OK,
+                "{}",
+                i.log.text()
+            );
+            assert_eq!((i.api.set_state)(i.c, s), OK);
+        }
+        let t1 = f64::from_bits(
+            std::fs::read_to_string(format!("{path}.t"))
+                .unwrap()
+                .parse()
+                .unwrap(),
+        );
+        let out = i.api.run(i.c, t1, &[1e-3; 20], &outputs(fmu())).1;
+        std::fs::write(format!("{path}.out"), format!("{:?}", bits(&out))).unwrap();
+        return;
+    }
+    let i = Inst::new(false);
+    i.api.init(i.c);
+    let (t1, _) = i.api.run(i.c, 0.0, &[1e-3; 50], &outputs(fmu()));
+    assert!((t1 - 0.05).abs() < 1e-15);
+    let mut s: *mut c_void = std::ptr::null_mut();
+    let mut n = 0;
+    let bytes = unsafe {
+        (i.api.get_state)(i.c, &mut s);
+        (i.api.state_size)(i.c, s, &mut n);
+        let mut b = vec![0u8; n];
+        (i.api.serialize)(i.c, s, b.as_mut_ptr(), n);
+        (i.api.free_state)(i.c, &mut s);
+        b
+    };
+    let expected = i.api.run(i.c, t1, &[1e-3; 20], &outputs(fmu())).1;
+    let dir = scratch("abi_child");
+    let path = dir.join("state.bin");
+    std::fs::write(&path, &bytes).unwrap();
+    std::fs::write(format!("{}.t", path.display()), t1.to_bits().to_string()).unwrap();
+    let st = std::process::Command::new(std::env::current_exe().unwrap())
+        .args([
+            "--exact",
+            "serialized_state_restores_in_a_fresh_process",
+            "--nocapture",
+        ])
+        .env(CHILD_ENV, &path)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let got = std::fs::read_to_string(format!("{}.out", path.display())).unwrap();
+    assert_eq!(got, format!("{:?}", bits(&expected)));
+}
+
+#[test]
+fn resource_path_with_spaces_and_percent_encoding() {
+    let f = fmu();
+    let base = scratch("abi_res");
+    let odd = base.join("dir with spaces/ünï%cøde");
+    std::fs::create_dir_all(&odd).unwrap();
+    for file in ["model.toml", "export.toml"] {
+        std::fs::copy(f.dir.join("resources").join(file), odd.join(file)).unwrap();
+    }
+    let a = api();
+    let log = Log::default();
+    let cb = callbacks(&log);
+    let enc = piezoflag::fmi2::uri::path_to_uri(&odd);
+    assert!(
+        enc.contains("%20") && enc.contains("%C3%BC") && enc.contains("%25"),
+        "{enc}"
+    );
+    let short = enc.replacen("file://", "file:", 1);
+    for uri in [enc.clone(), format!("{enc}/"), short] {
+        let c = a.instantiate_with("r", &f.guid, &uri, &cb, false);
+        assert!(!c.is_null(), "{uri}: {}", log.text());
+        a.init(c);
+        unsafe { (a.free)(c) };
+    }
+    let c = a.instantiate_with("r", &f.guid, "file:///x/%zz", &cb, false);
+    assert!(c.is_null());
+    assert!(log.contains("bad percent-encoding"), "{}", log.text());
+}
+
+#[test]
+fn unsupported_capabilities_return_error_with_a_reason() {
+    let i = Inst::new(false);
+    i.api.init(i.c);
+    type Dd = unsafe extern "C" fn(
+        Comp,
+        *const u32,
+        usize,
+        *const u32,
+        usize,
+        *const f64,
+        *mut f64,
+    ) -> i32;
+    let dd: libloading::Symbol<Dd> =
+        unsafe { i.api.lib.get(b"fmi2GetDirectionalDerivative\0") }.unwrap();
+    assert_eq!(
+        unsafe {
+            dd(
+                i.c,
+                std::ptr::null(),
+                0,
+                std::ptr::null(),
+                0,
+                std::ptr::null(),
+                std::ptr::null_mut(),
+            )
+        },
+        ERROR
+    );
+    assert!(
+        i.log
+            .contains("fmi2GetDirectionalDerivative: not supported"),
+        "{}",
+        i.log.text()
+    );
+    type Cs = unsafe extern "C" fn(Comp) -> i32;
+    let cs: libloading::Symbol<Cs> = unsafe { i.api.lib.get(b"fmi2CancelStep\0") }.unwrap();
+    assert_eq!(unsafe { cs(i.c) }, ERROR);
+    assert!(i.log.contains("fmi2CancelStep: illegal call sequence"));
+}
+
+#[test]
+fn variable_step_sizes_converge_to_the_same_trajectory() {
+    let f = fmu();
+    let vrs = [f.vr("tip.deflection"), f.vr("port[1].v")];
+    let end = 0.5;
+    let run = |hs: Vec<f64>| {
+        let i = Inst::new(false);
+        i.api.init(i.c);
+        let (t, out) = i.api.run(i.c, 0.0, &hs, &vrs);
+        assert_eq!(t, end, "lands on the end time");
+        out.last().unwrap().clone()
+    };
+    let cut = |h: f64| {
+        let mut v = vec![h; (end / h).floor() as usize];
+        let rest = end - v.iter().sum::<f64>();
+        if rest > 1e-12 {
+            v.push(rest);
+        }
+        // Make the sum exact.
+        let s: f64 = v[..v.len() - 1].iter().sum();
+        *v.last_mut().unwrap() = end - s;
+        v
+    };
+    let a = run(cut(1e-3));
+    let b = run(cut(7.3e-4));
+    let mut seed = 12345u64;
+    let mut rnd = Vec::new();
+    let mut t = 0.0;
+    while t < end - 1e-9 {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let h = (1e-4 + 2e-3 * ((seed >> 11) as f64 / (1u64 << 53) as f64)).min(end - t);
+        rnd.push(h);
+        t += h;
+    }
+    let s: f64 = rnd[..rnd.len() - 1].iter().sum();
+    *rnd.last_mut().unwrap() = end - s;
+    let c = run(rnd);
+    for (x, y) in [(&a, &b), (&a, &c)] {
+        for k in 0..2 {
+            let rel = (x[k] - y[k]).abs() / x[k].abs().max(1e-30);
+            assert!(rel < 1e-6, "{k}: {} vs {} (rel {rel:e})", x[k], y[k]);
+        }
+    }
+}
+
+#[test]
+fn dlclose_while_host_threads_live_on() {
+    // A private copy, so that dlclose really drops the last reference.
+    let dir = scratch("abi_dlclose");
+    let lib = dir.join("copy.so");
+    std::fs::copy(&fmu().lib, &lib).unwrap();
+    let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+    let guid = fmu().guid.clone();
+    let uri = fmu().resource_uri();
+    let a = Arc::new(Api::load(&lib));
+    let a2 = a.clone();
+    let worker = std::thread::spawn(move || {
+        {
+            let log = Log::default();
+            let cb = callbacks(&log);
+            let c = a2.instantiate_with("t", &guid, &uri, &cb, true);
+            assert!(!c.is_null());
+            a2.init(c);
+            a2.run(c, 0.0, &[1e-3; 5], &[]);
+            unsafe { (a2.free)(c) };
+        }
+        drop(a2);
+        done_tx.send(()).unwrap();
+        // Live on past the dlclose, then exit (running thread-local destructors).
+        go_rx.recv().unwrap();
+    });
+    done_rx.recv().unwrap();
+    drop(Arc::try_unwrap(a).ok().expect("last reference")); // dlclose
+    go_tx.send(()).unwrap();
+    worker.join().unwrap();
+}
