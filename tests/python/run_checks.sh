@@ -1,0 +1,12 @@
+#!/usr/bin/env bash
+# Export the FMUs and run the Python host checks (fmpy, fmutool, libcosimpy) on them.
+# Usage (from anywhere): bash tests/python/run_checks.sh
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+repo="$(cd "$here/../.." && pwd)"
+py="$(bash "$here/setup_venv.sh" | tail -n 1)"
+out="$repo/target/fmi-python"
+rm -rf "$out"
+mkdir -p "$out"
+(cd "$repo" && PIEZOFLAG_FMU_OUT="$out" cargo test --release --quiet --test fmi_export package_contents_and_guid)
+"$py" "$here/check_fmu.py" "$out"
