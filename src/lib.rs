@@ -6,7 +6,11 @@
 //! - [`structure`]: laminated-beam FEM, natural modes, nonlinear modal coefficients;
 //! - [`electric`]: piezo sheets, ports and built-in loads;
 //! - [`system`]: the coupled modal + electric equations and the RK4 integrator;
+//! - [`analysis`]: time-domain runs, steady-state summaries, spectra;
+//! - [`cli`]: the `piezoflag` command line.
 
+pub mod analysis;
+pub mod cli;
 pub mod electric;
 pub mod spec;
 pub mod structure;

@@ -596,6 +596,22 @@ impl Simulator {
         }
     }
 
+    /// Modal accelerations q̈ at the current state into `out` (length n), without allocating.
+    pub fn modal_accelerations(&mut self, out: &mut [f64]) {
+        let n = self.n;
+        let dynamics = Dynamics {
+            model: &self.model,
+            mode: self.mode,
+            n: self.n,
+            ne: self.ne,
+            offsets: &self.offsets,
+            inputs: &self.state.inputs,
+        };
+        let [k1, ..] = &mut self.stages;
+        dynamics.derivative(self.state.time, &self.state.y, k1, &mut self.work);
+        out.copy_from_slice(&k1[n..2 * n]);
+    }
+
     /// Outputs of port k.
     pub fn port(&self, k: usize) -> PortOutputs {
         let mut w = self.work.clone();

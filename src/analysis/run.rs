@@ -1,0 +1,356 @@
+//! A time-domain run of the coupled model and its steady-state summary.
+//!
+//! The run marches the [`Simulator`] from its initial state, samples the response every
+//! `sample_interval` seconds, and analyses the last `window` seconds (default: the last 40 % of
+//! the run) as the steady state: amplitudes are half the peak-to-peak range, the dominant
+//! frequency and the 3f/1f ratios come from [`super::signal::Spectrum`], and the modal share of
+//! mode i is rms(q_i) / Σ_j rms(q_j) for the tip-normalised modes (the part of the tip motion each
+//! mode carries), likewise for accelerations with q̈_i.
+
+use super::signal::{Spectrum, amplitude, harmonic_ratio, mean, rms};
+use crate::system::{EnergyLedger, SimError, Simulator};
+use serde::Serialize;
+
+/// Standard gravity, m/s², for accelerations in g.
+pub const STANDARD_GRAVITY: f64 = 9.80665;
+
+/// Run controls.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOptions {
+    /// Simulated duration, s.
+    pub duration: f64,
+    /// Sampling interval of the recorded histories, s (default: 1 ms, or finer so that the
+    /// shaker frequency has ≥ 40 samples per period).
+    pub sample_interval: Option<f64>,
+    /// Length of the analysed steady-state window at the end of the run, s (default 40 % of
+    /// the duration).
+    pub window: Option<f64>,
+}
+
+/// Recorded histories (one entry per sample).
+#[derive(Debug, Clone, Default)]
+pub struct History {
+    /// Sampling interval, s.
+    pub dt: f64,
+    /// Time, s.
+    pub time: Vec<f64>,
+    /// Tip deflection, m.
+    pub tip_deflection: Vec<f64>,
+    /// Tip velocity, m/s.
+    pub tip_velocity: Vec<f64>,
+    /// Tip acceleration, m/s².
+    pub tip_acceleration: Vec<f64>,
+    /// Modal coordinates, per mode.
+    pub modal: Vec<Vec<f64>>,
+    /// Modal accelerations, per mode.
+    pub modal_acceleration: Vec<Vec<f64>>,
+    /// Port voltages, per port.
+    pub port_voltage: Vec<Vec<f64>>,
+    /// Port power (built-in load + host), per port, W.
+    pub port_power: Vec<Vec<f64>>,
+}
+
+/// Summary of one port.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct PortReport {
+    /// Port name.
+    pub name: String,
+    /// Half peak-to-peak voltage, V.
+    pub voltage_amplitude_v: f64,
+    /// RMS voltage, V.
+    pub voltage_rms_v: f64,
+    /// Mean electrical power into the built-in load and the host, W.
+    pub mean_power_w: f64,
+}
+
+/// Divergence details.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Divergence {
+    /// Time of divergence, s.
+    pub time_s: f64,
+    /// |w_tip|/L at divergence.
+    pub tip_ratio: f64,
+    /// What was detected.
+    pub reason: String,
+}
+
+/// Summary of a run (the `simulate --json` object).
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RunReport {
+    /// Model name.
+    pub model: String,
+    /// Flow speed, m/s.
+    pub flow_speed_m_s: f64,
+    /// Simulated time reached, s.
+    pub duration_s: f64,
+    /// The response stayed within the model's range for the whole run.
+    pub bounded: bool,
+    /// Present when the response diverged.
+    pub divergence: Option<Divergence>,
+    /// The amplitude changed by less than 2 % between the last two windows.
+    pub steady_state: bool,
+    /// Tip amplitude w/L in the window.
+    pub tip_amplitude_over_length: f64,
+    /// Tip acceleration amplitude, g.
+    pub tip_acceleration_amplitude_g: f64,
+    /// Dominant frequency of the tip deflection, Hz.
+    pub dominant_frequency_hz: f64,
+    /// 3f/1f amplitude ratio of the tip deflection.
+    pub displacement_harmonic_ratio: f64,
+    /// 3f/1f amplitude ratio of the tip acceleration.
+    pub acceleration_harmonic_ratio: f64,
+    /// Modal shares of the displacement (sum 1).
+    pub displacement_mode_shares: Vec<f64>,
+    /// Modal shares of the acceleration (sum 1).
+    pub acceleration_mode_shares: Vec<f64>,
+    /// Per port.
+    pub ports: Vec<PortReport>,
+    /// Energy-balance residual relative to the largest energy of the run.
+    pub energy_balance_residual: f64,
+    /// Energy ledger at the end, J.
+    pub energy: LedgerReport,
+}
+
+/// Serializable energy ledger, J.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct LedgerReport {
+    /// Kinetic energy now.
+    pub kinetic_j: f64,
+    /// Strain energy now.
+    pub strain_j: f64,
+    /// Stored electric energy now.
+    pub electric_j: f64,
+    /// Dissipated by modal damping.
+    pub damping_dissipated_j: f64,
+    /// Dissipated in built-in loads.
+    pub load_dissipated_j: f64,
+    /// Delivered to the host's networks.
+    pub host_delivered_j: f64,
+    /// Work of the point force.
+    pub force_work_j: f64,
+    /// Work of the air.
+    pub aero_work_j: f64,
+    /// Stored energy at the start.
+    pub initial_j: f64,
+    /// Balance residual.
+    pub residual_j: f64,
+}
+
+impl From<EnergyLedger> for LedgerReport {
+    fn from(e: EnergyLedger) -> Self {
+        LedgerReport {
+            kinetic_j: e.kinetic,
+            strain_j: e.strain,
+            electric_j: e.electric,
+            damping_dissipated_j: e.damping_dissipated,
+            load_dissipated_j: e.load_dissipated,
+            host_delivered_j: e.host_delivered,
+            force_work_j: e.force_work,
+            aero_work_j: e.aero_work,
+            initial_j: e.initial,
+            residual_j: e.residual(),
+        }
+    }
+}
+
+/// Errors of a run.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RunError {
+    /// Invalid run option.
+    #[error("{name} = {value}: expected {expected}")]
+    Invalid {
+        name: String,
+        value: f64,
+        expected: String,
+    },
+    /// The simulator rejected an input.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
+/// March `sim` for `opts.duration` seconds, recording histories; `progress(fraction)` is called
+/// now and then. Divergence ends the run early and is reported, not returned as an error.
+pub fn run(
+    sim: &mut Simulator,
+    opts: &RunOptions,
+    mut progress: impl FnMut(f64),
+) -> Result<(History, Option<Divergence>), RunError> {
+    if !(opts.duration.is_finite() && opts.duration > 0.0) {
+        return Err(RunError::Invalid {
+            name: "duration".into(),
+            value: opts.duration,
+            expected: "a finite duration > 0 s".into(),
+        });
+    }
+    let def = sim.model().definition().clone();
+    let dt = match opts.sample_interval {
+        Some(d) if d.is_finite() && d > 0.0 => d,
+        Some(d) => {
+            return Err(RunError::Invalid {
+                name: "sample interval".into(),
+                value: d,
+                expected: "a finite interval > 0 s".into(),
+            });
+        }
+        None => {
+            let f = def.shaker.frequency.max(1.0);
+            (1e-3_f64).min(1.0 / (40.0 * f))
+        }
+    };
+    let n = sim.model().mode_count();
+    let np = sim.model().ports().len();
+    let samples = (opts.duration / dt).round().max(1.0) as usize;
+    let mut h = History {
+        dt,
+        modal: vec![Vec::with_capacity(samples + 1); n],
+        modal_acceleration: vec![Vec::with_capacity(samples + 1); n],
+        port_voltage: vec![Vec::with_capacity(samples + 1); np],
+        port_power: vec![Vec::with_capacity(samples + 1); np],
+        ..Default::default()
+    };
+    let t0 = sim.time();
+    let mut qdd = vec![0.0; n];
+    let mut record = |sim: &mut Simulator, h: &mut History| {
+        sim.modal_accelerations(&mut qdd);
+        let q = sim.modal_coordinates();
+        let qd = sim.modal_velocities();
+        h.time.push(sim.time());
+        h.tip_deflection.push(q.iter().sum());
+        h.tip_velocity.push(qd.iter().sum());
+        h.tip_acceleration.push(qdd.iter().sum());
+        for i in 0..n {
+            h.modal[i].push(q[i]);
+            h.modal_acceleration[i].push(qdd[i]);
+        }
+        for k in 0..np {
+            let p = sim.port(k);
+            h.port_voltage[k].push(p.voltage);
+            h.port_power[k].push(p.load_power + p.host_power);
+        }
+    };
+    record(sim, &mut h);
+    let mut divergence = None;
+    let report_every = (samples / 100).max(1);
+    for s in 1..=samples {
+        let t = t0 + s as f64 * dt;
+        match sim.advance_to(t) {
+            Ok(()) => record(sim, &mut h),
+            Err(SimError::Diverged {
+                time,
+                tip_ratio,
+                reason,
+            }) => {
+                divergence = Some(Divergence {
+                    time_s: time,
+                    tip_ratio,
+                    reason,
+                });
+                break;
+            }
+            Err(e) => return Err(e.into()),
+        }
+        if s % report_every == 0 {
+            progress(s as f64 / samples as f64);
+        }
+    }
+    Ok((h, divergence))
+}
+
+/// Summarise a run's histories over its last `window` seconds.
+pub fn summarise(
+    sim: &Simulator,
+    h: &History,
+    divergence: Option<Divergence>,
+    window: Option<f64>,
+) -> RunReport {
+    let model = sim.model();
+    let def = model.definition();
+    let len = h.time.len();
+    let duration = h.time.last().copied().unwrap_or(0.0) - h.time.first().copied().unwrap_or(0.0);
+    let win = window.unwrap_or(0.4 * duration).min(duration);
+    let nwin = ((win / h.dt).round() as usize).clamp(2.min(len), len);
+    let a = len - nwin;
+    let tail = |x: &Vec<f64>| x[a..].to_vec();
+    let tip = tail(&h.tip_deflection);
+    let acc = tail(&h.tip_acceleration);
+    let l = def.substrate.length;
+    let spec = Spectrum::new(&tip, h.dt);
+    let fmin = 2.0 * spec.resolution;
+    let f = spec.dominant_frequency(fmin).unwrap_or(0.0);
+    let amp = amplitude(&tip);
+    // steady: compare with the preceding window of the same length
+    let steady = if a >= nwin {
+        let prev = amplitude(&h.tip_deflection[a - nwin..a]);
+        amp > 0.0 && (amp - prev).abs() / amp < 0.02
+    } else {
+        false
+    };
+    let shares = |xs: &Vec<Vec<f64>>| {
+        let r: Vec<f64> = xs.iter().map(|x| rms(&x[a..])).collect();
+        let s: f64 = r.iter().sum();
+        r.iter().map(|v| if s > 0.0 { v / s } else { 0.0 }).collect::<Vec<f64>>()
+    };
+    let ports = model
+        .ports()
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let v = tail(&h.port_voltage[k]);
+            PortReport {
+                name: p.name.clone(),
+                voltage_amplitude_v: amplitude(&v),
+                voltage_rms_v: rms(&v),
+                mean_power_w: mean(&h.port_power[k][a..]),
+            }
+        })
+        .collect();
+    let ledger = sim.energy();
+    RunReport {
+        model: def.name.clone(),
+        flow_speed_m_s: sim.flow_speed(),
+        duration_s: duration,
+        bounded: divergence.is_none(),
+        divergence,
+        steady_state: steady,
+        tip_amplitude_over_length: amp / l,
+        tip_acceleration_amplitude_g: amplitude(&acc) / STANDARD_GRAVITY,
+        dominant_frequency_hz: f,
+        displacement_harmonic_ratio: if f > 0.0 { harmonic_ratio(&tip, h.dt, f) } else { 0.0 },
+        acceleration_harmonic_ratio: if f > 0.0 { harmonic_ratio(&acc, h.dt, f) } else { 0.0 },
+        displacement_mode_shares: shares(&h.modal),
+        acceleration_mode_shares: shares(&h.modal_acceleration),
+        ports,
+        energy_balance_residual: ledger.relative_residual(),
+        energy: ledger.into(),
+    }
+}
+
+/// Write histories as CSV: time, tip deflection/velocity/acceleration, q_i, port voltages.
+pub fn write_csv(
+    h: &History,
+    port_names: &[String],
+    out: &mut impl std::io::Write,
+) -> std::io::Result<()> {
+    let mut head = vec![
+        "time_s".to_string(),
+        "tip_deflection_m".into(),
+        "tip_velocity_m_s".into(),
+        "tip_acceleration_m_s2".into(),
+    ];
+    head.extend((1..=h.modal.len()).map(|i| format!("q{i}_m")));
+    head.extend(port_names.iter().map(|n| format!("{n}_voltage_v")));
+    writeln!(out, "{}", head.join(","))?;
+    for s in 0..h.time.len() {
+        let mut row = vec![
+            h.time[s],
+            h.tip_deflection[s],
+            h.tip_velocity[s],
+            h.tip_acceleration[s],
+        ];
+        row.extend(h.modal.iter().map(|q| q[s]));
+        row.extend(h.port_voltage.iter().map(|v| v[s]));
+        let txt: Vec<String> = row.iter().map(|v| format!("{v:.9e}")).collect();
+        writeln!(out, "{}", txt.join(","))?;
+    }
+    Ok(())
+}
