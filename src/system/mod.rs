@@ -576,6 +576,25 @@ impl Simulator {
         Ok(())
     }
 
+    /// Set the modal displacements q (m) and velocities q̇ (m/s), e.g. for an initial condition;
+    /// the energy ledger restarts from this state.
+    pub fn set_modal_state(&mut self, q: &[f64], qdot: &[f64]) -> Result<(), SimError> {
+        let n = self.n;
+        if q.len() != n || qdot.len() != n || !q.iter().chain(qdot).all(|v| v.is_finite()) {
+            return Err(SimError::InvalidInput {
+                name: "modal state".into(),
+                value: q.len() as f64,
+                expected: format!("{n} finite displacements and {n} finite velocities"),
+            });
+        }
+        self.state.y[..n].copy_from_slice(q);
+        self.state.y[n..2 * n].copy_from_slice(qdot);
+        let lo = 2 * n + self.ne;
+        self.state.y[lo..].iter_mut().for_each(|v| *v = 0.0);
+        self.state.initial_energy = self.energy_now().0;
+        Ok(())
+    }
+
     /// Hold these aerodynamic generalised forces (N) until changed (used by the aero coupling).
     pub fn set_aero_forces(&mut self, q: &[f64]) {
         self.state.inputs.aero_force.copy_from_slice(q);

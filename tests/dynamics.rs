@@ -1,0 +1,197 @@
+//! Coupled dynamics: energy conservation and balance, nonlinear softening, electromechanical
+//! coupling, and the paper's forced-vibration trends.
+mod common;
+use common::*;
+use piezoflag::analysis::run::{RunOptions, run, summarise};
+use piezoflag::spec::ModelDefinition;
+use piezoflag::system::{CoupledModel, PortMode, Simulator};
+use std::sync::Arc;
+
+fn simulator(def: &ModelDefinition) -> Simulator {
+    Simulator::new(Arc::new(CoupledModel::new(def).unwrap()), PortMode::Voltage).unwrap()
+}
+
+fn fully_covered(overrides: &[&str]) -> ModelDefinition {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    ModelDefinition::from_toml_with_overrides(piezoflag::spec::DEFAULT_MODEL_TOML, &o).unwrap()
+}
+
+/// Free vibration from a large tip deflection (w/L ≈ 0.2), all nonlinear terms on.
+fn free_vibration_residual(overrides: &[&str]) -> f64 {
+    let mut o = vec!["initial.tip_deflection=0.1", "modes.damping=0", "default_load.kind=\"open\""];
+    o.extend_from_slice(overrides);
+    let mut sim = simulator(&fully_covered(&o));
+    // excite several modes
+    let q = [0.08, 0.015, -0.004, 0.001, 0.0005];
+    sim.set_modal_state(&q, &[0.0; 5]).unwrap();
+    sim.advance_to(3.0).unwrap();
+    let e = sim.energy();
+    assert!(e.damping_dissipated == 0.0 && e.load_dissipated == 0.0);
+    e.relative_residual()
+}
+
+#[test]
+fn undamped_open_circuit_conserves_energy_to_integrator_accuracy() {
+    // The drift is RK4's own error: it falls at least as h³ when the step is halved and is
+    // below 1e-8 of the stored energy at h = 2.5e-5 s.
+    let r1 = free_vibration_residual(&["simulation.max_time_step=1e-4"]);
+    let r2 = free_vibration_residual(&["simulation.max_time_step=5e-5"]);
+    let r3 = free_vibration_residual(&["simulation.max_time_step=2.5e-5"]);
+    println!("consistent inertia: relative energy drift {r1:.3e}, {r2:.3e}, {r3:.3e} at h = 1e-4, 5e-5, 2.5e-5 s");
+    assert!(r2 < r1 / 8.0 && r3 < r2 / 8.0, "drift does not converge with the step");
+    assert!(r3 < 1e-8, "energy drift {r3:.3e} ≥ 1e-8");
+}
+
+#[test]
+fn printed_inertia_breaks_energy_conservation() {
+    let h = "simulation.max_time_step=2.5e-5";
+    let consistent = free_vibration_residual(&[h]);
+    let printed = free_vibration_residual(&[h, "nonlinear.inertia=\"printed\""]);
+    println!("printed inertia: relative energy drift {printed:.3e} (consistent {consistent:.3e})");
+    // the same check that passes for the derived form fails for the paper's printed form
+    assert!(printed > 1e-3, "printed inertia drift only {printed:.3e}");
+    assert!(printed > 1e4 * consistent);
+}
+
+#[test]
+fn energy_balance_closes_with_damping_loads_and_shaker() {
+    let def = fully_covered(&["shaker.amplitude=2.0", "shaker.frequency=9.0", "initial.tip_deflection=0.02"]);
+    let mut sim = simulator(&def);
+    sim.advance_to(4.0).unwrap();
+    let e = sim.energy();
+    println!("ledger: {e:?}, relative residual {:.3e}", e.relative_residual());
+    assert!(e.damping_dissipated > 0.0 && e.load_dissipated > 0.0 && e.force_work > 0.0);
+    assert!(e.relative_residual() < 1e-8, "energy balance residual {:.3e}", e.relative_residual());
+}
+
+/// Period from upward zero crossings of x (linear interpolation), averaged.
+fn period(t: &[f64], x: &[f64]) -> f64 {
+    let mut crossings = vec![];
+    for i in 1..x.len() {
+        if x[i - 1] < 0.0 && x[i] >= 0.0 {
+            let f = -x[i - 1] / (x[i] - x[i - 1]);
+            crossings.push(t[i - 1] + f * (t[i] - t[i - 1]));
+        }
+    }
+    assert!(crossings.len() >= 3, "too few zero crossings");
+    (crossings.last().unwrap() - crossings[0]) / (crossings.len() - 1) as f64
+}
+
+fn free_period(sim: &mut Simulator, mode: usize, amplitude: f64, duration: f64, dt: f64) -> f64 {
+    let n = sim.model().mode_count();
+    let mut q = vec![0.0; n];
+    q[mode] = amplitude;
+    sim.set_modal_state(&q, &vec![0.0; n]).unwrap();
+    let (h, div) = run(sim, &RunOptions { duration, sample_interval: Some(dt), window: None }, |_| {}).unwrap();
+    assert!(div.is_none());
+    period(&h.time, &h.modal[mode])
+}
+
+#[test]
+fn mode_two_softens_as_its_coefficients_predict() {
+    // bare uniform strip, two modes, no electric coupling: free vibration of mode 2
+    let def = ModelDefinition::from_toml_with_overrides(&bare_strip_toml(), &["modes.count=2".into(), "simulation.max_time_step=2e-5".into()]).unwrap();
+    let model = Arc::new(CoupledModel::new(&def).unwrap());
+    let m = model.modes();
+    let c = model.coefficients();
+    let (m2, w2) = (m.generalized_masses[1], m.omegas[1]);
+    let k2 = m2 * w2 * w2;
+    let (a1, a2) = (c.p(1, 1, 1, 1), c.m(1, 1, 1, 1));
+    for amp in [0.01, 0.02] {
+        let mut sim = Simulator::new(model.clone(), PortMode::Voltage).unwrap();
+        let t = free_period(&mut sim, 1, amp, 1.0, 2e-5);
+        let measured = 2.0 * std::f64::consts::PI / t;
+        // one-mode harmonic balance: ω² = (K + ¾ α₁ A²) / (M + ½ α₂ A²)
+        let predicted = ((k2 + 0.75 * a1 * amp * amp) / (m2 + 0.5 * a2 * amp * amp)).sqrt();
+        let shift_measured = (w2 - measured) / w2;
+        let shift_predicted = (w2 - predicted) / w2;
+        println!("A = {amp} m: ω/ω₀ − 1 measured {:.5e}, predicted {:.5e}", -shift_measured, -shift_predicted);
+        assert!(shift_predicted > 0.0, "coefficients predict softening");
+        assert!(shift_measured > 0.0, "mode 2 must soften");
+        assert!((shift_measured - shift_predicted).abs() < 0.05 * shift_predicted,
+            "softening {shift_measured:.4e} vs predicted {shift_predicted:.4e}");
+    }
+}
+
+#[test]
+fn open_circuit_frequency_exceeds_short_circuit_by_the_coupling() {
+    let base = r#"
+name = "one_patch"
+[substrate]
+length = 0.513
+width = 0.1016
+thickness = 0.000375
+density = 2840.0
+modulus = 68.9e9
+[materials.P-876A12]
+modulus = 23.3e9
+density = 4666.0
+e31 = -0.6
+permittivity = 33.63e-9
+thickness = 0.0005
+[[sheets]]
+name = "patch"
+material = "P-876A12"
+x_start = 0.02
+length = 0.061
+width = 0.035
+surface = "top"
+[modes]
+count = 1
+damping = 0.0
+[nonlinear]
+stiffness = "off"
+inertia = "off"
+electric = "off"
+"#;
+    let run_with = |load: &str| {
+        let def = ModelDefinition::from_toml_with_overrides(base, &[load.to_string()]).unwrap();
+        let model = Arc::new(CoupledModel::new(&def).unwrap());
+        let mut sim = Simulator::new(model.clone(), PortMode::Voltage).unwrap();
+        (free_period(&mut sim, 0, 0.01, 6.0, 1e-4), model)
+    };
+    // "short circuit": R C ω ≈ 1.6e-3 (R = 2 kΩ keeps the RC pole, 1/RC ≈ 7e3 1/s, inside RK4's
+    // stability region at the 1e-4 s step)
+    let (t_sc, model) = run_with("default_load={kind=\"resistor\", resistance=2e3}");
+    let (t_oc, _) = run_with("default_load={kind=\"open\"}");
+    let m = model.modes();
+    let chi = model.port_modal_coupling(0)[0];
+    let cap = model.ports()[0].capacitance;
+    let k = m.generalized_masses[0] * m.omegas[0].powi(2);
+    // open circuit adds the stiffness χ²/C: ω_oc² = ω_sc² (1 + χ²/(C K))
+    let predicted = (1.0 + chi * chi / (cap * k)).sqrt() - 1.0;
+    let measured = t_sc / t_oc - 1.0;
+    println!("ω_oc/ω_sc − 1: measured {measured:.5e}, predicted {predicted:.5e}");
+    assert!(predicted > 1e-5);
+    assert!((measured - predicted).abs() < 0.02 * predicted, "measured {measured:.4e} predicted {predicted:.4e}");
+}
+
+#[test]
+fn forced_vibration_trends_follow_the_paper() {
+    // partly covered, F₀ sin Ωt at x_f = 60 mm, Ω near the 2nd natural frequency, 430 kΩ on film #4
+    let mut last: Option<(f64, f64, f64)> = None;
+    for f0 in [0.4, 4.0, 14.4] {
+        let mut def = partly_covered();
+        def.shaker.amplitude = f0;
+        def.shaker.frequency = 8.6;
+        def.initial.tip_deflection = 0.0;
+        def.modes.damping = 0.015;
+        let mut sim = simulator(&def);
+        let (h, div) = run(&mut sim, &RunOptions { duration: 8.0, sample_interval: Some(5e-4), window: Some(3.0) }, |_| {}).unwrap();
+        let r = summarise(&sim, &h, div, Some(3.0));
+        assert!(r.bounded, "F0 = {f0}: {:?}", r.divergence);
+        let film4 = r.ports.iter().find(|p| p.name == "film4").unwrap();
+        let acc = &h.tip_acceleration[h.tip_acceleration.len() - 6000..];
+        let s = piezoflag::analysis::signal::Spectrum::new(acc, h.dt);
+        let a3 = s.amplitude_at(3.0 * 8.6);
+        println!("F0 = {f0:5.1} N: w/L = {:.4}, acc = {:.3} g, film4 V = {:.4} V, 3Ω acc = {a3:.4} m/s², ratio {:.4}, f = {:.3} Hz",
+            r.tip_amplitude_over_length, r.tip_acceleration_amplitude_g, film4.voltage_amplitude_v, r.acceleration_harmonic_ratio, r.dominant_frequency_hz);
+        assert!((r.dominant_frequency_hz - 8.6).abs() < 0.1);
+        if let Some((w, v, h3)) = last {
+            assert!(r.tip_amplitude_over_length > w, "tip amplitude grows with F0");
+            assert!(film4.voltage_amplitude_v > v, "film 4 voltage grows with F0");
+            assert!(a3 > h3, "3Ω acceleration harmonic grows with F0");
+        }
+        last = Some((r.tip_amplitude_over_length, film4.voltage_amplitude_v, a3));
+    }
+}
