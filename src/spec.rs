@@ -798,8 +798,10 @@ impl ModelDefinition {
 }
 
 fn check_load(key: &str, load: &Load) -> Result<(), SpecError> {
-    if let Load::Resistor { resistance } = load {
-        if !(resistance.is_finite() && *resistance > 0.0) {
+    if let Load::Resistor { resistance } = load
+        && !(resistance.is_finite() && *resistance > 0.0)
+    {
+        {
             return Err(invalid(
                 format!("{key}.resistance"),
                 resistance,

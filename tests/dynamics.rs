@@ -18,7 +18,11 @@ fn fully_covered(overrides: &[&str]) -> ModelDefinition {
 
 /// Free vibration from a large tip deflection (w/L ≈ 0.2), all nonlinear terms on.
 fn free_vibration_residual(overrides: &[&str]) -> f64 {
-    let mut o = vec!["initial.tip_deflection=0.1", "modes.damping=0", "default_load.kind=\"open\""];
+    let mut o = vec![
+        "initial.tip_deflection=0.1",
+        "modes.damping=0",
+        "default_load.kind=\"open\"",
+    ];
     o.extend_from_slice(overrides);
     let mut sim = simulator(&fully_covered(&o));
     // excite several modes
@@ -37,8 +41,13 @@ fn undamped_open_circuit_conserves_energy_to_integrator_accuracy() {
     let r1 = free_vibration_residual(&["simulation.max_time_step=1e-4"]);
     let r2 = free_vibration_residual(&["simulation.max_time_step=5e-5"]);
     let r3 = free_vibration_residual(&["simulation.max_time_step=2.5e-5"]);
-    println!("consistent inertia: relative energy drift {r1:.3e}, {r2:.3e}, {r3:.3e} at h = 1e-4, 5e-5, 2.5e-5 s");
-    assert!(r2 < r1 / 8.0 && r3 < r2 / 8.0, "drift does not converge with the step");
+    println!(
+        "consistent inertia: relative energy drift {r1:.3e}, {r2:.3e}, {r3:.3e} at h = 1e-4, 5e-5, 2.5e-5 s"
+    );
+    assert!(
+        r2 < r1 / 8.0 && r3 < r2 / 8.0,
+        "drift does not converge with the step"
+    );
     assert!(r3 < 1e-8, "energy drift {r3:.3e} ≥ 1e-8");
 }
 
@@ -55,13 +64,24 @@ fn printed_inertia_breaks_energy_conservation() {
 
 #[test]
 fn energy_balance_closes_with_damping_loads_and_shaker() {
-    let def = fully_covered(&["shaker.amplitude=2.0", "shaker.frequency=9.0", "initial.tip_deflection=0.02"]);
+    let def = fully_covered(&[
+        "shaker.amplitude=2.0",
+        "shaker.frequency=9.0",
+        "initial.tip_deflection=0.02",
+    ]);
     let mut sim = simulator(&def);
     sim.advance_to(4.0).unwrap();
     let e = sim.energy();
-    println!("ledger: {e:?}, relative residual {:.3e}", e.relative_residual());
+    println!(
+        "ledger: {e:?}, relative residual {:.3e}",
+        e.relative_residual()
+    );
     assert!(e.damping_dissipated > 0.0 && e.load_dissipated > 0.0 && e.force_work > 0.0);
-    assert!(e.relative_residual() < 1e-8, "energy balance residual {:.3e}", e.relative_residual());
+    assert!(
+        e.relative_residual() < 1e-8,
+        "energy balance residual {:.3e}",
+        e.relative_residual()
+    );
 }
 
 /// Period from upward zero crossings of x (linear interpolation), averaged.
@@ -82,7 +102,16 @@ fn free_period(sim: &mut Simulator, mode: usize, amplitude: f64, duration: f64, 
     let mut q = vec![0.0; n];
     q[mode] = amplitude;
     sim.set_modal_state(&q, &vec![0.0; n]).unwrap();
-    let (h, div) = run(sim, &RunOptions { duration, sample_interval: Some(dt), window: None }, |_| {}).unwrap();
+    let (h, div) = run(
+        sim,
+        &RunOptions {
+            duration,
+            sample_interval: Some(dt),
+            window: None,
+        },
+        |_| {},
+    )
+    .unwrap();
     assert!(div.is_none());
     period(&h.time, &h.modal[mode])
 }
@@ -90,7 +119,14 @@ fn free_period(sim: &mut Simulator, mode: usize, amplitude: f64, duration: f64, 
 #[test]
 fn mode_two_softens_as_its_coefficients_predict() {
     // bare uniform strip, two modes, no electric coupling: free vibration of mode 2
-    let def = ModelDefinition::from_toml_with_overrides(&bare_strip_toml(), &["modes.count=2".into(), "simulation.max_time_step=2e-5".into()]).unwrap();
+    let def = ModelDefinition::from_toml_with_overrides(
+        &bare_strip_toml(),
+        &[
+            "modes.count=2".into(),
+            "simulation.max_time_step=2e-5".into(),
+        ],
+    )
+    .unwrap();
     let model = Arc::new(CoupledModel::new(&def).unwrap());
     let m = model.modes();
     let c = model.coefficients();
@@ -105,11 +141,16 @@ fn mode_two_softens_as_its_coefficients_predict() {
         let predicted = ((k2 + 0.75 * a1 * amp * amp) / (m2 + 0.5 * a2 * amp * amp)).sqrt();
         let shift_measured = (w2 - measured) / w2;
         let shift_predicted = (w2 - predicted) / w2;
-        println!("A = {amp} m: ω/ω₀ − 1 measured {:.5e}, predicted {:.5e}", -shift_measured, -shift_predicted);
+        println!(
+            "A = {amp} m: ω/ω₀ − 1 measured {:.5e}, predicted {:.5e}",
+            -shift_measured, -shift_predicted
+        );
         assert!(shift_predicted > 0.0, "coefficients predict softening");
         assert!(shift_measured > 0.0, "mode 2 must soften");
-        assert!((shift_measured - shift_predicted).abs() < 0.05 * shift_predicted,
-            "softening {shift_measured:.4e} vs predicted {shift_predicted:.4e}");
+        assert!(
+            (shift_measured - shift_predicted).abs() < 0.05 * shift_predicted,
+            "softening {shift_measured:.4e} vs predicted {shift_predicted:.4e}"
+        );
     }
 }
 
@@ -163,7 +204,10 @@ electric = "off"
     let measured = t_sc / t_oc - 1.0;
     println!("ω_oc/ω_sc − 1: measured {measured:.5e}, predicted {predicted:.5e}");
     assert!(predicted > 1e-5);
-    assert!((measured - predicted).abs() < 0.02 * predicted, "measured {measured:.4e} predicted {predicted:.4e}");
+    assert!(
+        (measured - predicted).abs() < 0.02 * predicted,
+        "measured {measured:.4e} predicted {predicted:.4e}"
+    );
 }
 
 #[test]
@@ -177,19 +221,40 @@ fn forced_vibration_trends_follow_the_paper() {
         def.initial.tip_deflection = 0.0;
         def.modes.damping = 0.015;
         let mut sim = simulator(&def);
-        let (h, div) = run(&mut sim, &RunOptions { duration: 8.0, sample_interval: Some(5e-4), window: Some(3.0) }, |_| {}).unwrap();
+        let (h, div) = run(
+            &mut sim,
+            &RunOptions {
+                duration: 8.0,
+                sample_interval: Some(5e-4),
+                window: Some(3.0),
+            },
+            |_| {},
+        )
+        .unwrap();
         let r = summarise(&sim, &h, div, Some(3.0));
         assert!(r.bounded, "F0 = {f0}: {:?}", r.divergence);
         let film4 = r.ports.iter().find(|p| p.name == "film4").unwrap();
         let acc = &h.tip_acceleration[h.tip_acceleration.len() - 6000..];
         let s = piezoflag::analysis::signal::Spectrum::new(acc, h.dt);
         let a3 = s.amplitude_at(3.0 * 8.6);
-        println!("F0 = {f0:5.1} N: w/L = {:.4}, acc = {:.3} g, film4 V = {:.4} V, 3Ω acc = {a3:.4} m/s², ratio {:.4}, f = {:.3} Hz",
-            r.tip_amplitude_over_length, r.tip_acceleration_amplitude_g, film4.voltage_amplitude_v, r.acceleration_harmonic_ratio, r.dominant_frequency_hz);
+        println!(
+            "F0 = {f0:5.1} N: w/L = {:.4}, acc = {:.3} g, film4 V = {:.4} V, 3Ω acc = {a3:.4} m/s², ratio {:.4}, f = {:.3} Hz",
+            r.tip_amplitude_over_length,
+            r.tip_acceleration_amplitude_g,
+            film4.voltage_amplitude_v,
+            r.acceleration_harmonic_ratio,
+            r.dominant_frequency_hz
+        );
         assert!((r.dominant_frequency_hz - 8.6).abs() < 0.1);
         if let Some((w, v, h3)) = last {
-            assert!(r.tip_amplitude_over_length > w, "tip amplitude grows with F0");
-            assert!(film4.voltage_amplitude_v > v, "film 4 voltage grows with F0");
+            assert!(
+                r.tip_amplitude_over_length > w,
+                "tip amplitude grows with F0"
+            );
+            assert!(
+                film4.voltage_amplitude_v > v,
+                "film 4 voltage grows with F0"
+            );
             assert!(a3 > h3, "3Ω acceleration harmonic grows with F0");
         }
         last = Some((r.tip_amplitude_over_length, film4.voltage_amplitude_v, a3));

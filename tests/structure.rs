@@ -13,7 +13,8 @@ fn uniform_cantilever_matches_beta_l() {
     let ei = s.modulus * s.thickness.powi(3) * s.width / 12.0;
     let m = s.density * s.width * s.thickness;
     for (i, f) in modes.natural_frequencies().iter().enumerate() {
-        let exact = BETA_L[i].powi(2) / (2.0 * std::f64::consts::PI * s.length.powi(2)) * (ei / m).sqrt();
+        let exact =
+            BETA_L[i].powi(2) / (2.0 * std::f64::consts::PI * s.length.powi(2)) * (ei / m).sqrt();
         let e = rel(*f, exact);
         println!("mode {}: {f:.6} Hz vs {exact:.6} Hz, rel {e:.2e}", i + 1);
         assert!(e < 1e-6, "mode {} relative error {e:.3e} ≥ 1e-6", i + 1);
@@ -27,7 +28,12 @@ fn fully_covered_frequencies_match_paper() {
     for (i, f) in modes.natural_frequencies().iter().enumerate() {
         println!("mode {}: {f:.3} Hz (paper {})", i + 1, FULLY_COVERED_HZ[i]);
         // the paper rounds to 3-4 significant digits
-        assert!(rel(*f, FULLY_COVERED_HZ[i]) < 2.5e-3, "mode {}: {f} Hz vs {}", i + 1, FULLY_COVERED_HZ[i]);
+        assert!(
+            rel(*f, FULLY_COVERED_HZ[i]) < 2.5e-3,
+            "mode {}: {f} Hz vs {}",
+            i + 1,
+            FULLY_COVERED_HZ[i]
+        );
     }
 }
 
@@ -37,7 +43,12 @@ fn partly_covered_frequencies_within_three_percent() {
     let modes = ModeSet::from_definition(&def).unwrap();
     for (i, f) in modes.natural_frequencies().iter().enumerate() {
         println!("mode {}: {f:.3} Hz (paper {})", i + 1, PARTLY_COVERED_HZ[i]);
-        assert!(rel(*f, PARTLY_COVERED_HZ[i]) < 0.03, "mode {}: {f} Hz vs {}", i + 1, PARTLY_COVERED_HZ[i]);
+        assert!(
+            rel(*f, PARTLY_COVERED_HZ[i]) < 0.03,
+            "mode {}: {f} Hz vs {}",
+            i + 1,
+            PARTLY_COVERED_HZ[i]
+        );
     }
 }
 
@@ -54,7 +65,13 @@ fn modes_are_mass_orthogonal_and_solve_the_eigenproblem() {
         // normwise backward error ‖Kφ − ω²Mφ‖ / ((‖K‖_F + ω²‖M‖_F) ‖φ‖): the residual relative
         // to ‖Kφ‖ alone is not meaningful for a stiffness matrix with condition number ~1e11.
         let mut r2 = 0.0;
-        let fro = |a: &faer::Mat<f64>| (0..nf).flat_map(|i| (0..nf).map(move |j| (i, j))).map(|(i, j)| a[(i, j)].powi(2)).sum::<f64>().sqrt();
+        let fro = |a: &faer::Mat<f64>| {
+            (0..nf)
+                .flat_map(|i| (0..nf).map(move |j| (i, j)))
+                .map(|(i, j)| a[(i, j)].powi(2))
+                .sum::<f64>()
+                .sqrt()
+        };
         let lam = sol.omegas[a].powi(2);
         let denom = (fro(&k) + lam * fro(&m)) * va.iter().map(|v| v * v).sum::<f64>().sqrt();
         for i in 0..nf {
@@ -96,7 +113,10 @@ fn single_mode_nonlinear_coefficients() {
         let mi = modes.generalized_masses[i];
         let alpha1 = c.p(i, i, i, i) / (mi * mi);
         let alpha2 = c.m(i, i, i, i) / (mi * mi);
-        println!("mode {}: α1 = {alpha1:.4} (ref {a1}), α2 = {alpha2:.4} (ref {a2})", i + 1);
+        println!(
+            "mode {}: α1 = {alpha1:.4} (ref {a1}), α2 = {alpha2:.4} (ref {a2})",
+            i + 1
+        );
         assert!(rel(alpha1, *a1) < 1e-4, "mode {} α1 = {alpha1}", i + 1);
         assert!(rel(alpha2, *a2) < 1e-4, "mode {} α2 = {alpha2}", i + 1);
     }
@@ -110,13 +130,19 @@ fn coefficient_symmetries() {
     let n = 3;
     let scale = c.p(2, 2, 2, 2).abs();
     let mscale = c.m(2, 2, 2, 2).abs();
-    for i in 0..n { for j in 0..n { for k in 0..n { for l in 0..n {
-        let p = c.p(i, j, k, l);
-        assert!((p - c.p(i, k, j, l)).abs() <= 1e-10 * scale);
-        assert!((p - c.p(i, l, k, j)).abs() <= 1e-10 * scale);
-        let m = c.m(i, j, k, l);
-        assert!((m - c.m(j, i, k, l)).abs() <= 1e-10 * mscale);
-        assert!((m - c.m(i, j, l, k)).abs() <= 1e-10 * mscale);
-        assert!((m - c.m(k, l, i, j)).abs() <= 1e-10 * mscale);
-    }}}}
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                for l in 0..n {
+                    let p = c.p(i, j, k, l);
+                    assert!((p - c.p(i, k, j, l)).abs() <= 1e-10 * scale);
+                    assert!((p - c.p(i, l, k, j)).abs() <= 1e-10 * scale);
+                    let m = c.m(i, j, k, l);
+                    assert!((m - c.m(j, i, k, l)).abs() <= 1e-10 * mscale);
+                    assert!((m - c.m(i, j, l, k)).abs() <= 1e-10 * mscale);
+                    assert!((m - c.m(k, l, i, j)).abs() <= 1e-10 * mscale);
+                }
+            }
+        }
+    }
 }

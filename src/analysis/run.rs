@@ -288,7 +288,9 @@ pub fn summarise(
     let shares = |xs: &Vec<Vec<f64>>| {
         let r: Vec<f64> = xs.iter().map(|x| rms(&x[a..])).collect();
         let s: f64 = r.iter().sum();
-        r.iter().map(|v| if s > 0.0 { v / s } else { 0.0 }).collect::<Vec<f64>>()
+        r.iter()
+            .map(|v| if s > 0.0 { v / s } else { 0.0 })
+            .collect::<Vec<f64>>()
     };
     let ports = model
         .ports()
@@ -315,8 +317,16 @@ pub fn summarise(
         tip_amplitude_over_length: amp / l,
         tip_acceleration_amplitude_g: amplitude(&acc) / STANDARD_GRAVITY,
         dominant_frequency_hz: f,
-        displacement_harmonic_ratio: if f > 0.0 { harmonic_ratio(&tip, h.dt, f) } else { 0.0 },
-        acceleration_harmonic_ratio: if f > 0.0 { harmonic_ratio(&acc, h.dt, f) } else { 0.0 },
+        displacement_harmonic_ratio: if f > 0.0 {
+            harmonic_ratio(&tip, h.dt, f)
+        } else {
+            0.0
+        },
+        acceleration_harmonic_ratio: if f > 0.0 {
+            harmonic_ratio(&acc, h.dt, f)
+        } else {
+            0.0
+        },
         displacement_mode_shares: shares(&h.modal),
         acceleration_mode_shares: shares(&h.modal_acceleration),
         ports,

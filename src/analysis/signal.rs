@@ -15,7 +15,9 @@ pub fn amplitude(x: &[f64]) -> f64 {
     }
     let (lo, hi) = x
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
     0.5 * (hi - lo)
 }
 
@@ -55,7 +57,8 @@ impl Spectrum {
         let mut buf: Vec<Complex<f64>> = (0..nfft)
             .map(|i| {
                 if i < x.len() {
-                    let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos();
+                    let w =
+                        0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / (n - 1) as f64).cos();
                     Complex::new((x[i] - m) * w, 0.0)
                 } else {
                     Complex::new(0.0, 0.0)
@@ -92,7 +95,11 @@ impl Spectrum {
             self.amplitudes[k + 1].max(1e-300).ln(),
         );
         let denom = l - 2.0 * c + r;
-        let delta = if denom.abs() > 0.0 { 0.5 * (l - r) / denom } else { 0.0 };
+        let delta = if denom.abs() > 0.0 {
+            0.5 * (l - r) / denom
+        } else {
+            0.0
+        };
         Some((k as f64 + delta.clamp(-0.5, 0.5)) * self.df)
     }
 
@@ -112,7 +119,11 @@ impl Spectrum {
 pub fn harmonic_ratio(x: &[f64], dt: f64, f: f64) -> f64 {
     let s = Spectrum::new(x, dt);
     let a1 = s.amplitude_at(f);
-    if a1 > 0.0 { s.amplitude_at(3.0 * f) / a1 } else { 0.0 }
+    if a1 > 0.0 {
+        s.amplitude_at(3.0 * f) / a1
+    } else {
+        0.0
+    }
 }
 
 #[cfg(test)]

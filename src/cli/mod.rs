@@ -45,7 +45,9 @@ impl ModelArgs {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Natural frequencies, generalised masses and mode shapes.
-    #[command(after_help = "Examples:\n  piezoflag modes\n  piezoflag modes examples/partly_covered.toml --json --points 21")]
+    #[command(
+        after_help = "Examples:\n  piezoflag modes\n  piezoflag modes examples/partly_covered.toml --json --points 21"
+    )]
     Modes {
         #[command(flatten)]
         model: ModelArgs,
@@ -57,9 +59,11 @@ pub enum Command {
         points: usize,
     },
     /// March the coupled model in time and summarise the steady state.
-    #[command(after_help = "Examples:\n  piezoflag simulate examples/partly_covered.toml --duration 20 \
+    #[command(
+        after_help = "Examples:\n  piezoflag simulate examples/partly_covered.toml --duration 20 \
 --set shaker.amplitude=4 --set shaker.frequency=8.6 --csv run.csv\n  piezoflag simulate --duration 10 \
---set nonlinear.inertia=off --json")]
+--set nonlinear.inertia=off --json"
+    )]
     Simulate {
         #[command(flatten)]
         model: ModelArgs,
@@ -135,7 +139,9 @@ fn modes(args: &ModelArgs, json: bool, points: usize) -> Result<(), String> {
     let model = build(&def)?;
     let m = model.modes();
     let l = m.length();
-    let stations: Vec<f64> = (0..points).map(|i| l * i as f64 / (points - 1) as f64).collect();
+    let stations: Vec<f64> = (0..points)
+        .map(|i| l * i as f64 / (points - 1) as f64)
+        .collect();
     let shapes: Vec<Vec<f64>> = (0..m.count())
         .map(|i| stations.iter().map(|&x| m.eval(x).phi[i]).collect())
         .collect();
@@ -162,7 +168,12 @@ fn modes(args: &ModelArgs, json: bool, points: usize) -> Result<(), String> {
         println!("{}", serde_json::to_string_pretty(&report).unwrap());
         return Ok(());
     }
-    println!("model {} ({} elements, {} modes)", def.name, m.beam().elements.len(), m.count());
+    println!(
+        "model {} ({} elements, {} modes)",
+        def.name,
+        m.beam().elements.len(),
+        m.count()
+    );
     println!("{:>5} {:>12} {:>16}", "mode", "f (Hz)", "M_i (kg)");
     for i in 0..m.count() {
         println!(
@@ -187,9 +198,16 @@ fn modes(args: &ModelArgs, json: bool, points: usize) -> Result<(), String> {
     }
     if !report.ports.is_empty() {
         println!("\nports:");
-        println!("{:>12} {:>12} {:>12}  modal coupling (N/V)", "name", "C (nF)", "Θ (µC/m)");
+        println!(
+            "{:>12} {:>12} {:>12}  modal coupling (N/V)",
+            "name", "C (nF)", "Θ (µC/m)"
+        );
         for p in &report.ports {
-            let mc: Vec<String> = p.modal_coupling_n_per_v.iter().map(|c| format!("{c:.3e}")).collect();
+            let mc: Vec<String> = p
+                .modal_coupling_n_per_v
+                .iter()
+                .map(|c| format!("{c:.3e}"))
+                .collect();
             println!(
                 "{:>12} {:>12.3} {:>12.4}  {}",
                 p.name,
@@ -237,7 +255,8 @@ fn simulate(
     }
     if let Some(path) = &csv {
         let names: Vec<String> = model.ports().iter().map(|p| p.name.clone()).collect();
-        let file = std::fs::File::create(path).map_err(|e| format!("--csv {}: {e}", path.display()))?;
+        let file =
+            std::fs::File::create(path).map_err(|e| format!("--csv {}: {e}", path.display()))?;
         let mut w = std::io::BufWriter::new(file);
         write_csv(&hist, &names, &mut w).map_err(|e| format!("--csv {}: {e}", path.display()))?;
     }
@@ -246,7 +265,10 @@ fn simulate(
         println!("{}", serde_json::to_string_pretty(&r).unwrap());
         return Ok(());
     }
-    println!("model {}  U = {} m/s  simulated {:.3} s", r.model, r.flow_speed_m_s, r.duration_s);
+    println!(
+        "model {}  U = {} m/s  simulated {:.3} s",
+        r.model, r.flow_speed_m_s, r.duration_s
+    );
     match &r.divergence {
         Some(d) => println!(
             "response: NOT bounded: diverged at t = {:.4} s with |w_tip|/L = {:.3} ({})",
@@ -254,12 +276,25 @@ fn simulate(
         ),
         None => println!(
             "response: bounded{}",
-            if r.steady_state { ", steady" } else { " (not yet steady)" }
+            if r.steady_state {
+                ", steady"
+            } else {
+                " (not yet steady)"
+            }
         ),
     }
-    println!("tip amplitude w/L           {:.5}", r.tip_amplitude_over_length);
-    println!("tip acceleration amplitude  {:.4} g", r.tip_acceleration_amplitude_g);
-    println!("dominant frequency          {:.4} Hz", r.dominant_frequency_hz);
+    println!(
+        "tip amplitude w/L           {:.5}",
+        r.tip_amplitude_over_length
+    );
+    println!(
+        "tip acceleration amplitude  {:.4} g",
+        r.tip_acceleration_amplitude_g
+    );
+    println!(
+        "dominant frequency          {:.4} Hz",
+        r.dominant_frequency_hz
+    );
     println!(
         "3f/1f harmonic ratio        displacement {:.4}, acceleration {:.4}",
         r.displacement_harmonic_ratio, r.acceleration_harmonic_ratio
@@ -270,13 +305,19 @@ fn simulate(
         .map(|s| format!("{:.1}%", 100.0 * s))
         .collect();
     println!("displacement modal shares   {}", shares.join(" "));
-    println!("{:>12} {:>14} {:>12} {:>14}", "port", "V ampl (V)", "V rms (V)", "P mean (W)");
+    println!(
+        "{:>12} {:>14} {:>12} {:>14}",
+        "port", "V ampl (V)", "V rms (V)", "P mean (W)"
+    );
     for p in &r.ports {
         println!(
             "{:>12} {:>14.5} {:>12.5} {:>14.5e}",
             p.name, p.voltage_amplitude_v, p.voltage_rms_v, p.mean_power_w
         );
     }
-    println!("energy balance residual     {:.3e} (relative)", r.energy_balance_residual);
+    println!(
+        "energy balance residual     {:.3e} (relative)",
+        r.energy_balance_residual
+    );
     Ok(())
 }

@@ -93,7 +93,10 @@ pub fn ports(def: &ModelDefinition, sheets: &[SheetElectric]) -> Vec<PortInfo> {
                         None => (n.as_str(), 1.0),
                     };
                     PortMember {
-                        sheet: sheets.iter().position(|s| s.name == bare).expect("validated"),
+                        sheet: sheets
+                            .iter()
+                            .position(|s| s.name == bare)
+                            .expect("validated"),
                         polarity: pol,
                     }
                 })

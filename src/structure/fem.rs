@@ -12,6 +12,7 @@
 //! Point masses are lumped on their node (translation only). The clamp w = w′ = 0 at x = 0 removes
 //! the first two dofs; the generalised symmetric eigenproblem K φ = ω² M φ is reduced to standard
 //! form with the Cholesky factor of M and solved with faer.
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
 
 use super::StructureError;
 use faer::prelude::*;
@@ -166,7 +167,7 @@ impl Beam {
         let mut vectors = Vec::with_capacity(count);
         for j in 0..count {
             let lam0 = s.column_vector()[j];
-            if !(lam0 > 0.0) {
+            if lam0.is_nan() || lam0 <= 0.0 {
                 return Err(StructureError::EigenFailed);
             }
             // One step of shifted inverse iteration, (K − λM) x = M φ, removes the error the

@@ -20,6 +20,7 @@
 //! where `sym` averages over the positions of the distinct factor so that P is symmetric in
 //! (j, k, l). The integrals use Gauss–Legendre rules exact for the polynomial integrands of the
 //! Hermite elements.
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
 
 pub mod fem;
 

@@ -19,6 +19,7 @@
 //!
 //! Time marching: classical RK4 with steps no longer than `simulation.max_time_step`, landing
 //! exactly on every requested time.
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
 
 use crate::electric::{self, PortInfo, SheetElectric};
 use crate::spec::{InertiaVariant, ModelDefinition, Switch, Wiring};
@@ -99,6 +100,92 @@ pub struct CoupledModel {
     damping: Vec<f64>,
     stiffness: Vec<f64>,
     hash: u64,
+    kernels: NonlinearKernels,
+}
+
+/// The nonlinear forces rewritten over distinct monomials, so that each is one dense mat-vec:
+///
+/// - F^BN_i = Σ_t S_it (q_j q_k q_l)_t over triples j ≤ k ≤ l (P symmetric in j, k, l);
+/// - N_il(q) = Σ_p R_(il)p (q_j q_k)_p over pairs j ≤ k (R = M_ijkl + M_ikjl, halved on j = k);
+/// - Σ_jkl M_ijkl q_j q̇_k q̇_l = Σ_r V_ir (q_j q̇_k q̇_l)_r over j and pairs k ≤ l.
+#[derive(Debug, Clone)]
+struct NonlinearKernels {
+    triples: Vec<[usize; 3]>,
+    pairs: Vec<[usize; 2]>,
+    stiffness: Vec<f64>,
+    mass: Vec<f64>,
+    velocity: Vec<f64>,
+}
+
+impl NonlinearKernels {
+    fn new(c: &NonlinearCoefficients) -> Self {
+        let n = c.n;
+        let mut triples = Vec::new();
+        for j in 0..n {
+            for k in j..n {
+                for l in k..n {
+                    triples.push([j, k, l]);
+                }
+            }
+        }
+        let mut pairs = Vec::new();
+        for j in 0..n {
+            for k in j..n {
+                pairs.push([j, k]);
+            }
+        }
+        let perms = |t: [usize; 3]| -> Vec<[usize; 3]> {
+            let [a, b, d] = t;
+            let mut v = vec![
+                [a, b, d],
+                [a, d, b],
+                [b, a, d],
+                [b, d, a],
+                [d, a, b],
+                [d, b, a],
+            ];
+            v.sort();
+            v.dedup();
+            v
+        };
+        let mut stiffness = Vec::with_capacity(n * triples.len());
+        for i in 0..n {
+            for &t in &triples {
+                stiffness.push(perms(t).iter().map(|&[j, k, l]| c.p(i, j, k, l)).sum());
+            }
+        }
+        let mut mass = Vec::with_capacity(n * n * pairs.len());
+        for i in 0..n {
+            for l in 0..n {
+                for &[j, k] in &pairs {
+                    mass.push(if j == k {
+                        c.m(i, j, j, l)
+                    } else {
+                        c.m(i, j, k, l) + c.m(i, k, j, l)
+                    });
+                }
+            }
+        }
+        let mut velocity = Vec::with_capacity(n * n * pairs.len());
+        for i in 0..n {
+            for j in 0..n {
+                for &[k, l] in &pairs {
+                    velocity.push(if k == l {
+                        c.m(i, j, k, k)
+                    } else {
+                        c.m(i, j, k, l) + c.m(i, j, l, k)
+                    });
+                }
+            }
+        }
+        NonlinearKernels {
+            triples,
+            pairs,
+            stiffness,
+            mass,
+            velocity,
+        }
+    }
 }
 
 impl CoupledModel {
@@ -157,7 +244,7 @@ impl CoupledModel {
         Ok(CoupledModel {
             def: def.clone(),
             modes,
-            coefficients,
+            coefficients: coefficients.clone(),
             sheets,
             ports,
             edges,
@@ -166,6 +253,7 @@ impl CoupledModel {
             damping,
             stiffness,
             hash,
+            kernels: NonlinearKernels::new(&coefficients),
         })
     }
 
@@ -335,9 +423,10 @@ struct Inputs {
 /// Scratch buffers for the right-hand side (no allocation per step).
 #[derive(Debug, Clone)]
 struct Work {
+    mono: Vec<f64>,
+    mono2: Vec<f64>,
     mass: Vec<f64>,
     rhs: Vec<f64>,
-    w3: Vec<f64>,
     slopes: Vec<f64>,
     slope_rates: Vec<f64>,
     edge_charge: Vec<f64>,
@@ -358,6 +447,7 @@ pub struct Simulator {
     state: SimState,
     work: Work,
     stages: [Vec<f64>; 5],
+    backup: Vec<f64>,
 }
 
 /// The right-hand side, borrowing what it needs.
@@ -374,7 +464,10 @@ impl Simulator {
     /// A simulator at t = 0 with the definition's initial condition and inputs.
     pub fn new(model: Arc<CoupledModel>, mode: PortMode) -> Result<Self, SimError> {
         if mode == PortMode::Current
-            && model.ports.iter().any(|p| p.wiring == Wiring::Series && p.members.len() > 1)
+            && model
+                .ports
+                .iter()
+                .any(|p| p.wiring == Wiring::Series && p.members.len() > 1)
         {
             return Err(SimError::InvalidInput {
                 name: "port mode".into(),
@@ -400,10 +493,12 @@ impl Simulator {
         let nsheets = model.sheets.len();
         let nedges = model.edges.len();
         let len = y.len();
+        let nmono = n * (n + 1) * (n + 2) / 6;
         let work = Work {
+            mono: vec![0.0; nmono],
+            mono2: vec![0.0; nmono],
             mass: vec![0.0; n * n],
             rhs: vec![0.0; n],
-            w3: vec![0.0; n * n * n],
             slopes: vec![0.0; nedges],
             slope_rates: vec![0.0; nedges],
             edge_charge: vec![0.0; nedges],
@@ -427,6 +522,7 @@ impl Simulator {
             ne,
             offsets,
             stages: std::array::from_fn(|_| vec![0.0; len]),
+            backup: vec![0.0; len],
             state: SimState {
                 time: 0.0,
                 y,
@@ -540,7 +636,10 @@ impl Simulator {
 
     /// Shaker amplitude F₀ (N, ≥ 0) and frequency (Hz, ≥ 0).
     pub fn set_shaker(&mut self, amplitude: f64, frequency_hz: f64) -> Result<(), SimError> {
-        for (name, v) in [("shaker.amplitude", amplitude), ("shaker.frequency", frequency_hz)] {
+        for (name, v) in [
+            ("shaker.amplitude", amplitude),
+            ("shaker.frequency", frequency_hz),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(SimError::InvalidInput {
                     name: name.into(),
@@ -563,8 +662,10 @@ impl Simulator {
                 expected: format!("an index below {}", self.model.ports.len()),
             });
         }
-        if let Some(r) = ohms {
-            if !(r.is_finite() && r > 0.0) {
+        if let Some(r) = ohms
+            && !(r.is_finite() && r > 0.0)
+        {
+            {
                 return Err(SimError::InvalidInput {
                     name: format!("port[{}].R", k + 1),
                     value: r,
@@ -702,7 +803,10 @@ impl Simulator {
         }
         let lim = self.model.def.simulation.max_tip_deflection_ratio;
         if ratio > lim {
-            return Err((ratio, format!("beyond simulation.max_tip_deflection_ratio = {lim}")));
+            return Err((
+                ratio,
+                format!("beyond simulation.max_tip_deflection_ratio = {lim}"),
+            ));
         }
         Ok(())
     }
@@ -727,7 +831,7 @@ impl Simulator {
         let steps = ((span / hmax) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
         let h = span / steps as f64;
         for s in 0..steps {
-            let saved_y = self.state.y.clone();
+            self.backup.copy_from_slice(&self.state.y);
             let saved_t = self.state.time;
             self.rk4_step(h);
             if s + 1 == steps {
@@ -735,7 +839,7 @@ impl Simulator {
             }
             if let Err((ratio, reason)) = self.check() {
                 let time = self.state.time;
-                self.state.y = saved_y;
+                self.state.y.copy_from_slice(&self.backup);
                 self.state.time = saved_t;
                 return Err(SimError::Diverged {
                     time,
@@ -754,8 +858,7 @@ impl Simulator {
 
     /// Restore a state taken from a simulator of the same model and port mode.
     pub fn restore(&mut self, s: &SimState) -> Result<(), SimError> {
-        if s.y.len() != self.state.y.len() || s.inputs.port_input.len() != self.model.ports.len()
-        {
+        if s.y.len() != self.state.y.len() || s.inputs.port_input.len() != self.model.ports.len() {
             return Err(SimError::BadState {
                 reason: format!(
                     "state has {} values, this model needs {}",
@@ -822,7 +925,10 @@ impl Simulator {
             b => return Err(bad(format!("unknown port mode byte {b}"))),
         };
         if mode != self.mode {
-            return Err(bad(format!("state is for port mode {mode:?}, this instance uses {:?}", self.mode)));
+            return Err(bad(format!(
+                "state is for port mode {mode:?}, this instance uses {:?}",
+                self.mode
+            )));
         }
         let count = u64::from_le_bytes(bytes[17..25].try_into().unwrap()) as usize;
         let np = self.model.ports.len();
@@ -871,6 +977,23 @@ impl Simulator {
 
 const STATE_MAGIC: &[u8; 4] = b"PZFS";
 const STATE_VERSION: u32 = 1;
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    // four accumulators let the compiler vectorise without reassociation
+    let mut acc = [0.0; 4];
+    let chunks = a.len() / 4;
+    for c in 0..chunks {
+        for k in 0..4 {
+            acc[k] += a[4 * c + k] * b[4 * c + k];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for k in 4 * chunks..a.len() {
+        s += a[k] * b[k];
+    }
+    s
+}
 
 /// Solve A x = b in place for a small SPD matrix (row-major n×n); b becomes x.
 fn cholesky_solve(a: &mut [f64], b: &mut [f64], n: usize) {
@@ -1037,7 +1160,7 @@ impl Dynamics<'_> {
     /// dy/dt at (t, y).
     pub(crate) fn derivative(&self, t: f64, y: &[f64], dy: &mut [f64], w: &mut Work) {
         let n = self.n;
-        let m = &*self.model;
+        let m = self.model;
         let c = &m.coefficients;
         let (q, rest) = y.split_at(n);
         let qd = &rest[..n];
@@ -1086,24 +1209,16 @@ impl Dynamics<'_> {
                 w.rhs[i] -= ce * fac * edge.slope[i];
             }
         }
-        // cubic stiffness
+        // cubic stiffness over distinct triples
+        let kn = &m.kernels;
         if m.def.nonlinear.stiffness == Switch::On {
-            let p = &c.stiffness;
+            let nt = kn.triples.len();
+            for (t, &[a, b, d]) in kn.triples.iter().enumerate() {
+                w.mono[t] = q[a] * q[b] * q[d];
+            }
             for i in 0..n {
-                let mut acc = 0.0;
-                for j in 0..n {
-                    let mut aj = 0.0;
-                    for k in 0..n {
-                        let base = ((i * n + j) * n + k) * n;
-                        let mut ak = 0.0;
-                        for l in 0..n {
-                            ak += p[base + l] * q[l];
-                        }
-                        aj += ak * q[k];
-                    }
-                    acc += aj * q[j];
-                }
-                w.rhs[i] -= acc;
+                let row = &kn.stiffness[i * nt..(i + 1) * nt];
+                w.rhs[i] -= dot(row, &w.mono[..nt]);
             }
         }
         // mass matrix
@@ -1117,39 +1232,23 @@ impl Dynamics<'_> {
             }
         }
         if m.def.nonlinear.inertia != InertiaVariant::Off {
-            let mi = &c.inertia;
-            // W_ikl = Σ_j M_ijkl q_j
-            for i in 0..n {
-                for k in 0..n {
-                    for l in 0..n {
-                        let mut s = 0.0;
-                        for j in 0..n {
-                            s += mi[((i * n + j) * n + k) * n + l] * q[j];
-                        }
-                        w.w3[(i * n + k) * n + l] = s;
-                    }
-                }
+            let np = kn.pairs.len();
+            for (p, &[a, b]) in kn.pairs.iter().enumerate() {
+                w.mono[p] = q[a] * q[b];
+                w.mono2[p] = qd[a] * qd[b];
+            }
+            for il in 0..n * n {
+                w.mass[il] += dot(&kn.mass[il * np..(il + 1) * np], &w.mono[..np]);
             }
             for i in 0..n {
                 let mut vel = 0.0;
-                for k in 0..n {
-                    let mut nk = 0.0;
-                    for l in 0..n {
-                        let wv = w.w3[(i * n + k) * n + l];
-                        vel += wv * qd[k] * qd[l];
-                        nk += 0.0;
-                        let _ = nk;
-                    }
-                }
-                for l in 0..n {
-                    let mut nil = 0.0;
-                    for k in 0..n {
-                        nil += w.w3[(i * n + k) * n + l] * q[k];
-                    }
-                    w.mass[i * n + l] += nil;
+                for j in 0..n {
+                    let r = (i * n + j) * np;
+                    vel += q[j] * dot(&kn.velocity[r..r + np], &w.mono2[..np]);
                 }
                 w.rhs[i] -= vel;
             }
+            let mi = &c.inertia;
             if m.def.nonlinear.inertia == InertiaVariant::Printed {
                 // extra Σ_jkl M_ijkl q̇_j q_k q̇_l
                 for i in 0..n {
@@ -1229,5 +1328,4 @@ impl Dynamics<'_> {
         dy[lo + 4] = p_aero;
         dy[lo + 5] = 0.0;
     }
-
 }

@@ -5,7 +5,13 @@ use piezoflag::spec::ModelDefinition;
 use piezoflag::structure::fem::{Beam, Element};
 
 /// β_n L of the clamped-free uniform beam (spec §1).
-pub const BETA_L: [f64; 5] = [1.875104068711961, 4.694091132974175, 7.854757438237613, 10.995540734875467, 14.137168391046471];
+pub const BETA_L: [f64; 5] = [
+    1.875104068711961,
+    4.694091132974175,
+    7.854757438237613,
+    10.995540734875467,
+    14.137_168_391_046_47,
+];
 
 /// Paper's fully covered model frequencies (Hz), spec §1.
 pub const FULLY_COVERED_HZ: [f64; 5] = [1.44, 9.02, 25.27, 49.5, 81.86];
@@ -21,7 +27,12 @@ pub fn uniform_beam(length: f64, ei: f64, m: f64, elements: usize) -> Beam {
     let l = length / elements as f64;
     Beam {
         elements: (0..elements)
-            .map(|e| Element { x0: e as f64 * l, length: l, bending_stiffness: ei, mass_per_length: m })
+            .map(|e| Element {
+                x0: e as f64 * l,
+                length: l,
+                bending_stiffness: ei,
+                mass_per_length: m,
+            })
             .collect(),
         nodes: (0..=elements).map(|e| e as f64 * l).collect(),
         point_masses: vec![],
@@ -47,7 +58,11 @@ damping = 0.0
 
 /// The partly covered example model.
 pub fn partly_covered() -> ModelDefinition {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/examples/partly_covered.toml")).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/partly_covered.toml"
+    ))
+    .unwrap();
     ModelDefinition::from_toml(&text).unwrap()
 }
 

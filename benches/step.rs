@@ -1,0 +1,27 @@
+//! Cost of one RK4 step of the fully covered model: 5 modes, all nonlinear terms, 24 sheets
+//! (24 ports with resistors).
+use criterion::{Criterion, criterion_group, criterion_main};
+use piezoflag::spec::ModelDefinition;
+use piezoflag::system::{CoupledModel, PortMode, Simulator};
+use std::hint::black_box;
+use std::sync::Arc;
+
+fn rk4_step(c: &mut Criterion) {
+    let def = ModelDefinition::from_toml_with_overrides(
+        piezoflag::spec::DEFAULT_MODEL_TOML,
+        &["initial.tip_deflection=0.05".into()],
+    )
+    .unwrap();
+    let h = def.simulation.max_time_step;
+    let model = Arc::new(CoupledModel::new(&def).unwrap());
+    let mut sim = Simulator::new(model, PortMode::Voltage).unwrap();
+    c.bench_function("rk4_step_fully_covered_5modes_24sheets", |b| {
+        b.iter(|| {
+            let t = sim.time() + h;
+            sim.advance_to(black_box(t)).unwrap();
+        })
+    });
+}
+
+criterion_group!(benches, rk4_step);
+criterion_main!(benches);
