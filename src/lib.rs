@@ -6,7 +6,9 @@
 //! - [`structure`]: laminated-beam FEM, natural modes, nonlinear modal coefficients;
 //! - [`electric`]: piezo sheets, ports and built-in loads;
 //! - [`system`]: the coupled modal + electric equations and the RK4 integrator;
+//! - [`aero`]: the discrete-time 3-D vortex lattice (spec §4);
 
+pub mod aero;
 pub mod electric;
 pub mod spec;
 pub mod structure;

@@ -1,0 +1,733 @@
+//! Aerodynamics: the discrete-time vortex lattice of Hall (AIAA J. 32, 1994) as used for flags
+//! by Tang, Yamamoto & Dowell (J. Fluids Struct. 17, 2003) — spec §4.
+//!
+//! # Model
+//!
+//! The plate 0 ≤ x ≤ L (x along the flow U, from the clamped leading edge), |y| ≤ b/2, carries
+//! N_x × N_y vortex rings of equal length Δx = L/N_x; ring i's leading segment lies on the panel's
+//! ¼ point x = (i + ¼)Δx and its collocation point on the ¾ point (the lumped-vortex rule, exact for
+//! the steady flat plate). N_w wake rows of the same Δx follow the trailing edge. With the time step
+//!
+//! ```text
+//! Δt = Δx / U
+//! ```
+//!
+//! the wake convects exactly one row per step. At step k+1 (Hall's [A]Γ^{k+1} + [B]Γ^k = w^{k+1}):
+//!
+//! ```text
+//! Γw_0^{k+1} = Γ_TE^k                                (Kelvin: the TE ring's previous strength)
+//! Γw_r^{k+1} = Γw_{r−1}^k,          r = 1 … N_w−2    (shift register)
+//! Γw_{N_w−1}^{k+1} = Γw_{N_w−2}^k + α Γw_{N_w−1}^k   (last row accumulates, relaxed by α)
+//! A_pp Γ^{k+1} = w^{k+1} − A_pw Γw^{k+1}             (no flow through the collocation points)
+//! w = ∂w/∂t + U ∂w/∂x = Σ_m φ_m(x_c) q̇_m + U φ′_m(x_c) q_m
+//! ```
+//!
+//! Loads from the linearised unsteady Bernoulli equation, Δp = ρ (U γ + ∂/∂t ∫₀ˣ γ dξ), per ring
+//!
+//! ```text
+//! Δp_ij ΔA_ij = ρ [U (Γ_ij − Γ_{i−1,j}) + Δx (Γ_ij^{k+1} − Γ_ij^k)/Δt] Δy_j
+//!             = ρ U [(Γ_ij − Γ_{i−1,j}) + (Γ_ij^{k+1} − Γ_ij^k)] Δy_j        (Δx/Δt = U)
+//! Q_m = Σ_ij Δp_ij ΔA_ij φ_m(x_i^v),   lift = Σ_ij Δp_ij ΔA_ij
+//! ```
+//!
+//! with the **load point x_i^v = (i + ¼)Δx, the ring's leading (bound-vortex) segment**, for both
+//! terms: the steady part is exactly the Kutta–Joukowski force of the bound vortex Γ_ij − Γ_{i−1,j}
+//! that sits there, which puts the steady flat plate's centre of pressure at c/4 exactly.
+//!
+//! Assumptions: linearised (small-disturbance) flow, planar wake convecting at U, structural
+//! motion uniform across the span (a beam), hence circulation symmetric in y. The 2-D mode
+//! (`AeroOptions::two_dimensional`) replaces the rings by pairs of point vortices of an infinite-span
+//! flow; its forces are those of a span b of that flow (per unit span × b).
+//!
+//! # Fast stepping
+//!
+//! The problem is linear and time-invariant for a given U, and only a few outputs are needed
+//! each step: the n modal forces and the lift (through EΓ^{k+1} and FΓ^{k+1}, the two sums above)
+//! and the N_s trailing-edge circulations to shed. With G = [E; F; T] (r = 2(n+1) + N_s rows) we
+//! precompute once per lattice `Z = G A_pp⁻¹`, `ZΦ`, `ZΦ′` and `M_w = Z A_pw`, so that
+//!
+//! ```text
+//! G Γ^{k+1} = U (ZΦ′) q + (ZΦ) q̇ − M_w Γw^{k+1}
+//! ```
+//!
+//! costs r × (2n + N_w N_s) multiply-adds per step — never a solve over all rings. The span
+//! symmetry halves the unknowns (N_s = ⌈N_y/2⌉ strips: each symmetric unknown is the ring and its
+//! mirror). The wake rows 0…N_w−2 are a ring buffer of shed TE circulations; the shift is a
+//! pointer move. The dense reference [`dense::DenseAero`] solves the full (unsymmetrised) system
+//! every step and agrees to round-off (tests).
+//!
+//! # Changing U
+//!
+//! Nothing in A_pp, A_pw, Z, ZΦ, ZΦ′ depends on U (the geometry, including Δx, is fixed), so
+//! [`AeroModel::set_speed`] only rescales: Δt = Δx/U_new, and the forces use the new ρU. **The
+//! wake rows keep their circulations and their positions**: the row length Δx does not depend on U,
+//! so the shed vortex sheet is kept exactly as it is in space — total circulation, every row's
+//! strength and location are conserved. What changes is its interpretation in time: row r, shed
+//! r·Δt_old ago, now convects at U_new, i.e. the wake is resampled in time-of-shedding (row r counts
+//! as shed r·Δt_new before the present). The stored F̂Γ^k (for the ∂Γ/∂t difference) is kept
+//! without its ρU factor, so the first step after the change differentiates over the new Δt.
+//!
+//! # Start
+//!
+//! [`AeroModel::start`] empties the wake, solves the plate for the given motion (impulsive
+//! start: the TE ring's trailing segment acts as the starting vortex) and takes Γ^{−1} = Γ^0, i.e.
+//! the first loads have no ∂Γ/∂t impulse (the added-mass delta of an impulsive start is omitted).
+//!
+//! References: K.C. Hall, AIAA J. 32(12), 1994; D.M. Tang, H. Yamamoto, E.H. Dowell, J. Fluids
+//! Struct. 17, 2003; J. Katz & A. Plotkin, *Low-Speed Aerodynamics*, 2nd ed., ch. 12–13.
+
+pub mod dense;
+pub mod lattice;
+
+use crate::spec::AeroOptions;
+use crate::structure::ModeSet;
+use faer::Mat;
+use faer::linalg::solvers::Solve;
+use lattice::Lattice;
+use std::sync::Arc;
+
+/// Errors building or driving the aerodynamic model. Every variant carries the offending numbers.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum AeroError {
+    /// U ≤ 0 or not finite.
+    #[error(
+        "flow speed U = {speed} m/s: the vortex lattice needs a finite U > 0 (still air, U = 0, has no aerodynamic force)"
+    )]
+    InvalidSpeed { speed: f64 },
+    /// Air density ≤ 0 or not finite.
+    #[error("air density ρ = {density} kg/m³: must be finite and > 0")]
+    InvalidDensity { density: f64 },
+    /// Plate length or span ≤ 0 or not finite.
+    #[error("{name} = {value} m: must be finite and > 0")]
+    InvalidGeometry { name: &'static str, value: f64 },
+    /// The mode shapes are defined on a different length than the lattice.
+    #[error("the modes are defined on L = {modes_length} m but the lattice has L = {length} m")]
+    LengthMismatch { length: f64, modes_length: f64 },
+    /// A lattice option out of range.
+    #[error("{name} = {value}: expected {expected}")]
+    InvalidOption {
+        name: &'static str,
+        value: f64,
+        expected: String,
+    },
+    /// A state vector of the wrong length.
+    #[error("aerodynamic state has {got} entries, expected {expected}")]
+    StateLength { expected: usize, got: usize },
+    /// A state vector with a non-finite entry.
+    #[error("aerodynamic state entry {index} is not finite ({value})")]
+    NonFiniteState { index: usize, value: f64 },
+    /// The influence matrix could not be inverted.
+    #[error("the lattice influence matrix is singular or ill-conditioned ({reason})")]
+    Singular { reason: String },
+}
+
+/// Mode shapes seen by the lattice: φ_m(x) and φ′_m(x) on 0 ≤ x ≤ L.
+pub trait ModeShapes {
+    /// Number of modes n.
+    fn count(&self) -> usize;
+    /// Length L on which the shapes are defined, m.
+    fn length(&self) -> f64;
+    /// (φ_m(x), φ′_m(x)) of every mode (φ′ in 1/m).
+    fn shapes(&self, x: f64) -> (Vec<f64>, Vec<f64>);
+}
+
+impl ModeShapes for ModeSet {
+    fn count(&self) -> usize {
+        ModeSet::count(self)
+    }
+    fn length(&self) -> f64 {
+        ModeSet::length(self)
+    }
+    fn shapes(&self, x: f64) -> (Vec<f64>, Vec<f64>) {
+        let v = self.eval(x);
+        (v.phi, v.slope)
+    }
+}
+
+/// Rigid-plate modes for the classical checks: mode 0 plunge w = 1 (up), mode 1 pitch nose-up
+/// about x = `pivot`, w = −(x − pivot) (so q₁ is the angle of attack in rad).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RigidModes {
+    /// Chord L, m.
+    pub length: f64,
+    /// Pitch axis, m from the leading edge.
+    pub pivot: f64,
+}
+
+impl ModeShapes for RigidModes {
+    fn count(&self) -> usize {
+        2
+    }
+    fn length(&self) -> f64 {
+        self.length
+    }
+    fn shapes(&self, x: f64) -> (Vec<f64>, Vec<f64>) {
+        (vec![1.0, -(x - self.pivot)], vec![0.0, -1.0])
+    }
+}
+
+/// The speed-independent precomputation (shared between clones).
+#[derive(Debug)]
+struct Pre {
+    lat: Lattice,
+    n: usize,
+    /// Output rows r = 2(n+1) + N_s: E (n modal + lift), F (n + lift), T (TE strips).
+    nr: usize,
+    /// Z Φ′, r × n (row-major).
+    z_slope: Vec<f64>,
+    /// Z Φ, r × n.
+    z_phi: Vec<f64>,
+    /// M_w = Z A_pw as N_w blocks of r × N_s (row-major per block).
+    mw: Vec<f64>,
+    relaxation: f64,
+}
+
+/// Linear discrete-time aerodynamics at fixed U: `a_{k+1} = A a_k + B y_{k+1}`,
+/// `Q_k = C a_k + D y_k`, with y = [q; q̇] (2n) and the state a laid out as the first
+/// `a.nrows()` entries of [`AeroModel::state`].
+#[derive(Debug, Clone)]
+pub struct DiscreteAero {
+    /// State transition, na × na.
+    pub a: Mat<f64>,
+    /// Input matrix, na × 2n.
+    pub b: Mat<f64>,
+    /// Output (generalised forces, N for tip-normalised modes), n × na.
+    pub c: Mat<f64>,
+    /// Feed-through, n × 2n.
+    pub d: Mat<f64>,
+    /// The step Δt = Δx/U, s.
+    pub time_step: f64,
+}
+
+/// The fast discrete-time vortex-lattice model. `Clone + Send`; no global state.
+#[derive(Debug, Clone)]
+pub struct AeroModel {
+    pre: Arc<Pre>,
+    density: f64,
+    speed: f64,
+    /// Ring buffer of wake rows 0..N_w−2 (each N_s), row r in slot (head + r) mod (N_w−1).
+    ring: Vec<f64>,
+    head: usize,
+    /// Last wake row (the accumulator), N_s.
+    acc: Vec<f64>,
+    /// Γ_TE^k, N_s.
+    te: Vec<f64>,
+    /// F̂ Γ^k (n + 1), without the ρU factor.
+    fgam: Vec<f64>,
+    /// F̂ Γ^{k−1} (n + 1).
+    fgam_old: Vec<f64>,
+    /// Q_k (n) and lift (last entry).
+    forces: Vec<f64>,
+    /// Scratch for the r outputs.
+    out: Vec<f64>,
+}
+
+fn check_speed(speed: f64) -> Result<(), AeroError> {
+    if speed.is_finite() && speed > 0.0 {
+        Ok(())
+    } else {
+        Err(AeroError::InvalidSpeed { speed })
+    }
+}
+
+impl AeroModel {
+    /// Build the lattice for a plate of `length` L (m, along the flow) and `span` b (m), air
+    /// `density` ρ (kg/m³) and flow `speed` U (m/s, finite and > 0), with the modes of `modes`.
+    pub fn new(
+        length: f64,
+        span: f64,
+        opts: &AeroOptions,
+        density: f64,
+        speed: f64,
+        modes: &ModeSet,
+    ) -> Result<Self, AeroError> {
+        Self::with_shapes(length, span, opts, density, speed, modes)
+    }
+
+    /// As [`AeroModel::new`] for any [`ModeShapes`] (e.g. [`RigidModes`]).
+    pub fn with_shapes<S: ModeShapes + ?Sized>(
+        length: f64,
+        span: f64,
+        opts: &AeroOptions,
+        density: f64,
+        speed: f64,
+        modes: &S,
+    ) -> Result<Self, AeroError> {
+        check_speed(speed)?;
+        if !(density.is_finite() && density > 0.0) {
+            return Err(AeroError::InvalidDensity { density });
+        }
+        let lat = Lattice::new(length, span, opts)?;
+        let ml = modes.length();
+        if !((ml - length).abs() <= 1e-9 * length) {
+            return Err(AeroError::LengthMismatch {
+                length,
+                modes_length: ml,
+            });
+        }
+        let pre = precompute(lat, modes, opts.relaxation)?;
+        let (ns, nw, n, nr) = (pre.lat.ns, pre.lat.nw, pre.n, pre.nr);
+        Ok(AeroModel {
+            density,
+            speed,
+            ring: vec![0.0; (nw - 1) * ns],
+            head: 0,
+            acc: vec![0.0; ns],
+            te: vec![0.0; ns],
+            fgam: vec![0.0; n + 1],
+            fgam_old: vec![0.0; n + 1],
+            forces: vec![0.0; n + 1],
+            out: vec![0.0; nr],
+            pre: Arc::new(pre),
+        })
+    }
+
+    /// Number of modes n.
+    pub fn mode_count(&self) -> usize {
+        self.pre.n
+    }
+
+    /// The lattice geometry.
+    pub fn lattice(&self) -> &Lattice {
+        &self.pre.lat
+    }
+
+    /// Flow speed U, m/s.
+    pub fn speed(&self) -> f64 {
+        self.speed
+    }
+
+    /// Air density ρ, kg/m³.
+    pub fn density(&self) -> f64 {
+        self.density
+    }
+
+    /// The aerodynamic step Δt = Δx/U, s.
+    pub fn time_step(&self) -> f64 {
+        self.pre.lat.dx / self.speed
+    }
+
+    /// Empty the wake, solve the plate for the motion (q, q̇) and return Q_0 (n entries, N).
+    /// Missing entries of q, q̇ count as 0, extra ones are ignored.
+    pub fn start(&mut self, q: &[f64], qdot: &[f64]) -> &[f64] {
+        self.ring.iter_mut().for_each(|v| *v = 0.0);
+        self.acc.iter_mut().for_each(|v| *v = 0.0);
+        self.head = 0;
+        self.outputs(q, qdot, false);
+        let n = self.pre.n;
+        self.fgam.copy_from_slice(&self.out[n + 1..2 * n + 2]);
+        self.fgam_old.copy_from_slice(&self.fgam);
+        self.finish_step();
+        &self.forces[..n]
+    }
+
+    /// Advance one Δt with the structure's state (q, q̇) at the new time; returns Q_{k+1}.
+    pub fn advance(&mut self, q: &[f64], qdot: &[f64]) -> &[f64] {
+        let (ns, nw) = (self.pre.lat.ns, self.pre.lat.nw);
+        let alpha = self.pre.relaxation;
+        // Wake at k+1: accumulate what leaves, then shift (pointer move) and shed Γ_TE^k.
+        if nw >= 2 {
+            let slots = nw - 1;
+            let oldest = (self.head + slots - 1) % slots;
+            let leaving = &self.ring[oldest * ns..(oldest + 1) * ns];
+            for (a, l) in self.acc.iter_mut().zip(leaving) {
+                *a = l + alpha * *a;
+            }
+            self.ring[oldest * ns..(oldest + 1) * ns].copy_from_slice(&self.te);
+            self.head = oldest;
+        } else {
+            for (a, l) in self.acc.iter_mut().zip(&self.te) {
+                *a = l + alpha * *a;
+            }
+        }
+        self.outputs(q, qdot, true);
+        let n = self.pre.n;
+        std::mem::swap(&mut self.fgam_old, &mut self.fgam);
+        self.fgam.copy_from_slice(&self.out[n + 1..2 * n + 2]);
+        self.finish_step();
+        &self.forces[..n]
+    }
+
+    /// Forces from `out` and `fgam_old`; store Γ_TE.
+    fn finish_step(&mut self) {
+        let n = self.pre.n;
+        let rho_u = self.density * self.speed;
+        for m in 0..=n {
+            self.forces[m] = rho_u * (self.out[m] - self.fgam_old[m]);
+        }
+        self.te.copy_from_slice(&self.out[2 * n + 2..]);
+    }
+
+    /// out = U ZΦ′ q + ZΦ q̇ − M_w Γw (current wake).
+    fn outputs(&mut self, q: &[f64], qdot: &[f64], wake: bool) {
+        let pre = &*self.pre;
+        let (n, nr, ns, nw) = (pre.n, pre.nr, pre.lat.ns, pre.lat.nw);
+        let u = self.speed;
+        let get = |v: &[f64], m: usize| v.get(m).copied().unwrap_or(0.0);
+        for r in 0..nr {
+            let zs = &pre.z_slope[r * n..(r + 1) * n];
+            let zp = &pre.z_phi[r * n..(r + 1) * n];
+            let mut s = 0.0;
+            for m in 0..n {
+                s += u * zs[m] * get(q, m) + zp[m] * get(qdot, m);
+            }
+            self.out[r] = s;
+        }
+        if !wake {
+            return;
+        }
+        let blk = nr * ns;
+        let mut sub = |k: usize, g: &[f64]| {
+            let b = &pre.mw[k * blk..(k + 1) * blk];
+            for (r, o) in self.out.iter_mut().enumerate() {
+                let row = &b[r * ns..(r + 1) * ns];
+                let mut s = 0.0;
+                for (a, x) in row.iter().zip(g) {
+                    s += a * x;
+                }
+                *o -= s;
+            }
+        };
+        if nw >= 2 {
+            let slots = nw - 1;
+            for k in 0..slots {
+                let slot = (self.head + k) % slots;
+                sub(k, &self.ring[slot * ns..(slot + 1) * ns]);
+            }
+        }
+        sub(nw - 1, &self.acc);
+    }
+
+    /// Generalised forces Q_k of the last step (n entries, N).
+    pub fn forces(&self) -> &[f64] {
+        &self.forces[..self.pre.n]
+    }
+
+    /// Total lift of the last step (upward, N).
+    pub fn lift(&self) -> f64 {
+        self.forces[self.pre.n]
+    }
+
+    /// Change U (finite, > 0): Δt = Δx/U; the wake keeps every row's circulation and position
+    /// (see the module docs). Q and lift of the last step are left as they were.
+    pub fn set_speed(&mut self, speed: f64) -> Result<(), AeroError> {
+        check_speed(speed)?;
+        self.speed = speed;
+        Ok(())
+    }
+
+    /// Length of [`AeroModel::state`].
+    pub fn state_len(&self) -> usize {
+        let (ns, nw, n) = (self.pre.lat.ns, self.pre.lat.nw, self.pre.n);
+        nw * ns + ns + 2 * (n + 1) + (n + 1)
+    }
+
+    /// Length of the linear-system state (a prefix of [`AeroModel::state`]).
+    pub fn linear_state_len(&self) -> usize {
+        let (ns, nw, n) = (self.pre.lat.ns, self.pre.lat.nw, self.pre.n);
+        nw * ns + ns + 2 * (n + 1)
+    }
+
+    /// The aerodynamic memory: [wake rows 0..N_w−1 (N_s each, last = accumulator); Γ_TE (N_s);
+    /// F̂Γ^k (n+1); F̂Γ^{k−1} (n+1); Q_k (n); lift_k]. Independent of the ring-buffer position.
+    pub fn state(&self) -> Vec<f64> {
+        let (ns, nw) = (self.pre.lat.ns, self.pre.lat.nw);
+        let mut s = Vec::with_capacity(self.state_len());
+        if nw >= 2 {
+            let slots = nw - 1;
+            for k in 0..slots {
+                let slot = (self.head + k) % slots;
+                s.extend_from_slice(&self.ring[slot * ns..(slot + 1) * ns]);
+            }
+        }
+        s.extend_from_slice(&self.acc);
+        s.extend_from_slice(&self.te);
+        s.extend_from_slice(&self.fgam);
+        s.extend_from_slice(&self.fgam_old);
+        s.extend_from_slice(&self.forces);
+        s
+    }
+
+    /// Restore a state from [`AeroModel::state`] (same lattice and mode count).
+    pub fn set_state(&mut self, s: &[f64]) -> Result<(), AeroError> {
+        let expected = self.state_len();
+        if s.len() != expected {
+            return Err(AeroError::StateLength {
+                expected,
+                got: s.len(),
+            });
+        }
+        if let Some((index, &value)) = s.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(AeroError::NonFiniteState { index, value });
+        }
+        let (ns, nw, n) = (self.pre.lat.ns, self.pre.lat.nw, self.pre.n);
+        let w = (nw - 1) * ns;
+        self.ring.copy_from_slice(&s[..w]);
+        self.head = 0;
+        let mut o = w;
+        let mut take = |dst: &mut [f64]| {
+            dst.copy_from_slice(&s[o..o + dst.len()]);
+            o += dst.len();
+        };
+        take(&mut self.acc);
+        take(&mut self.te);
+        take(&mut self.fgam);
+        take(&mut self.fgam_old);
+        take(&mut self.forces);
+        debug_assert_eq!(o, expected);
+        let _ = n;
+        Ok(())
+    }
+
+    /// The exact linear discrete-time system of [`AeroModel::advance`] at the current U.
+    pub fn linear_system(&self) -> DiscreteAero {
+        let pre = &*self.pre;
+        let (n, nr, ns, nw) = (pre.n, pre.nr, pre.lat.ns, pre.lat.nw);
+        let na = self.linear_state_len();
+        let (o_te, o_fg, o_fo) = (nw * ns, nw * ns + ns, nw * ns + ns + n + 1);
+        let alpha = pre.relaxation;
+        // P: Γw^{k+1} = P a_k.
+        let nwake = nw * ns;
+        let mut p = Mat::<f64>::zeros(nwake, na);
+        for s in 0..ns {
+            if nw >= 2 {
+                p[(s, o_te + s)] = 1.0;
+                for r in 1..nw - 1 {
+                    p[(r * ns + s, (r - 1) * ns + s)] = 1.0;
+                }
+                p[((nw - 1) * ns + s, (nw - 2) * ns + s)] = 1.0;
+            } else {
+                p[(s, o_te + s)] = 1.0;
+            }
+            p[((nw - 1) * ns + s, (nw - 1) * ns + s)] += alpha;
+        }
+        // M_w as a dense r × (N_w N_s) matrix.
+        let blk = nr * ns;
+        let mw = Mat::<f64>::from_fn(nr, nwake, |r, c| {
+            let (k, s) = (c / ns, c % ns);
+            pre.mw[k * blk + r * ns + s]
+        });
+        let mwp = &mw * &p;
+        let u = self.speed;
+        let my = Mat::<f64>::from_fn(nr, 2 * n, |r, c| {
+            if c < n {
+                u * pre.z_slope[r * n + c]
+            } else {
+                pre.z_phi[r * n + c - n]
+            }
+        });
+        let mut a = Mat::<f64>::zeros(na, na);
+        let mut b = Mat::<f64>::zeros(na, 2 * n);
+        for i in 0..nwake {
+            for j in 0..na {
+                a[(i, j)] = p[(i, j)];
+            }
+        }
+        // TE rows (output rows 2n+2..) and F̂ rows (n+1..2n+2).
+        for (row_a, row_out) in (o_te..o_te + ns)
+            .zip(2 * n + 2..nr)
+            .chain((o_fg..o_fg + n + 1).zip(n + 1..2 * n + 2))
+        {
+            for j in 0..na {
+                a[(row_a, j)] = -mwp[(row_out, j)];
+            }
+            for j in 0..2 * n {
+                b[(row_a, j)] = my[(row_out, j)];
+            }
+        }
+        for m in 0..=n {
+            a[(o_fo + m, o_fg + m)] = 1.0;
+        }
+        let rho_u = self.density * u;
+        let mut c = Mat::<f64>::zeros(n, na);
+        let mut d = Mat::<f64>::zeros(n, 2 * n);
+        for m in 0..n {
+            for j in 0..nwake {
+                c[(m, j)] = -rho_u * mw[(m, j)];
+            }
+            c[(m, o_fo + m)] = -rho_u;
+            for j in 0..2 * n {
+                d[(m, j)] = rho_u * my[(m, j)];
+            }
+        }
+        DiscreteAero {
+            a,
+            b,
+            c,
+            d,
+            time_step: self.time_step(),
+        }
+    }
+
+    /// Steady loads for a frozen shape q (q̇ = 0) with the converged (semi-infinite, constant
+    /// strength) wake: returns (Q (n), lift) in N. Uses the same lattice and kernels with the TE
+    /// rings' wakes replaced by semi-infinite horseshoe legs.
+    pub fn steady(&self, modes: &dyn ModeShapes, q: &[f64]) -> Result<(Vec<f64>, f64), AeroError> {
+        let (g, _) = steady_circulation(&self.pre.lat, modes, q, self.speed)?;
+        let lat = &self.pre.lat;
+        let n = modes.count();
+        let mut qf = vec![0.0; n];
+        let mut lift = 0.0;
+        for i in 0..lat.nx {
+            let (phi, _) = modes.shapes(lat.x_vortex(i));
+            for s in 0..lat.ns {
+                let gam = g[i * lat.ns + s] - if i > 0 { g[(i - 1) * lat.ns + s] } else { 0.0 };
+                let f = self.density * self.speed * gam * lat.sym_width(s);
+                lift += f;
+                for m in 0..n {
+                    qf[m] += f * phi[m];
+                }
+            }
+        }
+        Ok((qf, lift))
+    }
+}
+
+/// Steady symmetric circulation (index i·N_s + s) and the chordwise load-point positions for
+/// shape q at speed U.
+pub fn steady_circulation(
+    lat: &Lattice,
+    modes: &dyn ModeShapes,
+    q: &[f64],
+    speed: f64,
+) -> Result<(Vec<f64>, Vec<f64>), AeroError> {
+    let col = lat.sym_colloc();
+    let nc = col.len();
+    let ns = lat.ns;
+    let mut a = Mat::<f64>::zeros(nc, nc);
+    for (r, &(_, px, py)) in col.iter().enumerate() {
+        for i in 0..lat.nx {
+            for s in 0..ns {
+                let xa = lat.x_vortex(i);
+                let v = if i + 1 == lat.nx {
+                    let j2 = lat.ny - 1 - s;
+                    let mut v = lat.semi_infinite_ring(xa, s, px, py);
+                    if j2 != s {
+                        v += lat.semi_infinite_ring(xa, j2, px, py);
+                    }
+                    v
+                } else {
+                    lat.sym_ring(xa, lat.x_vortex(i + 1), s, px, py)
+                };
+                a[(r, i * ns + s)] = v;
+            }
+        }
+    }
+    let mut w = Mat::<f64>::zeros(nc, 1);
+    for (r, &(_, px, _)) in col.iter().enumerate() {
+        let (_, slope) = modes.shapes(px);
+        w[(r, 0)] = speed * slope.iter().zip(q).map(|(a, b)| a * b).sum::<f64>();
+    }
+    let lu = a.partial_piv_lu();
+    let g = lu.solve(&w);
+    let v: Vec<f64> = (0..nc).map(|r| g[(r, 0)]).collect();
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(AeroError::Singular {
+            reason: "steady solve gave non-finite circulation".into(),
+        });
+    }
+    Ok((v, (0..lat.nx).map(|i| lat.x_vortex(i)).collect()))
+}
+
+/// Influence matrices of the symmetric lattice: plate on plate (N_c × N_c) and wake on plate
+/// (N_c × N_w N_s), N_c = N_x N_s, wake column k·N_s + s.
+pub fn symmetric_influence(lat: &Lattice) -> (Mat<f64>, Mat<f64>) {
+    let col = lat.sym_colloc();
+    let nc = col.len();
+    let ns = lat.ns;
+    let app = Mat::<f64>::from_fn(nc, nc, |r, c| {
+        let (_, px, py) = col[r];
+        let (i, s) = (c / ns, c % ns);
+        lat.sym_ring(lat.x_vortex(i), lat.x_vortex(i + 1), s, px, py)
+    });
+    let apw = Mat::<f64>::from_fn(nc, lat.nw * ns, |r, c| {
+        let (_, px, py) = col[r];
+        let (k, s) = (c / ns, c % ns);
+        lat.sym_ring(lat.x_wake(k), lat.x_wake(k + 1), s, px, py)
+    });
+    (app, apw)
+}
+
+fn precompute<S: ModeShapes + ?Sized>(
+    lat: Lattice,
+    modes: &S,
+    relaxation: f64,
+) -> Result<Pre, AeroError> {
+    let n = modes.count();
+    let (nx, ns, nw) = (lat.nx, lat.ns, lat.nw);
+    let nc = nx * ns;
+    let nr = 2 * (n + 1) + ns;
+    let (app, apw) = symmetric_influence(&lat);
+    // Shapes at load points (¼) and collocation points (¾).
+    let at_v: Vec<Vec<f64>> = (0..nx)
+        .map(|i| {
+            let mut p = modes.shapes(lat.x_vortex(i)).0;
+            p.push(1.0); // lift row
+            p
+        })
+        .collect();
+    let at_c: Vec<(Vec<f64>, Vec<f64>)> = (0..nx).map(|i| modes.shapes(lat.x_colloc(i))).collect();
+    // Gᵀ (N_c × r).
+    let mut gt = Mat::<f64>::zeros(nc, nr);
+    for i in 0..nx {
+        for s in 0..ns {
+            let c = i * ns + s;
+            let wdt = lat.sym_width(s);
+            for m in 0..=n {
+                let next = if i + 1 < nx { at_v[i + 1][m] } else { 0.0 };
+                gt[(c, m)] = wdt * (2.0 * at_v[i][m] - next);
+                gt[(c, n + 1 + m)] = wdt * at_v[i][m];
+            }
+            if i + 1 == nx {
+                gt[(c, 2 * n + 2 + s)] = 1.0;
+            }
+        }
+    }
+    let lu = app.partial_piv_lu();
+    let zt = lu.solve_transpose(&gt); // A⁻ᵀ Gᵀ = (G A⁻¹)ᵀ, N_c × r
+    if (0..nc).any(|i| (0..nr).any(|j| !zt[(i, j)].is_finite())) {
+        return Err(AeroError::Singular {
+            reason: format!("{nc} plate unknowns"),
+        });
+    }
+    // Residual check of the transposed solve.
+    let res = app.transpose() * &zt - &gt;
+    let scale = gt.norm_max().max(f64::MIN_POSITIVE);
+    if res.norm_max() > 1e-8 * scale * (1.0 + zt.norm_max() * app.norm_max()) {
+        return Err(AeroError::Singular {
+            reason: format!("residual {:e}", res.norm_max()),
+        });
+    }
+    let mut z_slope = vec![0.0; nr * n];
+    let mut z_phi = vec![0.0; nr * n];
+    for r in 0..nr {
+        for i in 0..nx {
+            for s in 0..ns {
+                let z = zt[(i * ns + s, r)];
+                for m in 0..n {
+                    z_slope[r * n + m] += z * at_c[i].1[m];
+                    z_phi[r * n + m] += z * at_c[i].0[m];
+                }
+            }
+        }
+    }
+    let mwt = zt.transpose() * &apw; // r × N_w N_s
+    let blk = nr * ns;
+    let mut mw = vec![0.0; nw * blk];
+    for k in 0..nw {
+        for r in 0..nr {
+            for s in 0..ns {
+                mw[k * blk + r * ns + s] = mwt[(r, k * ns + s)];
+            }
+        }
+    }
+    Ok(Pre {
+        lat,
+        n,
+        nr,
+        z_slope,
+        z_phi,
+        mw,
+        relaxation,
+    })
+}
