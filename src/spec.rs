@@ -370,6 +370,8 @@ pub struct AeroOptions {
     /// Strip spacing across the span (default uniform).
     pub spanwise_spacing: SpanwiseSpacing,
     /// Inset the lattice's side edges by ¼ of a spanwise panel (Hough's rule; default true).
+    /// Applies to uniform spacing; cosine spacing is never inset and uses Lan's interlaced
+    /// collocation points instead (see `aero::lattice`).
     pub tip_inset: bool,
     /// Use the two-dimensional (infinite-span) lattice instead of the 3-D one (default false).
     pub two_dimensional: bool,

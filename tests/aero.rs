@@ -3,7 +3,7 @@
 //! Reference values: spec §4 (Theodorsen C(k), Wagner φ(s), converged 3-D C_Lα).
 
 use piezoflag::aero::dense::DenseAero;
-use piezoflag::aero::{AeroError, AeroModel, ModeShapes, RigidModes};
+use piezoflag::aero::{AeroError, AeroModel, RigidModes};
 use piezoflag::spec::{AeroOptions, ModelDefinition, SpanwiseSpacing};
 use piezoflag::structure::ModeSet;
 use std::f64::consts::PI;
@@ -172,8 +172,7 @@ fn wagner_function() {
         length: c,
         pivot: 0.0,
     };
-    let mut m =
-        AeroModel::with_shapes(c, span, &opts_2d(nx, 6 * nx, 1.0), rho, u, &modes).unwrap();
+    let mut m = AeroModel::with_shapes(c, span, &opts_2d(nx, 6 * nx, 1.0), rho, u, &modes).unwrap();
     let alpha = 0.01;
     let q = [0.0, alpha];
     m.start(&q, &[0.0, 0.0]);
@@ -192,4 +191,254 @@ fn wagner_function() {
         );
         assert!((got / expect - 1.0).abs() < 0.01, "φ({s}) = {got}");
     }
+}
+
+/// Steady C_Lα (per rad, on the planform area b·c) of a rectangular flat wing of aspect ratio ar.
+fn cla_3d(ar: f64, nx: usize, ny: usize, spacing: SpanwiseSpacing, inset: bool) -> f64 {
+    let c = 1.0;
+    let modes = RigidModes {
+        length: c,
+        pivot: 0.0,
+    };
+    let opts = AeroOptions {
+        spanwise_spacing: spacing,
+        tip_inset: inset,
+        ..opts_3d(nx, ny, 1)
+    };
+    let m = AeroModel::with_shapes(c, ar * c, &opts, 1.0, 1.0, &modes).unwrap();
+    let alpha = 0.01;
+    let (_, lift) = m.steady(&modes, &[0.0, alpha]).unwrap();
+    lift / (0.5 * ar * c * c * alpha)
+}
+
+/// Steady rectangular wings: C_Lα within 1 % of the converged 0.3136 (AR 0.2), 1.460 (AR 1),
+/// 3.953 (AR 5), with uniform strips + Hough inset and with cosine strips (16 × 16 lattice;
+/// measured errors ≤ 0.2 %), and spanwise convergence: the 8 → 16 → 32 strip sequence approaches
+/// the reference monotonically for the default uniform + inset rule.
+#[test]
+fn steady_rectangular_wings() {
+    for (ar, reference) in [(0.2, 0.3136), (1.0, 1.460), (5.0, 3.953)] {
+        for sp in [SpanwiseSpacing::Uniform, SpanwiseSpacing::Cosine] {
+            let v = cla_3d(ar, 16, 16, sp, true);
+            println!(
+                "AR {ar} {sp:?} 16x16: C_Lα = {v:.4} (ref {reference}), {:+.3} %",
+                100.0 * (v / reference - 1.0)
+            );
+            assert!((v / reference - 1.0).abs() < 0.01, "AR {ar} {sp:?}: {v}");
+        }
+        let seq: Vec<f64> = [8, 16, 32]
+            .iter()
+            .map(|&ny| (cla_3d(ar, 8, ny, SpanwiseSpacing::Uniform, true) - reference).abs())
+            .collect();
+        assert!(
+            seq[2] < seq[1] && seq[1] < seq[0],
+            "AR {ar}: errors {seq:?}"
+        );
+    }
+}
+
+/// The time-marched 3-D lattice (AR 1, long wake, α = 1) settles on the steady semi-infinite-wake
+/// solution: lift within 0.5 % after 30 chords of travel.
+#[test]
+fn unsteady_3d_settles_on_steady() {
+    let c = 1.0;
+    let modes = RigidModes {
+        length: c,
+        pivot: 0.0,
+    };
+    let nx = 8;
+    let opts = AeroOptions {
+        relaxation: 1.0,
+        ..opts_3d(nx, 8, 40 * nx)
+    };
+    let mut m = AeroModel::with_shapes(c, c, &opts, 1.0, 1.0, &modes).unwrap();
+    let q = [0.0, 0.01];
+    m.start(&q, &[0.0, 0.0]);
+    for _ in 0..30 * nx {
+        m.advance(&q, &[0.0, 0.0]);
+    }
+    let (_, steady) = m.steady(&modes, &q).unwrap();
+    println!("3-D AR 1: marched lift / steady = {}", m.lift() / steady);
+    assert!(
+        (m.lift() / steady - 1.0).abs() < 5e-3,
+        "{} vs {steady}",
+        m.lift()
+    );
+}
+
+fn flag_modes() -> (ModelDefinition, ModeSet) {
+    let def = ModelDefinition::default_model();
+    let modes = ModeSet::from_definition(&def).unwrap();
+    (def, modes)
+}
+
+/// A smooth, non-harmonic modal motion exciting every mode.
+fn motion(n: usize, t: f64) -> (Vec<f64>, Vec<f64>) {
+    let q = (0..n)
+        .map(|m| 0.01 / (m + 1) as f64 * ((7.0 + 5.0 * m as f64) * t + 0.3 * m as f64).sin())
+        .collect();
+    let qd = (0..n)
+        .map(|m| {
+            0.01 / (m + 1) as f64
+                * (7.0 + 5.0 * m as f64)
+                * ((7.0 + 5.0 * m as f64) * t + 0.3 * m as f64).cos()
+        })
+        .collect();
+    (q, qd)
+}
+
+fn max_rel(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(0.0f64, |s, v| s.max(v.abs())).max(1e-300);
+    a.iter()
+        .zip(b)
+        .fold(0.0f64, |s, (x, y)| s.max((x - y).abs() / scale))
+}
+
+/// Fast (symmetric, precomputed, ring-buffer) step == dense all-ring solve, to round-off
+/// (max relative difference < 1e-9), for even/odd N_y, both spacings, N_w = 1, 2, 12, 2-D, and
+/// across speed changes.
+#[test]
+fn fast_step_equals_dense_step() {
+    let (def, modes) = flag_modes();
+    let (l, b) = (modes.length(), def.substrate.width);
+    let n = modes.count();
+    let cases = [
+        opts_3d(8, 6, 12),
+        opts_3d(7, 5, 2),
+        AeroOptions {
+            spanwise_spacing: SpanwiseSpacing::Cosine,
+            relaxation: 0.9,
+            ..opts_3d(6, 7, 1)
+        },
+        opts_2d(12, 30, 0.992),
+    ];
+    for opts in cases {
+        let mut fast = AeroModel::new(l, b, &opts, 1.225, 23.0, &modes).unwrap();
+        let mut dense = DenseAero::new(l, b, &opts, 1.225, 23.0, &modes).unwrap();
+        let dt = fast.time_step();
+        assert_eq!(dt, dense.time_step());
+        let (q, qd) = motion(n, 0.0);
+        let e0 = max_rel(&fast.start(&q, &qd).to_vec(), dense.start(&q, &qd));
+        assert!(e0 < 1e-9, "start: {e0}");
+        let mut t = 0.0;
+        let mut worst: f64 = 0.0;
+        for step in 1..=60 {
+            if step == 30 {
+                fast.set_speed(17.0).unwrap();
+                dense.set_speed(17.0).unwrap();
+            }
+            t += fast.time_step();
+            let (q, qd) = motion(n, t);
+            let f = fast.advance(&q, &qd).to_vec();
+            let d = dense.advance(&q, &qd).to_vec();
+            worst = worst.max(max_rel(&f, &d));
+            let el = (fast.lift() - dense.lift()).abs() / dense.lift().abs().max(1e-12);
+            assert!(
+                el < 1e-8,
+                "step {step}: lift {} vs {}",
+                fast.lift(),
+                dense.lift()
+            );
+        }
+        println!("{opts:?}: max relative force difference {worst:e}");
+        assert!(worst < 1e-9, "{opts:?}: {worst}");
+    }
+}
+
+/// `set_speed` keeps every wake row's circulation (and changes Δt = Δx/U); it rejects U ≤ 0 and
+/// non-finite U with the value in the error; `set_state(state())` round-trips exactly.
+#[test]
+fn set_speed_keeps_wake_and_state_round_trips() {
+    let (def, modes) = flag_modes();
+    let opts = opts_3d(10, 4, 10);
+    let mut m = AeroModel::new(
+        modes.length(),
+        def.substrate.width,
+        &opts,
+        1.225,
+        20.0,
+        &modes,
+    )
+    .unwrap();
+    let n = modes.count();
+    let (q, qd) = motion(n, 0.0);
+    m.start(&q, &qd);
+    for k in 1..25 {
+        let (q, qd) = motion(n, k as f64 * m.time_step());
+        m.advance(&q, &qd);
+    }
+    let before = m.state();
+    let dt0 = m.time_step();
+    m.set_speed(25.0).unwrap();
+    assert_eq!(m.state(), before);
+    assert!((m.time_step() / dt0 - 0.8).abs() < 1e-14);
+    let wake_len = opts.wake_rows * 2;
+    assert!(before[..wake_len].iter().any(|v| v.abs() > 0.0));
+    for bad in [0.0, -3.0, f64::NAN, f64::INFINITY] {
+        match m.set_speed(bad) {
+            Err(AeroError::InvalidSpeed { speed }) => {
+                assert!(speed.to_bits() == bad.to_bits())
+            }
+            other => panic!("U = {bad}: {other:?}"),
+        }
+        assert!(matches!(
+            AeroModel::new(modes.length(), 0.1, &opts, 1.225, bad, &modes),
+            Err(AeroError::InvalidSpeed { .. })
+        ));
+    }
+    let mut copy = m.clone();
+    for k in 0..5 {
+        let (q, qd) = motion(n, 1.0 + k as f64 * m.time_step());
+        m.advance(&q, &qd);
+    }
+    copy.set_state(&before).unwrap();
+    copy.set_speed(25.0).unwrap();
+    for k in 0..5 {
+        let (q, qd) = motion(n, 1.0 + k as f64 * copy.time_step());
+        copy.advance(&q, &qd);
+    }
+    assert_eq!(copy.state(), m.state());
+    assert!(matches!(
+        copy.set_state(&before[1..]),
+        Err(AeroError::StateLength { .. })
+    ));
+}
+
+/// The discrete linear system (A, B, C, D) reproduces `advance` (relative 1e-10) step by step.
+#[test]
+fn linear_system_reproduces_advance() {
+    let (def, modes) = flag_modes();
+    let opts = opts_3d(10, 6, 15);
+    let mut m = AeroModel::new(
+        modes.length(),
+        def.substrate.width,
+        &opts,
+        1.225,
+        21.0,
+        &modes,
+    )
+    .unwrap();
+    let n = modes.count();
+    let (q, qd) = motion(n, 0.0);
+    m.start(&q, &qd);
+    for k in 1..10 {
+        let (q, qd) = motion(n, k as f64 * m.time_step());
+        m.advance(&q, &qd);
+    }
+    let sys = m.linear_system();
+    let na = sys.a.nrows();
+    assert_eq!(na, m.linear_state_len());
+    let mut a = faer::Mat::<f64>::from_fn(na, 1, |i, _| m.state()[i]);
+    let mut worst: f64 = 0.0;
+    for k in 10..60 {
+        let (q, qd) = motion(n, k as f64 * m.time_step());
+        let y = faer::Mat::<f64>::from_fn(2 * n, 1, |i, _| if i < n { q[i] } else { qd[i - n] });
+        a = &sys.a * &a + &sys.b * &y;
+        let ql = &sys.c * &a + &sys.d * &y;
+        let f = m.advance(&q, &qd).to_vec();
+        let lin: Vec<f64> = (0..n).map(|i| ql[(i, 0)]).collect();
+        worst = worst.max(max_rel(&lin, &f));
+    }
+    println!("linear system vs advance: {worst:e}");
+    assert!(worst < 1e-10, "{worst}");
 }

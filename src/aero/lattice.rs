@@ -18,7 +18,11 @@
 //! Plate ring i (0-based, i < N_x) has its leading segment at x = iΔx + Δx/4 and its trailing
 //! segment at (i+1)Δx + Δx/4, collocation point at iΔx + 3Δx/4; wake row k has its leading segment
 //! at L + kΔx + Δx/4. Strips: N_y strips between edges y_0 < … < y_{N_y}, uniform or
-//! cosine-clustered, optionally inset by ¼ of the tip strip width (Hough).
+//! cosine-clustered. Uniform strips are by default inset by ¼ of a strip width at each side edge
+//! (Hough's rule), with collocation at the strip midpoints; cosine strips
+//! y_j = −s cos(πj/N_y) are not inset and use Lan's interlaced collocation points
+//! y_c = −s cos(π(j + ½)/N_y). Both converge fast in N_y (tests: C_Lα within 0.2 % of the
+//! converged values at 16 × 16), the plain midpoint rule without inset only like 1/N_y.
 
 use super::AeroError;
 use crate::spec::{AeroOptions, SpanwiseSpacing};
@@ -44,6 +48,9 @@ pub struct Lattice {
     pub length: f64,
     /// Strip edges y_0..y_{N_y}, m (3-D only; in 2-D mode `[−b/2, b/2]`).
     pub y_edges: Vec<f64>,
+    /// Collocation y of each full strip, m: the strip midpoint for uniform spacing, the
+    /// interlaced cosine point −s′ cos(π(j + ½)/N_y) for cosine spacing (Lan's rule).
+    pub y_col: Vec<f64>,
     /// Infinite-span (2-D) lattice.
     pub two_d: bool,
 }
@@ -87,14 +94,16 @@ impl Lattice {
             });
         }
         let nx = opts.chordwise;
-        let (ny, y_edges) = if opts.two_dimensional {
-            (1, vec![-0.5 * span, 0.5 * span])
+        let (ny, y_edges, y_col) = if opts.two_dimensional {
+            (1, vec![-0.5 * span, 0.5 * span], vec![0.0])
         } else {
             let ny = opts.spanwise;
             // Tip strip width as a fraction f of the lattice half-span s'.
             let (unit, f): (Vec<f64>, f64) = match opts.spanwise_spacing {
                 SpanwiseSpacing::Uniform => (
-                    (0..=ny).map(|j| -1.0 + 2.0 * j as f64 / ny as f64).collect(),
+                    (0..=ny)
+                        .map(|j| -1.0 + 2.0 * j as f64 / ny as f64)
+                        .collect(),
                     2.0 / ny as f64,
                 ),
                 SpanwiseSpacing::Cosine => (
@@ -104,7 +113,9 @@ impl Lattice {
                     1.0 - (PI / ny as f64).cos(),
                 ),
             };
-            let semi = if opts.tip_inset {
+            // The inset is Hough's rule for uniform strips; cosine strips use Lan's interlaced
+            // collocation points instead (an inset on top of it over-corrects).
+            let semi = if opts.tip_inset && opts.spanwise_spacing == SpanwiseSpacing::Uniform {
                 0.5 * span / (1.0 + 0.25 * f)
             } else {
                 0.5 * span
@@ -119,7 +130,21 @@ impl Lattice {
             if ny % 2 == 0 {
                 e[ny / 2] = 0.0;
             }
-            (ny, e)
+            let mut yc: Vec<f64> = match opts.spanwise_spacing {
+                SpanwiseSpacing::Uniform => (0..ny).map(|j| 0.5 * (e[j] + e[j + 1])).collect(),
+                SpanwiseSpacing::Cosine => (0..ny)
+                    .map(|j| -semi * (PI * (j as f64 + 0.5) / ny as f64).cos())
+                    .collect(),
+            };
+            for j in 0..ny.div_ceil(2) {
+                let a = 0.5 * (yc[ny - 1 - j] - yc[j]);
+                yc[j] = -a;
+                yc[ny - 1 - j] = a;
+            }
+            if ny % 2 == 1 {
+                yc[ny / 2] = 0.0;
+            }
+            (ny, e, yc)
         };
         Ok(Lattice {
             nx,
@@ -129,6 +154,7 @@ impl Lattice {
             dx: length / nx as f64,
             length,
             y_edges,
+            y_col,
             two_d: opts.two_dimensional,
         })
     }
@@ -155,7 +181,7 @@ impl Lattice {
 
     /// y of the collocation point of full strip j, m.
     pub fn y_colloc(&self, j: usize) -> f64 {
-        0.5 * (self.y_edges[j] + self.y_edges[j + 1])
+        self.y_col[j]
     }
 
     /// Symmetric unknown of full strip j.
