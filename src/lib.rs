@@ -7,8 +7,10 @@
 //! - [`electric`]: piezo sheets, ports and built-in loads;
 //! - [`system`]: the coupled modal + electric equations and the RK4 integrator;
 //! - [`aero`]: the discrete-time 3-D vortex lattice (spec §4);
+//! - [`analysis`]: linear flutter from the coupled discrete-time eigenvalues (spec §6);
 
 pub mod aero;
+pub mod analysis;
 pub mod electric;
 pub mod spec;
 pub mod structure;

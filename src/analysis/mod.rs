@@ -1,0 +1,3 @@
+//! Analyses built on the coupled model.
+
+pub mod flutter;
