@@ -1,5 +1,6 @@
 //! Analysis on top of the coupled system: time-domain runs and their summaries, signal
-//! processing.
+//! processing, linear flutter from the coupled discrete-time eigenvalues (spec §6).
 
+pub mod flutter;
 pub mod run;
 pub mod signal;

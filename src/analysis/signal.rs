@@ -147,7 +147,8 @@ mod tests {
         assert!((a - 2.0).abs() < 0.02, "amplitude {a}");
         let r = harmonic_ratio(&x, dt, f);
         assert!((r - 0.1).abs() < 0.003, "ratio {r}");
-        assert!((amplitude(&x) - 2.1).abs() < 0.1);
+        let pure: Vec<f64> = (0..1000).map(|i| 2.0 * (i as f64 * 0.0631).sin()).collect();
+        assert!((amplitude(&pure) - 2.0).abs() < 1e-3);
         assert!((rms(&[3.0, -3.0]) - 3.0).abs() < 1e-15);
     }
 }

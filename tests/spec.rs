@@ -1,0 +1,69 @@
+//! Model-definition checking: bad values are rejected with the key, the value and what was
+//! expected; overrides address keys and named entries.
+use piezoflag::spec::{DEFAULT_MODEL_TOML, ModelDefinition, SpecError};
+
+fn with(overrides: &[&str]) -> Result<ModelDefinition, SpecError> {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    ModelDefinition::from_toml_with_overrides(DEFAULT_MODEL_TOML, &o)
+}
+
+fn error_text(overrides: &[&str]) -> String {
+    with(overrides).expect_err("must be rejected").to_string()
+}
+
+#[test]
+fn default_model_is_valid_and_round_trips() {
+    let def = ModelDefinition::default_model();
+    assert_eq!(def.sheets.len(), 24);
+    assert_eq!(def.effective_ports().len(), 24);
+    let back = ModelDefinition::from_toml(&def.to_toml()).unwrap();
+    assert_eq!(back, def);
+}
+
+#[test]
+fn bad_values_name_key_value_and_expectation() {
+    let cases: &[(&[&str], &[&str])] = &[
+        (&["substrate.thickness=-0.001"], &["substrate.thickness", "-0.001", "> 0"]),
+        (&["modes.count=0"], &["modes.count", "0"]),
+        (&["sheets.top1a.length=0.6"], &["sheets.0.length", "top1a", "off the plate"]),
+        (&["sheets.top1a.y_center=0.05"], &["y_center", "0.05", "off the plate"]),
+        (&["sheets.top1b.y_center=-0.0381"], &["top1a", "top1b", "do not overlap"]),
+        (&["modes.damping=1.5"], &["modes.damping", "1.5"]),
+        (&["flow.speed=-3"], &["flow.speed", "-3"]),
+        (&["default_load.resistance=0"], &["default_load.resistance", "0"]),
+        (&["sheets.top1a.material=\"steel\""], &["material", "steel"]),
+        (&["mesh.elements=0"], &["mesh.elements", "0"]),
+    ];
+    for (ov, needles) in cases {
+        let msg = error_text(ov);
+        assert!(!msg.contains('\n'), "one line: {msg}");
+        for n in *needles {
+            assert!(msg.contains(n), "{ov:?}: message {msg:?} lacks {n:?}");
+        }
+    }
+}
+
+#[test]
+fn unknown_keys_and_bad_overrides_are_rejected() {
+    let msg = error_text(&["shaker.amplitud=3"]);
+    assert!(msg.contains("amplitud"), "{msg}");
+    let msg = error_text(&["nonlinear.inertia=\"sometimes\""]);
+    assert!(msg.contains("sometimes"), "{msg}");
+    let msg = error_text(&["sheets.nosuch.length=0.1"]);
+    assert!(msg.contains("nosuch"), "{msg}");
+    let msg = error_text(&["shaker.amplitude"]);
+    assert!(msg.contains("KEY=VALUE"), "{msg}");
+    let msg = ModelDefinition::from_toml("name = \"x\"\n[substrate]\nlength = 1.0\n").unwrap_err().to_string();
+    assert!(msg.contains("width") || msg.contains("missing"), "{msg}");
+}
+
+#[test]
+fn overrides_set_values_by_path_and_name() {
+    let def = with(&["shaker.amplitude=4", "nonlinear.inertia=off", "sheets.top2b.length=0.1", "ports.0.load={kind=\"open\"}"]);
+    // ports are empty in the default model: index 0 does not exist
+    assert!(def.is_err());
+    let def = with(&["shaker.amplitude=4", "nonlinear.inertia=off", "sheets.top2b.length=0.1"]).unwrap();
+    assert_eq!(def.shaker.amplitude, 4.0);
+    assert_eq!(def.nonlinear.inertia, piezoflag::spec::InertiaVariant::Off);
+    assert_eq!(def.sheets.iter().find(|s| s.name == "top2b").unwrap().length, 0.1);
+}
