@@ -6,7 +6,13 @@
 //! - [`structure`]: laminated-beam FEM, natural modes, nonlinear modal coefficients;
 //! - [`electric`]: piezo sheets, ports and built-in loads;
 //! - [`system`]: the coupled modal + electric equations and the RK4 integrator;
+//! - [`aero`]: the discrete-time 3-D vortex lattice (spec §4);
+//! - [`analysis`]: time-domain runs, summaries, spectra, linear flutter;
+//! - [`cli`]: the `piezoflag` command line.
 
+pub mod aero;
+pub mod analysis;
+pub mod cli;
 pub mod electric;
 pub mod fmi2;
 pub mod fmu;

@@ -1,7 +1,8 @@
 //! The FMU's C ABI, called through libloading on the exported `.so`: state machine, bad input,
 //! states, threads, resources, unloading.
 
-mod common;
+mod fmi_common;
+use fmi_common as common;
 use common::*;
 use piezoflag::system::PortMode;
 use std::ffi::c_void;

@@ -1,7 +1,8 @@
 //! Export: the package's contents, GUID stability, the stale-library check. With
 //! `PIEZOFLAG_FMU_OUT=<dir>` the FMUs used by the Python checks (tests/python) are written there.
 
-mod common;
+mod fmi_common;
+use fmi_common as common;
 use piezoflag::fmu::{ExportError, ExportOptions, export};
 use piezoflag::spec::ModelDefinition;
 use piezoflag::system::PortMode;
