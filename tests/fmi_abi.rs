@@ -2,8 +2,8 @@
 //! states, threads, resources, unloading.
 
 mod fmi_common;
-use fmi_common as common;
 use common::*;
+use fmi_common as common;
 use piezoflag::system::PortMode;
 use std::ffi::c_void;
 use std::sync::{Arc, OnceLock};

@@ -2,7 +2,7 @@
 //! `modelDescription.xml` and its GUID, the bridge to the simulator, documentation, icon and
 //! packaging.
 //!
-//! Export: [`export`] writes a complete `.fmu`; its shared library is this crate's own cdylib,
+//! Export: [`export()`] writes a complete `.fmu`; its shared library is this crate's own cdylib,
 //! found next to the running executable and checked against the executable's build id so that
 //! a stale library is never packaged.
 
@@ -20,7 +20,7 @@ use crate::spec::ModelDefinition;
 use crate::system::PortMode;
 use serde::{Deserialize, Serialize};
 
-/// Marker + build id as it appears in the library's bytes (found by [`export`]).
+/// Marker + build id as it appears in the library's bytes (found by [`export()`]).
 pub const BUILD_ID_MARKER: &str = concat!(
     "PIEZOFLAG-BUILD-ID:",
     include!(concat!(env!("OUT_DIR"), "/build_id.txt"))

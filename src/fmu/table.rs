@@ -124,7 +124,7 @@ pub struct VariableTable {
     pub mode: PortMode,
     /// Number of ports.
     pub ports: usize,
-    /// Number of modes exported (q[i], f[i]).
+    /// Number of modes exported (`q[i]`, `f[i]`).
     pub modes: usize,
 }
 
