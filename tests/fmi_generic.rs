@@ -42,10 +42,34 @@ impl Slave for Toy {
         Ok(Toy {
             vars: vec![
                 var("u", 1, Causality::Input, Variability::Continuous, None),
-                var("x", 2, Causality::Output, Variability::Continuous, Some(Initial::Calculated)),
-                var("v", 3, Causality::Output, Variability::Continuous, Some(Initial::Calculated)),
-                var("omega", 4, Causality::Parameter, Variability::Fixed, Some(Initial::Exact)),
-                var("boom", 5, Causality::Output, Variability::Continuous, Some(Initial::Calculated)),
+                var(
+                    "x",
+                    2,
+                    Causality::Output,
+                    Variability::Continuous,
+                    Some(Initial::Calculated),
+                ),
+                var(
+                    "v",
+                    3,
+                    Causality::Output,
+                    Variability::Continuous,
+                    Some(Initial::Calculated),
+                ),
+                var(
+                    "omega",
+                    4,
+                    Causality::Parameter,
+                    Variability::Fixed,
+                    Some(Initial::Exact),
+                ),
+                var(
+                    "boom",
+                    5,
+                    Causality::Output,
+                    Variability::Continuous,
+                    Some(Initial::Calculated),
+                ),
             ],
             x: 1.0,
             v: 0.0,
@@ -57,7 +81,12 @@ impl Slave for Toy {
     fn variable(&self, ty: VarType, vr: u32) -> Option<&VariableInfo> {
         self.vars.iter().find(|v| v.ty == ty && v.vr == vr)
     }
-    fn setup_experiment(&mut self, _: Option<f64>, start: f64, _: Option<f64>) -> Result<(), SlaveError> {
+    fn setup_experiment(
+        &mut self,
+        _: Option<f64>,
+        start: f64,
+        _: Option<f64>,
+    ) -> Result<(), SlaveError> {
         self.t = start;
         Ok(())
     }
@@ -144,7 +173,10 @@ impl Slave for Toy {
         Ok(())
     }
     fn serialize(&self, s: &Toy) -> Vec<u8> {
-        [s.x, s.v, s.u, s.omega, s.t].iter().flat_map(|x| x.to_le_bytes()).collect()
+        [s.x, s.v, s.u, s.omega, s.t]
+            .iter()
+            .flat_map(|x| x.to_le_bytes())
+            .collect()
     }
     fn deserialize(&self, b: &[u8]) -> Result<Toy, SlaveError> {
         if b.len() != 40 {
@@ -178,7 +210,11 @@ fn get(c: *mut std::ffi::c_void, vr: u32) -> (i32, f64) {
 fn toy_model_through_the_generic_layer() {
     let log = Box::leak(Box::<Log>::default());
     assert!(instantiate(log, "{other}").is_null());
-    assert!(log.contains("fmi2Instantiate: fmuGUID {other} is not {toy}"), "{}", log.text());
+    assert!(
+        log.contains("fmi2Instantiate: fmuGUID {other} is not {toy}"),
+        "{}",
+        log.text()
+    );
     let c = instantiate(log, "{toy}");
     assert!(!c.is_null());
     unsafe {
@@ -211,7 +247,11 @@ fn toy_model_through_the_generic_layer() {
         // A panic inside the model is caught, logged and reported as fmi2Error.
         let (st, _) = get(c, 5);
         assert_eq!(st, ERROR);
-        assert!(log.contains("fmi2GetReal: internal error (panic): boom: reading vr 5 panics"), "{}", log.text());
+        assert!(
+            log.contains("fmi2GetReal: internal error (panic): boom: reading vr 5 panics"),
+            "{}",
+            log.text()
+        );
         // Still queryable, resettable, freeable.
         assert_eq!(get(c, 2).0, OK);
         assert_eq!(g::simple::<Toy>(c, Call::Reset), OK);

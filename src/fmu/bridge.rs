@@ -111,11 +111,11 @@ impl Values {
     }
 }
 
-/// Outputs computed once per state.
-#[derive(Debug, Clone)]
+/// Outputs computed at most once per state, each only when asked for.
+#[derive(Debug, Clone, Default)]
 struct Outputs {
-    tip: TipOutputs,
-    ports: Vec<PortOutputs>,
+    tip: Option<TipOutputs>,
+    ports: Vec<Option<PortOutputs>>,
 }
 
 /// A full copy of an instance's state (`fmi2FMUstate`).
@@ -138,7 +138,7 @@ pub struct FlagSlave {
     time: f64,
     start: f64,
     dirty: bool,
-    cache: Option<Outputs>,
+    cache: Outputs,
     events: Vec<String>,
 }
 
@@ -192,7 +192,7 @@ impl FlagSlave {
             time: 0.0,
             start: 0.0,
             dirty: false,
-            cache: None,
+            cache: Outputs::default(),
             events: Vec::new(),
         })
     }
@@ -234,22 +234,23 @@ impl FlagSlave {
         self.values.apply(&mut sim).map_err(sim_error)?;
         self.sim = sim;
         self.dirty = false;
-        self.cache = None;
+        self.cache = Outputs::default();
         self.events
             .push("model rebuilt from the fixed parameters set by the host".into());
         Ok(())
     }
 
-    fn outputs(&mut self) -> Result<&Outputs, SlaveError> {
+    fn tip(&mut self) -> Result<TipOutputs, SlaveError> {
         self.ensure_built()?;
-        if self.cache.is_none() {
-            let np = self.sim.model().ports().len();
-            self.cache = Some(Outputs {
-                tip: self.sim.tip(),
-                ports: (0..np).map(|k| self.sim.port(k)).collect(),
-            });
+        Ok(*self.cache.tip.get_or_insert_with(|| self.sim.tip()))
+    }
+
+    fn port(&mut self, k: usize) -> Result<PortOutputs, SlaveError> {
+        self.ensure_built()?;
+        if self.cache.ports.is_empty() {
+            self.cache.ports = vec![None; self.sim.model().ports().len()];
         }
-        Ok(self.cache.as_ref().expect("just filled"))
+        Ok(*self.cache.ports[k].get_or_insert_with(|| self.sim.port(k)))
     }
 
     fn set_fixed(&mut self, name: &str, f: impl FnOnce(&mut ModelDefinition)) {
@@ -383,7 +384,7 @@ impl Slave for FlagSlave {
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), SlaveError> {
         self.ensure_built()?;
         let target = t + h;
-        self.cache = None;
+        self.cache = Outputs::default();
         match self.sim.advance_to(target - self.start) {
             Ok(()) => {
                 self.time = target;
@@ -455,24 +456,25 @@ impl Slave for FlagSlave {
             }
             Binding::Lift => 0.0,
             Binding::PortOutput(k) => {
-                let mode = self.mode();
-                let p = &self.outputs()?.ports[k];
-                match mode {
+                let p = self.port(k)?;
+                match self.mode() {
                     PortMode::Voltage => p.voltage,
                     PortMode::Current => p.source_current,
                 }
             }
-            Binding::PortHostPower(k) => self.outputs()?.ports[k].host_power,
-            Binding::PortLoadPower(k) => self.outputs()?.ports[k].load_power,
-            Binding::TotalPower => self
-                .outputs()?
-                .ports
-                .iter()
-                .map(|p| p.host_power + p.load_power)
-                .sum(),
-            Binding::TipDeflection => self.outputs()?.tip.deflection,
-            Binding::TipVelocity => self.outputs()?.tip.velocity,
-            Binding::TipAcceleration => self.outputs()?.tip.acceleration,
+            Binding::PortHostPower(k) => self.port(k)?.host_power,
+            Binding::PortLoadPower(k) => self.port(k)?.load_power,
+            Binding::TotalPower => {
+                let mut sum = 0.0;
+                for k in 0..self.exported.table.ports {
+                    let p = self.port(k)?;
+                    sum += p.host_power + p.load_power;
+                }
+                sum
+            }
+            Binding::TipDeflection => self.tip()?.deflection,
+            Binding::TipVelocity => self.tip()?.velocity,
+            Binding::TipAcceleration => self.tip()?.acceleration,
             Binding::ModeCount
             | Binding::NonlinearStiffness
             | Binding::NonlinearElectric
@@ -488,7 +490,7 @@ impl Slave for FlagSlave {
             .expect("checked");
         let name = var.info.name.clone();
         let name = name.as_str();
-        self.cache = None;
+        self.cache = Outputs::default();
         match var.binding {
             Binding::FlowSpeed => {
                 nonneg(name, v)?;
@@ -602,7 +604,7 @@ impl Slave for FlagSlave {
             }
             _ => return Err(invalid(&name, v, "a variable that can be set")),
         }
-        self.cache = None;
+        self.cache = Outputs::default();
         Ok(())
     }
 
@@ -636,7 +638,7 @@ impl Slave for FlagSlave {
             }
             _ => return Err(invalid(&name, v, "a variable that can be set")),
         }
-        self.cache = None;
+        self.cache = Outputs::default();
         Ok(())
     }
 
@@ -666,7 +668,7 @@ impl Slave for FlagSlave {
         self.time = s.time;
         self.start = s.start;
         self.dirty = s.dirty;
-        self.cache = None;
+        self.cache = Outputs::default();
         Ok(())
     }
 

@@ -120,6 +120,8 @@ pub const UNITS: &[(&str, [i32; 4])] = &[
 #[derive(Debug, Clone, PartialEq)]
 pub struct VariableTable {
     vars: Vec<Variable>,
+    /// Per type (Real, Integer, Boolean, String): table position of vr 1, 2, …
+    by_vr: [Vec<usize>; 4],
     /// Port mode the table was built for.
     pub mode: PortMode,
     /// Number of ports.
@@ -130,7 +132,7 @@ pub struct VariableTable {
 
 struct Builder {
     vars: Vec<Variable>,
-    next: [u32; 3],
+    next: [u32; 4],
 }
 
 impl Builder {
@@ -148,11 +150,7 @@ impl Builder {
         start: Option<Start>,
         range: (Option<f64>, Option<f64>),
     ) {
-        let slot = match ty {
-            VarType::Real => 0,
-            VarType::Integer => 1,
-            _ => 2,
-        };
+        let slot = type_slot(ty);
         let vr = self.next[slot];
         self.next[slot] += 1;
         self.vars.push(Variable {
@@ -255,7 +253,7 @@ impl VariableTable {
         let n = model.mode_count();
         let mut b = Builder {
             vars: Vec::new(),
-            next: [1, 1, 1],
+            next: [1, 1, 1, 1],
         };
         use Causality::*;
         use Variability::*;
@@ -581,7 +579,12 @@ impl VariableTable {
                 (None, None),
             );
         }
+        let mut by_vr: [Vec<usize>; 4] = Default::default();
+        for (i, v) in b.vars.iter().enumerate() {
+            by_vr[type_slot(v.info.ty)].push(i);
+        }
         VariableTable {
+            by_vr,
             vars: b.vars,
             mode,
             ports: ports.len(),
@@ -597,11 +600,8 @@ impl VariableTable {
     /// Find by type and value reference.
     pub fn find(&self, ty: VarType, vr: u32) -> Option<&Variable> {
         // vrs are dense per type, starting at 1, in table order.
-        self.vars
-            .iter()
-            .filter(|v| v.info.ty == ty)
-            .nth((vr as usize).checked_sub(1)?)
-            .filter(|v| v.info.vr == vr)
+        let i = *self.by_vr[type_slot(ty)].get((vr as usize).checked_sub(1)?)?;
+        Some(&self.vars[i]).filter(|v| v.info.vr == vr)
     }
 
     /// Find by name.
@@ -643,6 +643,15 @@ impl VariableTable {
         };
         d.sort_unstable();
         d
+    }
+}
+
+fn type_slot(ty: VarType) -> usize {
+    match ty {
+        VarType::Real => 0,
+        VarType::Integer => 1,
+        VarType::Boolean => 2,
+        VarType::String => 3,
     }
 }
 

@@ -1,0 +1,92 @@
+//! Benchmark (ignored by default; run with
+//! `cargo test --release --test fmi_bench -- --ignored --nocapture`): cost per fmi2DoStep
+//! from a C-level loop through the exported library, against the engine marched directly.
+
+mod fmi_common;
+use fmi_common::*;
+use piezoflag::spec::ModelDefinition;
+use piezoflag::system::{CoupledModel, PortMode, Simulator};
+use std::sync::Arc;
+use std::time::Instant;
+
+#[test]
+#[ignore]
+fn cost_per_do_step() {
+    let def = ModelDefinition::default_model();
+    let f = export_unpacked(&def, PortMode::Voltage, &scratch("bench"));
+    let api = Api::load(&f.lib);
+    let log = Log::default();
+    let cb = callbacks(&log);
+    let model = Arc::new(CoupledModel::new(&def).unwrap());
+    println!(
+        "model {} with {} ports, {} modes",
+        def.name,
+        model.ports().len(),
+        model.mode_count()
+    );
+    for (h, n) in [(1e-3, 4000usize), (1e-4, 20000)] {
+        // Engine alone, reading the same outputs.
+        let mut best_engine = f64::INFINITY;
+        let mut best_fmu = f64::INFINITY;
+        let mut best_fmu_all = f64::INFINITY;
+        let all: Vec<u32> = (1..=f.xml.matches("causality=\"output\"").count() as u32)
+            .map(|k| k + 0)
+            .collect();
+        let outs: Vec<u32> = ["tip.deflection", "port[1].v"]
+            .iter()
+            .map(|x| f.vr(x))
+            .collect();
+        let out_vrs: Vec<u32> = f
+            .xml
+            .split("<ScalarVariable ")
+            .filter(|s| s.contains("causality=\"output\""))
+            .map(|s| {
+                let v = s.find("valueReference=\"").unwrap() + 16;
+                s[v..v + s[v..].find('"').unwrap()].parse().unwrap()
+            })
+            .collect();
+        let _ = all;
+        for _ in 0..3 {
+            let mut sim = Simulator::new(model.clone(), PortMode::Voltage).unwrap();
+            let t0 = Instant::now();
+            let mut t = 0.0;
+            let mut acc = 0.0;
+            for _ in 0..n {
+                t += h;
+                sim.advance_to(t).unwrap();
+                acc += sim.tip().deflection + sim.port(0).voltage;
+            }
+            std::hint::black_box(acc);
+            best_engine = best_engine.min(t0.elapsed().as_secs_f64() / n as f64);
+
+            for (vrs, best) in [(&outs, &mut best_fmu), (&out_vrs, &mut best_fmu_all)] {
+                let c = api.instantiate_with("b", &f.guid, &f.resource_uri(), &cb, false);
+                api.init(c);
+                let mut buf = vec![0.0; vrs.len()];
+                let t0 = Instant::now();
+                let mut t = 0.0;
+                for _ in 0..n {
+                    unsafe {
+                        assert_eq!((api.do_step)(c, t, h, 1), OK);
+                        assert_eq!(
+                            (api.get_real)(c, vrs.as_ptr(), vrs.len(), buf.as_mut_ptr()),
+                            OK
+                        );
+                    }
+                    t += h;
+                }
+                *best = best.min(t0.elapsed().as_secs_f64() / n as f64);
+                unsafe { (api.free)(c) };
+            }
+        }
+        println!(
+            "h = {h:e}: engine {:.2} us/step, FMU (2 outputs) {:.2} us/step ({:+.1} %), FMU (all {} outputs) {:.2} us/step ({:+.1} %)",
+            best_engine * 1e6,
+            best_fmu * 1e6,
+            (best_fmu / best_engine - 1.0) * 100.0,
+            out_vrs.len(),
+            best_fmu_all * 1e6,
+            (best_fmu_all / best_engine - 1.0) * 100.0
+        );
+    }
+}
