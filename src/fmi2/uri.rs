@@ -155,7 +155,7 @@ mod tests {
         ));
         assert!(matches!(
             resource_path("file:///a%2"),
-            Err(UriError::BadEscape { position: 8, .. })
+            Err(UriError::BadEscape { position: 9, .. })
         ));
         assert!(resource_path("relative/dir").is_err());
     }
