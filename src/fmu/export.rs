@@ -52,6 +52,14 @@ pub enum ExportError {
         source: std::io::Error,
     },
     /// Zip writing.
+    #[error("building the FMU library with `{command}` failed: {reason}")]
+    Build {
+        /// The command run.
+        command: String,
+        /// Exit status or spawn error.
+        reason: String,
+    },
+    /// Zip writing.
     #[error("{path}: {source}")]
     Zip {
         /// The file.
@@ -71,6 +79,11 @@ pub struct ExportOptions {
     pub stop_time: Option<f64>,
     /// DefaultExperiment communication step (default 1 ms).
     pub step_size: Option<f64>,
+    /// Never run cargo: fail when the library next to the executable is missing or stale.
+    /// By default (false), an executable that lives in this crate's cargo target directory runs
+    /// `cargo build --lib` with its own profile once to (re)build the library, then checks the
+    /// build id again.
+    pub no_build: bool,
 }
 
 /// What was written.
@@ -88,6 +101,8 @@ pub struct ExportReport {
     pub variables: usize,
     /// Number of ports.
     pub ports: usize,
+    /// Whether cargo was run to (re)build the library.
+    pub built_library: bool,
 }
 
 /// Where the library is looked for: next to the executable, and in its parent when the
@@ -98,7 +113,9 @@ pub fn library_candidates() -> Vec<PathBuf> {
         && let Some(dir) = exe.parent()
     {
         v.push(dir.join("libpiezoflag.so"));
-        if dir.file_name().is_some_and(|n| n == "deps")
+        if dir
+            .file_name()
+            .is_some_and(|n| n == "deps" || n == "examples")
             && let Some(up) = dir.parent()
         {
             v.push(up.join("libpiezoflag.so"));
@@ -144,6 +161,62 @@ pub fn find_library(explicit: Option<&Path>) -> Result<(PathBuf, Vec<u8>), Expor
     })
 }
 
+/// Build the library with cargo when the running executable is a build of this crate (it lives
+/// in `<target>/<profile>/`, `<target>/<profile>/deps/` or `…/examples/`): `cargo build --lib`
+/// with the executable's profile, in this crate's manifest directory, into that target directory.
+/// Returns `Ok(false)` when the executable is not in a cargo target directory.
+fn build_library() -> Result<bool, ExportError> {
+    let Ok(exe) = std::env::current_exe() else {
+        return Ok(false);
+    };
+    let mut dir = exe.parent().map(Path::to_path_buf).unwrap_or_default();
+    if dir
+        .file_name()
+        .is_some_and(|n| n == "deps" || n == "examples")
+    {
+        dir.pop();
+    }
+    let Some(profile) = dir.file_name().and_then(|n| n.to_str()).map(str::to_string) else {
+        return Ok(false);
+    };
+    let Some(target) = dir.parent().map(Path::to_path_buf) else {
+        return Ok(false);
+    };
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.toml");
+    if !target.join("CACHEDIR.TAG").exists() || !manifest.exists() {
+        return Ok(false);
+    }
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let profile_arg = if profile == "debug" {
+        "dev".to_string()
+    } else {
+        profile
+    };
+    let mut cmd = std::process::Command::new(&cargo);
+    cmd.args([
+        "build",
+        "--lib",
+        "--profile",
+        &profile_arg,
+        "--manifest-path",
+    ])
+    .arg(&manifest)
+    .arg("--target-dir")
+    .arg(&target);
+    let shown = format!("{cmd:?}");
+    let status = cmd.status().map_err(|e| ExportError::Build {
+        command: shown.clone(),
+        reason: e.to_string(),
+    })?;
+    if !status.success() {
+        return Err(ExportError::Build {
+            command: shown,
+            reason: status.to_string(),
+        });
+    }
+    Ok(true)
+}
+
 /// Write the complete FMU for `def` with ports of `mode` to `out`:
 /// `modelDescription.xml`, `binaries/linux64/<modelIdentifier>.so`, `resources/model.toml`,
 /// `resources/export.toml`, `documentation/index.html`, `model.png`.
@@ -170,7 +243,17 @@ pub fn export(
     })?;
     let exported = Exported::new(def.clone(), settings.clone())
         .map_err(|e| ExportError::Model(e.to_string()))?;
-    let (lib_path, lib) = find_library(options.library.as_deref())?;
+    let mut built_library = false;
+    let (lib_path, lib) = match find_library(options.library.as_deref()) {
+        Ok(found) => found,
+        Err(ExportError::LibraryNotFound { .. } | ExportError::StaleLibrary { .. })
+            if options.library.is_none() && !options.no_build && build_library()? =>
+        {
+            built_library = true;
+            find_library(None)?
+        }
+        Err(e) => return Err(e),
+    };
     let model_toml = def.to_toml();
     let export_toml = settings.to_toml();
     let (xml_text, guid) = xml::model_description(
@@ -229,5 +312,6 @@ pub fn export(
         library: lib_path,
         variables: exported.table.variables().len(),
         ports: exported.table.ports,
+        built_library,
     })
 }
