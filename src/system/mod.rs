@@ -21,6 +21,7 @@
 //! exactly on every requested time.
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
 
+use crate::aero::{AeroError, AeroModel};
 use crate::electric::{self, PortInfo, SheetElectric};
 use crate::spec::{InertiaVariant, ModelDefinition, Switch, Wiring};
 use crate::structure::{ModeSet, NonlinearCoefficients, StructureError};
@@ -33,6 +34,9 @@ pub enum BuildError {
     /// The structural model could not be built.
     #[error(transparent)]
     Structure(#[from] StructureError),
+    /// The aerodynamic model could not be built.
+    #[error(transparent)]
+    Aero(#[from] AeroError),
     /// A feature combination that is not supported.
     #[error("{0}")]
     Unsupported(String),
@@ -101,6 +105,9 @@ pub struct CoupledModel {
     stiffness: Vec<f64>,
     hash: u64,
     kernels: NonlinearKernels,
+    /// The vortex lattice with its U-independent precomputation (at U = 1 m/s); each
+    /// simulator clones it and sets its own U.
+    aero: AeroModel,
 }
 
 /// The nonlinear forces rewritten over distinct monomials, so that each is one dense mat-vec:
@@ -192,6 +199,7 @@ impl CoupledModel {
     /// Build modes, nonlinear coefficients, sheets and ports of a definition.
     pub fn new(def: &ModelDefinition) -> Result<Self, BuildError> {
         let modes = ModeSet::from_definition(def)?;
+        let modes_for_aero = modes.clone();
         let coefficients = NonlinearCoefficients::new(&modes);
         let sheets = electric::sheets(def);
         let ports = electric::ports(def, &sheets);
@@ -254,6 +262,14 @@ impl CoupledModel {
             stiffness,
             hash,
             kernels: NonlinearKernels::new(&coefficients),
+            aero: AeroModel::new(
+                def.substrate.length,
+                def.substrate.width,
+                &def.aero,
+                def.flow.density,
+                1.0,
+                &modes_for_aero,
+            )?,
         })
     }
 
@@ -299,6 +315,66 @@ impl CoupledModel {
             }
         }
         out
+    }
+
+    /// Linearisation about rest in voltage-port mode (all nonlinear terms dropped, host currents
+    /// zero, built-in resistors kept): ẋ = A x + B Q with x = [q, q̇, electric states] in the
+    /// simulator's layout and Q the aerodynamic generalised forces. Returns (A, B).
+    pub fn linear_matrices(&self) -> (faer::Mat<f64>, faer::Mat<f64>) {
+        let n = self.mode_count();
+        let ne = self.electric_states(PortMode::Voltage);
+        let nx = 2 * n + ne;
+        let mut a = faer::Mat::<f64>::zeros(nx, nx);
+        let mut b = faer::Mat::<f64>::zeros(nx, n);
+        let mass = &self.modes.generalized_masses;
+        for i in 0..n {
+            a[(i, n + i)] = 1.0;
+            a[(n + i, i)] = -self.stiffness[i] / mass[i];
+            a[(n + i, n + i)] = -self.damping[i] / mass[i];
+            b[(n + i, i)] = 1.0 / mass[i];
+        }
+        let g1 = |sheet: usize, i: usize| {
+            let l = &self.links[sheet];
+            self.edges[l.aft].slope[i] - self.edges[l.fore].slope[i]
+        };
+        let mut off = 2 * n;
+        for p in &self.ports {
+            let r = p.load.resistance();
+            match p.wiring {
+                Wiring::Parallel => {
+                    for mm in &p.members {
+                        let theta = mm.polarity * self.links[mm.sheet].coupling;
+                        for i in 0..n {
+                            let chi = theta * g1(mm.sheet, i);
+                            a[(n + i, off)] -= chi / mass[i];
+                            a[(off, n + i)] += chi / p.capacitance;
+                        }
+                    }
+                    if let Some(r) = r {
+                        a[(off, off)] -= 1.0 / (r * p.capacitance);
+                    }
+                    off += 1;
+                }
+                Wiring::Series => {
+                    for (j, mm) in p.members.iter().enumerate() {
+                        let theta = self.links[mm.sheet].coupling;
+                        let c = self.sheets[mm.sheet].capacitance;
+                        for i in 0..n {
+                            let chi = theta * g1(mm.sheet, i);
+                            a[(n + i, off + j)] -= chi / mass[i];
+                            a[(off + j, n + i)] += chi / c;
+                        }
+                        if let Some(r) = r {
+                            for (jj, m2) in p.members.iter().enumerate() {
+                                a[(off + j, off + jj)] -= mm.polarity * m2.polarity / (r * c);
+                            }
+                        }
+                    }
+                    off += p.members.len();
+                }
+            }
+        }
+        (a, b)
     }
 
     /// Electric state count for a port mode.
@@ -401,12 +477,31 @@ impl EnergyLedger {
 const LEDGER: usize = 6; // damping, load, host, force, aero, (spare: unused)
 
 /// Everything that changes during a run (inputs included), for save/restore.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct SimState {
     time: f64,
     y: Vec<f64>,
     inputs: Inputs,
     initial_energy: f64,
+    aero: Option<AeroClock>,
+}
+
+/// The running lattice and its event clock: aerodynamic updates happen at
+/// t0 + k Δt, Δt = Δx/U; t0 restarts at the last update whenever U changes.
+#[derive(Debug, Clone)]
+struct AeroClock {
+    model: AeroModel,
+    t0: f64,
+    k: u64,
+}
+
+impl AeroClock {
+    fn next_event(&self) -> f64 {
+        self.t0 + (self.k + 1) as f64 * self.model.time_step()
+    }
+    fn last_event(&self) -> f64 {
+        self.t0 + self.k as f64 * self.model.time_step()
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -528,19 +623,14 @@ impl Simulator {
                 y,
                 inputs,
                 initial_energy: 0.0,
+                aero: None,
             },
             work,
         };
         sim.state.initial_energy = sim.energy_now().0;
-        if sim.state.inputs.flow_speed > 0.0 {
-            // The aerodynamic model is attached by the aero layer; until then a flow speed
-            // other than zero cannot be honoured.
-            return Err(SimError::InvalidInput {
-                name: "flow.speed".into(),
-                value: sim.state.inputs.flow_speed,
-                expected: "0 (this build has no aerodynamic model)".into(),
-            });
-        }
+        let u = sim.state.inputs.flow_speed;
+        sim.state.inputs.flow_speed = 0.0;
+        sim.set_flow_speed(u)?;
         Ok(sim)
     }
 
@@ -589,12 +679,36 @@ impl Simulator {
                 expected: "a finite flow speed ≥ 0 m/s".into(),
             });
         }
-        if u > 0.0 {
-            return Err(SimError::InvalidInput {
+        let t = self.state.time;
+        let n = self.n;
+        if u == 0.0 {
+            // still air: no aerodynamic force; the wake is dropped
+            self.state.aero = None;
+            self.state.inputs.aero_force.iter_mut().for_each(|f| *f = 0.0);
+        } else if let Some(clock) = &mut self.state.aero {
+            // keep the shed wake (see AeroModel::set_speed); restart the clock at the last update
+            let t_last = clock.last_event();
+            clock.model.set_speed(u).map_err(|e| SimError::InvalidInput {
                 name: "U".into(),
                 value: u,
-                expected: "0 (this build has no aerodynamic model)".into(),
-            });
+                expected: e.to_string(),
+            })?;
+            clock.t0 = t_last;
+            clock.k = 0;
+            if clock.next_event() < t {
+                clock.t0 = t - clock.model.time_step();
+            }
+        } else {
+            let mut model = self.model.aero.clone();
+            model.set_speed(u).map_err(|e| SimError::InvalidInput {
+                name: "U".into(),
+                value: u,
+                expected: e.to_string(),
+            })?;
+            let (q, qd) = self.state.y.split_at(n);
+            let f = model.start(q, &qd[..n]);
+            self.state.inputs.aero_force.copy_from_slice(f);
+            self.state.aero = Some(AeroClock { model, t0: t, k: 0 });
         }
         self.state.inputs.flow_speed = u;
         Ok(())
@@ -716,6 +830,11 @@ impl Simulator {
         }
     }
 
+    /// Total aerodynamic lift of the last update, N (0 in still air).
+    pub fn lift(&self) -> f64 {
+        self.state.aero.as_ref().map_or(0.0, |c| c.model.lift())
+    }
+
     /// Modal accelerations q̈ at the current state into `out` (length n), without allocating.
     pub fn modal_accelerations(&mut self, out: &mut [f64]) {
         let n = self.n;
@@ -822,33 +941,67 @@ impl Simulator {
                 expected: format!("a finite time ≥ the current time {t0} s"),
             });
         }
-        let span = t_end - t0;
-        if span <= 1e-14 * t_end.abs().max(1.0) {
-            self.state.time = t_end;
-            return Ok(());
-        }
         let hmax = self.model.def.simulation.max_time_step;
-        let steps = ((span / hmax) * (1.0 - 1e-12)).ceil().max(1.0) as usize;
-        let h = span / steps as f64;
-        for s in 0..steps {
-            self.backup.copy_from_slice(&self.state.y);
-            let saved_t = self.state.time;
-            self.rk4_step(h);
-            if s + 1 == steps {
-                self.state.time = t_end;
+        let scale = t_end.abs().max(1.0);
+        let n = self.n;
+        loop {
+            let t = self.state.time;
+            // aerodynamic update due now: advance the lattice with (q, q̇)(t)
+            if let Some(clock) = &mut self.state.aero {
+                let dt = clock.model.time_step();
+                if clock.next_event() <= t + 1e-9 * dt {
+                    let (q, qd) = self.state.y.split_at(n);
+                    let f = clock.model.advance(q, &qd[..n]);
+                    if f.iter().any(|v| !v.is_finite()) {
+                        return Err(SimError::Diverged {
+                            time: t,
+                            tip_ratio: q.iter().sum::<f64>().abs() / self.model.def.substrate.length,
+                            reason: "aerodynamic forces not finite".into(),
+                        });
+                    }
+                    self.state.inputs.aero_force.copy_from_slice(f);
+                    clock.k += 1;
+                }
             }
-            if let Err((ratio, reason)) = self.check() {
-                let time = self.state.time;
-                self.state.y.copy_from_slice(&self.backup);
-                self.state.time = saved_t;
-                return Err(SimError::Diverged {
-                    time,
-                    tip_ratio: ratio,
-                    reason,
-                });
+            if t_end - t <= 1e-14 * scale {
+                self.state.time = t_end;
+                return Ok(());
+            }
+            // integrate to the next boundary (end or aerodynamic update) in equal sub-steps
+            let (mut boundary, nominal) = match &self.state.aero {
+                Some(clock) => {
+                    let dt = clock.model.time_step();
+                    let m = (dt / hmax * (1.0 - 1e-12)).ceil().max(1.0);
+                    let next = clock.next_event();
+                    (next.min(t_end), dt / m)
+                }
+                None => (t_end, hmax),
+            };
+            if (boundary - t_end).abs() <= 1e-9 * nominal {
+                boundary = t_end;
+            }
+            let span = boundary - t;
+            let steps = ((span / nominal) * (1.0 - 1e-9)).ceil().max(1.0) as usize;
+            let h = span / steps as f64;
+            for s in 0..steps {
+                self.backup.copy_from_slice(&self.state.y);
+                let saved_t = self.state.time;
+                self.rk4_step(h);
+                if s + 1 == steps {
+                    self.state.time = boundary;
+                }
+                if let Err((ratio, reason)) = self.check() {
+                    let time = self.state.time;
+                    self.state.y.copy_from_slice(&self.backup);
+                    self.state.time = saved_t;
+                    return Err(SimError::Diverged {
+                        time,
+                        tip_ratio: ratio,
+                        reason,
+                    });
+                }
             }
         }
-        Ok(())
     }
 
     /// Save the whole state (inputs included).
@@ -892,6 +1045,15 @@ impl Simulator {
         vals.push(i.shaker_amplitude);
         vals.push(i.shaker_frequency);
         vals.extend_from_slice(&i.aero_force);
+        match &s.aero {
+            None => vals.push(0.0),
+            Some(c) => {
+                vals.push(1.0);
+                vals.push(c.t0);
+                vals.push(c.k as f64);
+                vals.extend(c.model.state());
+            }
+        }
         out.extend_from_slice(&(vals.len() as u64).to_le_bytes());
         for v in vals {
             out.extend_from_slice(&v.to_le_bytes());
@@ -934,8 +1096,12 @@ impl Simulator {
         let np = self.model.ports.len();
         let n = self.n;
         let ylen = self.state.y.len();
-        let expect = 2 + ylen + 1 + 2 * np + 3 + n;
-        if count != expect || bytes.len() != head + 8 * count {
+        let base = 2 + ylen + 1 + 2 * np + 3 + n;
+        let aero_len = self.model.aero.state_len();
+        let expect_still = base + 1;
+        let expect_flow = base + 3 + aero_len;
+        if (count != expect_still && count != expect_flow) || bytes.len() != head + 8 * count {
+            let expect = if count > expect_still { expect_flow } else { expect_still };
             return Err(bad(format!(
                 "state holds {count} values in {} bytes, this model needs {expect} values",
                 bytes.len()
@@ -957,7 +1123,28 @@ impl Simulator {
             .collect();
         let rest = take(3);
         let aero_force = take(n);
+        let flag = take(1)[0];
+        let aero = match (flag, count == expect_flow) {
+            (f, false) if f == 0.0 => None,
+            (f, true) if f == 1.0 => {
+                let clock = take(2);
+                let state = take(aero_len);
+                let mut model = self.model.aero.clone();
+                model.set_speed(u).map_err(|e| bad(e.to_string()))?;
+                model.set_state(&state).map_err(|e| bad(e.to_string()))?;
+                Some(AeroClock {
+                    model,
+                    t0: clock[0],
+                    k: clock[1] as u64,
+                })
+            }
+            _ => return Err(bad(format!("inconsistent aerodynamic flag {flag}"))),
+        };
+        if !y.iter().all(|v| v.is_finite()) || !(u.is_finite() && u >= 0.0) {
+            return Err(bad("state holds non-finite values".into()));
+        }
         self.state = SimState {
+            aero,
             time: tv[0],
             initial_energy: tv[1],
             y,
