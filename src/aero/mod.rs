@@ -12,7 +12,7 @@
 //! Δt = Δx / U
 //! ```
 //!
-//! the wake convects exactly one row per step. At step k+1 (Hall's [A]Γ^{k+1} + [B]Γ^k = w^{k+1}):
+//! the wake convects exactly one row per step. At step k+1 (Hall's \[A\]Γ^{k+1} + \[B\]Γ^k = w^{k+1}):
 //!
 //! ```text
 //! Γw_0^{k+1} = Γ_TE^k                                (Kelvin: the TE ring's previous strength)

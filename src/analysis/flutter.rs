@@ -61,7 +61,9 @@ pub struct LinearStructure {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FlutterError {
     /// The speed range is empty, negative or not finite.
-    #[error("flutter speed range [{u_min}, {u_max}] m/s with step {u_step} m/s: need 0 < u_min < u_max and 0 < step")]
+    #[error(
+        "flutter speed range [{u_min}, {u_max}] m/s with step {u_step} m/s: need 0 < u_min < u_max and 0 < step"
+    )]
     InvalidRange { u_min: f64, u_max: f64, u_step: f64 },
     /// Tolerance not finite and positive.
     #[error("flutter tolerance {tolerance} m/s must be finite and > 0")]
@@ -74,7 +76,9 @@ pub enum FlutterError {
         expected: &'static str,
     },
     /// Structure and lattice disagree on the number of modes or state layout.
-    #[error("the structure has {structure} modes (state {states}) but the lattice has {aero} modes")]
+    #[error(
+        "the structure has {structure} modes (state {states}) but the lattice has {aero} modes"
+    )]
     DimensionMismatch {
         structure: usize,
         states: usize,
@@ -87,7 +91,9 @@ pub enum FlutterError {
     #[error("the eigenvalue solver failed at U = {speed} m/s")]
     Eigen { speed: f64 },
     /// The structure has fewer oscillatory eigenvalues than modes to start branches from.
-    #[error("the structure has {found} oscillatory eigenvalues, {expected} needed to start branches")]
+    #[error(
+        "the structure has {found} oscillatory eigenvalues, {expected} needed to start branches"
+    )]
     NoStructuralModes { found: usize, expected: usize },
 }
 
@@ -186,10 +192,7 @@ pub fn coupled_matrix(
 ) -> Result<(Mat<f64>, f64), FlutterError> {
     let n = structure.n_modes;
     let nx = structure.states();
-    if aero.mode_count() != n
-        || nx < 2 * n
-        || structure.b.ncols() != n
-        || structure.b.nrows() != nx
+    if aero.mode_count() != n || nx < 2 * n || structure.b.ncols() != n || structure.b.nrows() != nx
     {
         return Err(FlutterError::DimensionMismatch {
             structure: n,

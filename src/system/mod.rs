@@ -684,15 +684,22 @@ impl Simulator {
         if u == 0.0 {
             // still air: no aerodynamic force; the wake is dropped
             self.state.aero = None;
-            self.state.inputs.aero_force.iter_mut().for_each(|f| *f = 0.0);
+            self.state
+                .inputs
+                .aero_force
+                .iter_mut()
+                .for_each(|f| *f = 0.0);
         } else if let Some(clock) = &mut self.state.aero {
             // keep the shed wake (see AeroModel::set_speed); restart the clock at the last update
             let t_last = clock.last_event();
-            clock.model.set_speed(u).map_err(|e| SimError::InvalidInput {
-                name: "U".into(),
-                value: u,
-                expected: e.to_string(),
-            })?;
+            clock
+                .model
+                .set_speed(u)
+                .map_err(|e| SimError::InvalidInput {
+                    name: "U".into(),
+                    value: u,
+                    expected: e.to_string(),
+                })?;
             clock.t0 = t_last;
             clock.k = 0;
             if clock.next_event() < t {
@@ -955,7 +962,8 @@ impl Simulator {
                     if f.iter().any(|v| !v.is_finite()) {
                         return Err(SimError::Diverged {
                             time: t,
-                            tip_ratio: q.iter().sum::<f64>().abs() / self.model.def.substrate.length,
+                            tip_ratio: q.iter().sum::<f64>().abs()
+                                / self.model.def.substrate.length,
                             reason: "aerodynamic forces not finite".into(),
                         });
                     }
@@ -1101,7 +1109,11 @@ impl Simulator {
         let expect_still = base + 1;
         let expect_flow = base + 3 + aero_len;
         if (count != expect_still && count != expect_flow) || bytes.len() != head + 8 * count {
-            let expect = if count > expect_still { expect_flow } else { expect_still };
+            let expect = if count > expect_still {
+                expect_flow
+            } else {
+                expect_still
+            };
             return Err(bad(format!(
                 "state holds {count} values in {} bytes, this model needs {expect} values",
                 bytes.len()
@@ -1124,9 +1136,9 @@ impl Simulator {
         let rest = take(3);
         let aero_force = take(n);
         let flag = take(1)[0];
-        let aero = match (flag, count == expect_flow) {
-            (f, false) if f == 0.0 => None,
-            (f, true) if f == 1.0 => {
+        let aero = match (flag == 1.0, count == expect_flow) {
+            (false, false) if flag == 0.0 => None,
+            (true, true) => {
                 let clock = take(2);
                 let state = take(aero_len);
                 let mut model = self.model.aero.clone();
@@ -1140,7 +1152,7 @@ impl Simulator {
             }
             _ => return Err(bad(format!("inconsistent aerodynamic flag {flag}"))),
         };
-        if !y.iter().all(|v| v.is_finite()) || !(u.is_finite() && u >= 0.0) {
+        if !(y.iter().all(|v| v.is_finite()) && u.is_finite() && u >= 0.0) {
             return Err(bad("state holds non-finite values".into()));
         }
         self.state = SimState {

@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The project's whole test suite (the README's test command; CI runs exactly this).
+# Idempotent: safe to run again on the same machine.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+echo "== formatting and lints"
+cargo fmt --all -- --check
+cargo clippy --release --all-targets -- -D warnings
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --lib --quiet
+
+echo "== Rust tests (release)"
+cargo test --release
