@@ -8,10 +8,12 @@
 //! - [`system`]: the coupled modal + electric equations and the RK4 integrator;
 //! - [`aero`]: the discrete-time 3-D vortex lattice (spec §4);
 //! - [`analysis`]: linear flutter from the coupled discrete-time eigenvalues (spec §6);
+//! - [`plot`]: PNG line plots with an embedded font;
 
 pub mod aero;
 pub mod analysis;
 pub mod electric;
+pub mod plot;
 pub mod spec;
 pub mod structure;
 pub mod system;

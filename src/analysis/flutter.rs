@@ -61,7 +61,9 @@ pub struct LinearStructure {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FlutterError {
     /// The speed range is empty, negative or not finite.
-    #[error("flutter speed range [{u_min}, {u_max}] m/s with step {u_step} m/s: need 0 < u_min < u_max and 0 < step")]
+    #[error(
+        "flutter speed range [{u_min}, {u_max}] m/s with step {u_step} m/s: need 0 < u_min < u_max and 0 < step"
+    )]
     InvalidRange { u_min: f64, u_max: f64, u_step: f64 },
     /// Tolerance not finite and positive.
     #[error("flutter tolerance {tolerance} m/s must be finite and > 0")]
@@ -74,7 +76,9 @@ pub enum FlutterError {
         expected: &'static str,
     },
     /// Structure and lattice disagree on the number of modes or state layout.
-    #[error("the structure has {structure} modes (state {states}) but the lattice has {aero} modes")]
+    #[error(
+        "the structure has {structure} modes (state {states}) but the lattice has {aero} modes"
+    )]
     DimensionMismatch {
         structure: usize,
         states: usize,
@@ -87,7 +91,9 @@ pub enum FlutterError {
     #[error("the eigenvalue solver failed at U = {speed} m/s")]
     Eigen { speed: f64 },
     /// The structure has fewer oscillatory eigenvalues than modes to start branches from.
-    #[error("the structure has {found} oscillatory eigenvalues, {expected} needed to start branches")]
+    #[error(
+        "the structure has {found} oscillatory eigenvalues, {expected} needed to start branches"
+    )]
     NoStructuralModes { found: usize, expected: usize },
 }
 
@@ -186,10 +192,7 @@ pub fn coupled_matrix(
 ) -> Result<(Mat<f64>, f64), FlutterError> {
     let n = structure.n_modes;
     let nx = structure.states();
-    if aero.mode_count() != n
-        || nx < 2 * n
-        || structure.b.ncols() != n
-        || structure.b.nrows() != nx
+    if aero.mode_count() != n || nx < 2 * n || structure.b.ncols() != n || structure.b.nrows() != nx
     {
         return Err(FlutterError::DimensionMismatch {
             structure: n,
@@ -495,4 +498,54 @@ pub fn flutter_analysis(
         options: *opts,
         branches,
     })
+}
+
+/// Draw a flutter report as a two-panel PNG: Re s (1/s) and frequency (Hz) of every branch vs U,
+/// with the onset marked in the title. `size` in px (e.g. (900, 800)).
+pub fn plot_report(
+    report: &FlutterReport,
+    path: &std::path::Path,
+    size: (u32, u32),
+) -> Result<(), crate::plot::PlotError> {
+    use crate::plot::{Legend, Panel, Series, figure};
+    let series = |f: &dyn Fn(&BranchPoint) -> f64| -> Vec<Series> {
+        report
+            .branches
+            .iter()
+            .map(|b| Series {
+                name: format!(
+                    "branch {} ({:.2} Hz at U_min)",
+                    b.mode + 1,
+                    b.start_frequency_hz
+                ),
+                points: b.points.iter().map(|p| (p.speed_m_s, f(p))).collect(),
+            })
+            .collect()
+    };
+    let title = match (report.flutter_speed_m_s, report.flutter_frequency_hz) {
+        (Some(u), Some(f)) => format!("Linear flutter: U_f = {u:.2} m/s, f_f = {f:.2} Hz"),
+        _ => format!(
+            "Linear flutter: none in {}–{} m/s",
+            report.options.u_min, report.options.u_max
+        ),
+    };
+    let panels = [
+        Panel {
+            title: "Growth rate Re s".into(),
+            x_label: "flow speed U (m/s)".into(),
+            y_label: "Re s (1/s)".into(),
+            series: series(&|p| p.real_per_s),
+            zero_line: true,
+            legend: Legend::LowerLeft,
+        },
+        Panel {
+            title: "Frequency Im s / 2π".into(),
+            x_label: "flow speed U (m/s)".into(),
+            y_label: "frequency (Hz)".into(),
+            series: series(&|p| p.frequency_hz),
+            zero_line: false,
+            legend: Legend::Hidden,
+        },
+    ];
+    figure(path, Some(&title), &panels, size)
 }
