@@ -7,11 +7,14 @@
 //! - [`electric`]: piezo sheets, ports and built-in loads;
 //! - [`system`]: the coupled modal + electric equations and the RK4 integrator;
 //! - [`aero`]: the discrete-time 3-D vortex lattice (spec §4);
-//! - [`analysis`]: linear flutter from the coupled discrete-time eigenvalues (spec §6);
+//! - [`analysis`]: time-domain runs, steady-state summaries, spectra; linear flutter from the
+//!   coupled discrete-time eigenvalues (spec §6);
 //! - [`plot`]: PNG line plots with an embedded font;
+//! - [`cli`]: the `piezoflag` command line.
 
 pub mod aero;
 pub mod analysis;
+pub mod cli;
 pub mod electric;
 pub mod plot;
 pub mod spec;
