@@ -2,6 +2,8 @@
 //!
 //! Reference values: spec §4 (Theodorsen C(k), Wagner φ(s), converged 3-D C_Lα).
 
+#![allow(clippy::needless_range_loop)] // index loops mirror the formulas
+
 use piezoflag::aero::dense::DenseAero;
 use piezoflag::aero::{AeroError, AeroModel, RigidModes};
 use piezoflag::spec::{AeroOptions, ModelDefinition, SpanwiseSpacing};
@@ -318,7 +320,8 @@ fn fast_step_equals_dense_step() {
         let dt = fast.time_step();
         assert_eq!(dt, dense.time_step());
         let (q, qd) = motion(n, 0.0);
-        let e0 = max_rel(&fast.start(&q, &qd).to_vec(), dense.start(&q, &qd));
+        let f0 = fast.start(&q, &qd).to_vec();
+        let e0 = max_rel(&f0, dense.start(&q, &qd));
         assert!(e0 < 1e-9, "start: {e0}");
         let mut t = 0.0;
         let mut worst: f64 = 0.0;

@@ -1,5 +1,7 @@
 //! Linear flutter of the fully covered flag (spec §6).
 
+#![allow(clippy::needless_range_loop)] // index loops mirror the formulas
+
 use piezoflag::aero::AeroModel;
 use piezoflag::analysis::flutter::{
     FlutterOptions, LinearStructure, coupled_matrix, eigenvalues_at, flutter_analysis,

@@ -127,7 +127,7 @@ impl Lattice {
                 e[j] = -a;
                 e[ny - j] = a;
             }
-            if ny % 2 == 0 {
+            if ny.is_multiple_of(2) {
                 e[ny / 2] = 0.0;
             }
             let mut yc: Vec<f64> = match opts.spanwise_spacing {

@@ -259,7 +259,7 @@ impl AeroModel {
         }
         let lat = Lattice::new(length, span, opts)?;
         let ml = modes.length();
-        if !((ml - length).abs() <= 1e-9 * length) {
+        if (ml - length).abs() > 1e-9 * length || ml.is_nan() {
             return Err(AeroError::LengthMismatch {
                 length,
                 modes_length: ml,

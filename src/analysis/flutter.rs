@@ -442,9 +442,9 @@ pub fn flutter_analysis(
         }
     }
     let mut crossings = Vec::new();
-    for b in 0..n {
+    for (b, tr) in track.iter().enumerate() {
         for k in 1..speeds.len() {
-            let (sa, sb) = (track[b][k - 1], track[b][k]);
+            let (sa, sb) = (tr[k - 1], tr[k]);
             if (sa.0 < 0.0) == (sb.0 < 0.0) {
                 continue;
             }
