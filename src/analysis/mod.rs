@@ -1,5 +1,5 @@
 //! Analysis on top of the coupled system: time-domain runs and their summaries, signal
-//! processing, linear flutter.
+//! processing, linear flutter from the coupled discrete-time eigenvalues (spec §6).
 
 pub mod flutter;
 pub mod run;
