@@ -2,7 +2,10 @@
 use std::process::Command;
 
 fn piezoflag(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_piezoflag")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_piezoflag"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 #[test]
@@ -10,7 +13,12 @@ fn modes_json_has_ascending_frequencies() {
     let out = piezoflag(&["modes", "--json"]);
     assert!(out.status.success());
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let f: Vec<f64> = v["frequencies_hz"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let f: Vec<f64> = v["frequencies_hz"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     assert_eq!(f.len(), 5);
     assert!(f.windows(2).all(|w| w[0] < w[1]));
     assert!((f[0] - 1.44).abs() < 0.01);
@@ -18,15 +26,40 @@ fn modes_json_has_ascending_frequencies() {
 
 #[test]
 fn simulate_json_has_the_summary_keys() {
-    let out = piezoflag(&["simulate", "--duration", "1", "--set", "shaker.amplitude=1", "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = piezoflag(&[
+        "simulate",
+        "--duration",
+        "1",
+        "--set",
+        "shaker.amplitude=1",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    for key in ["bounded", "tip_amplitude_over_length", "tip_acceleration_amplitude_g", "dominant_frequency_hz",
-        "displacement_harmonic_ratio", "acceleration_harmonic_ratio", "displacement_mode_shares", "ports", "energy_balance_residual"] {
+    for key in [
+        "bounded",
+        "tip_amplitude_over_length",
+        "tip_acceleration_amplitude_g",
+        "dominant_frequency_hz",
+        "displacement_harmonic_ratio",
+        "acceleration_harmonic_ratio",
+        "displacement_mode_shares",
+        "ports",
+        "energy_balance_residual",
+    ] {
         assert!(v.get(key).is_some(), "missing key {key}");
     }
     let p = &v["ports"][0];
-    for key in ["name", "voltage_amplitude_v", "voltage_rms_v", "mean_power_w"] {
+    for key in [
+        "name",
+        "voltage_amplitude_v",
+        "voltage_rms_v",
+        "mean_power_w",
+    ] {
         assert!(p.get(key).is_some(), "missing port key {key}");
     }
     assert_eq!(v["bounded"], true);
@@ -38,7 +71,13 @@ fn simulate_writes_csv() {
     let dir = std::env::temp_dir().join(format!("piezoflag-cli-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let csv = dir.join("run.csv");
-    let out = piezoflag(&["simulate", "--duration", "0.1", "--csv", csv.to_str().unwrap()]);
+    let out = piezoflag(&[
+        "simulate",
+        "--duration",
+        "0.1",
+        "--csv",
+        csv.to_str().unwrap(),
+    ]);
     assert!(out.status.success());
     let text = std::fs::read_to_string(&csv).unwrap();
     let lines: Vec<&str> = text.lines().collect();
@@ -65,9 +104,25 @@ fn errors_are_one_line_and_exit_nonzero() {
 #[test]
 fn divergence_is_reported_not_crashed() {
     // a huge initial deflection leaves the model's range at once
-    let out = piezoflag(&["simulate", "--duration", "1", "--set", "initial.tip_deflection=0.6", "--json"]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = piezoflag(&[
+        "simulate",
+        "--duration",
+        "1",
+        "--set",
+        "initial.tip_deflection=0.6",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["bounded"], false);
-    assert!(v["divergence"]["reason"].as_str().unwrap().contains("max_tip_deflection_ratio"));
+    assert!(
+        v["divergence"]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("max_tip_deflection_ratio")
+    );
 }

@@ -23,14 +23,29 @@ fn default_model_is_valid_and_round_trips() {
 #[test]
 fn bad_values_name_key_value_and_expectation() {
     let cases: &[(&[&str], &[&str])] = &[
-        (&["substrate.thickness=-0.001"], &["substrate.thickness", "-0.001", "> 0"]),
+        (
+            &["substrate.thickness=-0.001"],
+            &["substrate.thickness", "-0.001", "> 0"],
+        ),
         (&["modes.count=0"], &["modes.count", "0"]),
-        (&["sheets.top1a.length=0.6"], &["sheets.0.length", "top1a", "off the plate"]),
-        (&["sheets.top1a.y_center=0.05"], &["y_center", "0.05", "off the plate"]),
-        (&["sheets.top1b.y_center=-0.0381"], &["top1a", "top1b", "do not overlap"]),
+        (
+            &["sheets.top1a.length=0.6"],
+            &["sheets.0.length", "top1a", "off the plate"],
+        ),
+        (
+            &["sheets.top1a.y_center=0.05"],
+            &["y_center", "0.05", "off the plate"],
+        ),
+        (
+            &["sheets.top1b.y_center=-0.0381"],
+            &["top1a", "top1b", "do not overlap"],
+        ),
         (&["modes.damping=1.5"], &["modes.damping", "1.5"]),
         (&["flow.speed=-3"], &["flow.speed", "-3"]),
-        (&["default_load.resistance=0"], &["default_load.resistance", "0"]),
+        (
+            &["default_load.resistance=0"],
+            &["default_load.resistance", "0"],
+        ),
         (&["sheets.top1a.material=\"steel\""], &["material", "steel"]),
         (&["mesh.elements=0"], &["mesh.elements", "0"]),
     ];
@@ -53,17 +68,36 @@ fn unknown_keys_and_bad_overrides_are_rejected() {
     assert!(msg.contains("nosuch"), "{msg}");
     let msg = error_text(&["shaker.amplitude"]);
     assert!(msg.contains("KEY=VALUE"), "{msg}");
-    let msg = ModelDefinition::from_toml("name = \"x\"\n[substrate]\nlength = 1.0\n").unwrap_err().to_string();
+    let msg = ModelDefinition::from_toml("name = \"x\"\n[substrate]\nlength = 1.0\n")
+        .unwrap_err()
+        .to_string();
     assert!(msg.contains("width") || msg.contains("missing"), "{msg}");
 }
 
 #[test]
 fn overrides_set_values_by_path_and_name() {
-    let def = with(&["shaker.amplitude=4", "nonlinear.inertia=off", "sheets.top2b.length=0.1", "ports.0.load={kind=\"open\"}"]);
+    let def = with(&[
+        "shaker.amplitude=4",
+        "nonlinear.inertia=off",
+        "sheets.top2b.length=0.1",
+        "ports.0.load={kind=\"open\"}",
+    ]);
     // ports are empty in the default model: index 0 does not exist
     assert!(def.is_err());
-    let def = with(&["shaker.amplitude=4", "nonlinear.inertia=off", "sheets.top2b.length=0.1"]).unwrap();
+    let def = with(&[
+        "shaker.amplitude=4",
+        "nonlinear.inertia=off",
+        "sheets.top2b.length=0.1",
+    ])
+    .unwrap();
     assert_eq!(def.shaker.amplitude, 4.0);
     assert_eq!(def.nonlinear.inertia, piezoflag::spec::InertiaVariant::Off);
-    assert_eq!(def.sheets.iter().find(|s| s.name == "top2b").unwrap().length, 0.1);
+    assert_eq!(
+        def.sheets
+            .iter()
+            .find(|s| s.name == "top2b")
+            .unwrap()
+            .length,
+        0.1
+    );
 }

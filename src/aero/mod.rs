@@ -177,7 +177,7 @@ struct Pre {
     z_slope: Vec<f64>,
     /// Z Φ, r × n.
     z_phi: Vec<f64>,
-    /// M_w = Z A_pw as N_w blocks of r × N_s (row-major per block).
+    /// M_w = Z A_pw, r × (N_w N_s) row-major, wake column k·N_s + s (logical row order).
     mw: Vec<f64>,
     relaxation: f64,
 }
@@ -220,6 +220,26 @@ pub struct AeroModel {
     forces: Vec<f64>,
     /// Scratch for the r outputs.
     out: Vec<f64>,
+    /// Scratch: the wake in logical order, N_w N_s.
+    gather: Vec<f64>,
+}
+
+/// Dot product with four independent accumulators (lets the compiler vectorise).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for i in 0..4 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
 }
 
 fn check_speed(speed: f64) -> Result<(), AeroError> {
@@ -278,6 +298,7 @@ impl AeroModel {
             fgam_old: vec![0.0; n + 1],
             forces: vec![0.0; n + 1],
             out: vec![0.0; nr],
+            gather: vec![0.0; nw * ns],
             pre: Arc::new(pre),
         })
     }
@@ -376,26 +397,18 @@ impl AeroModel {
         if !wake {
             return;
         }
-        let blk = nr * ns;
-        let mut sub = |k: usize, g: &[f64]| {
-            let b = &pre.mw[k * blk..(k + 1) * blk];
-            for (r, o) in self.out.iter_mut().enumerate() {
-                let row = &b[r * ns..(r + 1) * ns];
-                let mut s = 0.0;
-                for (a, x) in row.iter().zip(g) {
-                    s += a * x;
-                }
-                *o -= s;
-            }
-        };
-        if nw >= 2 {
-            let slots = nw - 1;
-            for k in 0..slots {
-                let slot = (self.head + k) % slots;
-                sub(k, &self.ring[slot * ns..(slot + 1) * ns]);
-            }
+        // Gather the wake in logical row order (two copies out of the ring buffer), then one
+        // contiguous dot product per output row.
+        let g = &mut self.gather;
+        let w = (nw - 1) * ns;
+        let h = self.head * ns;
+        g[..w - h].copy_from_slice(&self.ring[h..]);
+        g[w - h..w].copy_from_slice(&self.ring[..h]);
+        g[w..].copy_from_slice(&self.acc);
+        let len = nw * ns;
+        for (r, o) in self.out.iter_mut().enumerate() {
+            *o -= dot(&pre.mw[r * len..(r + 1) * len], g);
         }
-        sub(nw - 1, &self.acc);
     }
 
     /// Generalised forces Q_k of the last step (n entries, N).
@@ -502,11 +515,7 @@ impl AeroModel {
             p[((nw - 1) * ns + s, (nw - 1) * ns + s)] += alpha;
         }
         // M_w as a dense r × (N_w N_s) matrix.
-        let blk = nr * ns;
-        let mw = Mat::<f64>::from_fn(nr, nwake, |r, c| {
-            let (k, s) = (c / ns, c % ns);
-            pre.mw[k * blk + r * ns + s]
-        });
+        let mw = Mat::<f64>::from_fn(nr, nwake, |r, c| pre.mw[r * nwake + c]);
         let mwp = &mw * &p;
         let u = self.speed;
         let my = Mat::<f64>::from_fn(nr, 2 * n, |r, c| {
@@ -712,13 +721,11 @@ fn precompute<S: ModeShapes + ?Sized>(
         }
     }
     let mwt = zt.transpose() * &apw; // r × N_w N_s
-    let blk = nr * ns;
-    let mut mw = vec![0.0; nw * blk];
-    for k in 0..nw {
-        for r in 0..nr {
-            for s in 0..ns {
-                mw[k * blk + r * ns + s] = mwt[(r, k * ns + s)];
-            }
+    let len = nw * ns;
+    let mut mw = vec![0.0; nr * len];
+    for r in 0..nr {
+        for c in 0..len {
+            mw[r * len + c] = mwt[(r, c)];
         }
     }
     Ok(Pre {
