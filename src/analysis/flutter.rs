@@ -38,7 +38,7 @@
 use crate::aero::{AeroError, AeroModel};
 use crate::structure::ModeSet;
 use faer::Mat;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// Continuous-time linearisation about rest, state x = [q, q̇, electric…]:
@@ -157,11 +157,19 @@ impl LinearStructure {
         let r = &eye + (&z * &t3) * 0.5;
         let p = &eye + &z * &r;
         let hrb = (&r * &self.b) * h;
-        let mut phi = eye.clone();
-        let mut sum = Mat::<f64>::zeros(nx, nx);
-        for _ in 0..substeps {
-            sum = &sum + &phi;
-            phi = &p * &phi;
+        // Φ = P^m and Σ_{j<m} P^j by binary powering (all terms are polynomials in P, so they
+        // commute): O(log m) products for any sub-step count.
+        let mut phi = eye.clone(); // P^k
+        let mut sum = Mat::<f64>::zeros(nx, nx); // Σ_{j<k} P^j
+        for bit in (0..usize::BITS - substeps.leading_zeros()).rev() {
+            // k → 2k
+            sum = &sum + &phi * &sum;
+            phi = &phi * &phi;
+            if (substeps >> bit) & 1 == 1 {
+                // k → k + 1
+                sum = &sum + &phi;
+                phi = &p * &phi;
+            }
         }
         StructureStep {
             gamma: &sum * &hrb,
@@ -254,7 +262,8 @@ pub fn eigenvalues_at(
 }
 
 /// Speed range and refinement of the analysis.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct FlutterOptions {
     /// Lowest speed, m/s (default 2; > 0).
     pub u_min: f64,
@@ -548,4 +557,52 @@ pub fn plot_report(
         },
     ];
     figure(path, Some(&title), &panels, size)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Φ, Γ from binary powering equal m explicit RK4 sub-steps of a damped oscillator with Q
+    /// held (relative 1e-12), for m = 1, 5, 13.
+    #[test]
+    fn discretize_matches_explicit_rk4() {
+        let mut a = Mat::<f64>::zeros(2, 2);
+        a[(0, 1)] = 1.0;
+        a[(1, 0)] = -400.0;
+        a[(1, 1)] = -0.6;
+        let mut b = Mat::<f64>::zeros(2, 1);
+        b[(1, 0)] = 2.0;
+        for m in [1usize, 5, 13] {
+            let ls = LinearStructure {
+                a: a.clone(),
+                b: b.clone(),
+                n_modes: 1,
+                max_time_step: 1e-3,
+            };
+            let dt = m as f64 * 1e-3 - 1e-9;
+            let st = ls.discretize(dt);
+            assert_eq!(st.substeps, m);
+            let (x0, q) = ([0.3, -1.1], 0.7);
+            let f = |x: [f64; 2]| [x[1], -400.0 * x[0] - 0.6 * x[1] + 2.0 * q];
+            let mut x = x0;
+            for _ in 0..m {
+                let k1 = f(x);
+                let k2 = f([x[0] + 0.5 * st.h * k1[0], x[1] + 0.5 * st.h * k1[1]]);
+                let k3 = f([x[0] + 0.5 * st.h * k2[0], x[1] + 0.5 * st.h * k2[1]]);
+                let k4 = f([x[0] + st.h * k3[0], x[1] + st.h * k3[1]]);
+                for i in 0..2 {
+                    x[i] += st.h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+                }
+            }
+            for i in 0..2 {
+                let y = st.phi[(i, 0)] * x0[0] + st.phi[(i, 1)] * x0[1] + st.gamma[(i, 0)] * q;
+                assert!(
+                    (y - x[i]).abs() < 1e-12 * (1.0 + x[i].abs()),
+                    "m = {m}: {y} vs {}",
+                    x[i]
+                );
+            }
+        }
+    }
 }
