@@ -566,6 +566,7 @@ mod tests {
     /// Φ, Γ from binary powering equal m explicit RK4 sub-steps of a damped oscillator with Q
     /// held (relative 1e-12), for m = 1, 5, 13.
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn discretize_matches_explicit_rk4() {
         let mut a = Mat::<f64>::zeros(2, 2);
         a[(0, 1)] = 1.0;
