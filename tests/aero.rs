@@ -405,6 +405,22 @@ fn set_speed_keeps_wake_and_state_round_trips() {
         copy.set_state(&before[1..]),
         Err(AeroError::StateLength { .. })
     ));
+    let mut bad_state = before.clone();
+    bad_state[3] = f64::NAN;
+    assert!(matches!(
+        copy.set_state(&bad_state),
+        Err(AeroError::NonFiniteState { index: 3, .. })
+    ));
+    // Absurd lattices are refused with the sizes, not allocated.
+    let huge = opts_3d(400, 200, 20000);
+    assert!(matches!(
+        AeroModel::new(modes.length(), 0.1, &huge, 1.225, 20.0, &modes),
+        Err(AeroError::TooLarge { plate: 40000, .. })
+    ));
+    assert!(matches!(
+        AeroModel::new(modes.length(), 0.1, &opts, -1.0, 20.0, &modes),
+        Err(AeroError::InvalidDensity { .. })
+    ));
 }
 
 /// The discrete linear system (A, B, C, D) reproduces `advance` (relative 1e-10) step by step.

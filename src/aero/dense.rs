@@ -53,6 +53,13 @@ impl DenseAero {
         let lat = Lattice::new(length, span, opts)?;
         let (nx, ny, nw) = (lat.nx, lat.ny, lat.nw);
         let np = nx * ny;
+        if np.saturating_mul(np.saturating_add(nw * ny)) > super::MAX_INFLUENCE {
+            return Err(AeroError::TooLarge {
+                plate: np,
+                wake: nw * ny,
+                limit: super::MAX_INFLUENCE,
+            });
+        }
         let colloc = |r: usize| (lat.x_colloc(r / ny), lat.y_colloc(r % ny));
         let a = Mat::<f64>::from_fn(np, np, |r, c| {
             let (px, py) = colloc(r);

@@ -116,6 +116,15 @@ pub enum AeroError {
     /// A state vector with a non-finite entry.
     #[error("aerodynamic state entry {index} is not finite ({value})")]
     NonFiniteState { index: usize, value: f64 },
+    /// The influence matrices would not fit in memory.
+    #[error(
+        "lattice too large: {plate} plate × ({plate} + {wake}) wake influence coefficients exceed {limit}"
+    )]
+    TooLarge {
+        plate: usize,
+        wake: usize,
+        limit: usize,
+    },
     /// The influence matrix could not be inverted.
     #[error("the lattice influence matrix is singular or ill-conditioned ({reason})")]
     Singular { reason: String },
@@ -242,6 +251,23 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
+/// Largest number of influence coefficients (symmetric plate × (plate + wake)) accepted:
+/// 1.5e8 (1.2 GB of f64), far above the default 150 × 300.
+pub const MAX_INFLUENCE: usize = 150_000_000;
+
+fn check_size(lat: &Lattice) -> Result<(), AeroError> {
+    let plate = lat.nx * lat.ns;
+    let wake = lat.nw * lat.ns;
+    if plate.saturating_mul(plate.saturating_add(wake)) > MAX_INFLUENCE {
+        return Err(AeroError::TooLarge {
+            plate,
+            wake,
+            limit: MAX_INFLUENCE,
+        });
+    }
+    Ok(())
+}
+
 fn check_speed(speed: f64) -> Result<(), AeroError> {
     if speed.is_finite() && speed > 0.0 {
         Ok(())
@@ -278,6 +304,7 @@ impl AeroModel {
             return Err(AeroError::InvalidDensity { density });
         }
         let lat = Lattice::new(length, span, opts)?;
+        check_size(&lat)?;
         let ml = modes.length();
         if (ml - length).abs() > 1e-9 * length || ml.is_nan() {
             return Err(AeroError::LengthMismatch {
@@ -441,7 +468,8 @@ impl AeroModel {
         nw * ns + ns + 2 * (n + 1)
     }
 
-    /// The aerodynamic memory: [wake rows 0..N_w−1 (N_s each, last = accumulator); Γ_TE (N_s);
+    /// The aerodynamic memory (U is not part of it: restore the speed with `set_speed`):
+    /// [wake rows 0..N_w−1 (N_s each, last = accumulator); Γ_TE (N_s);
     /// F̂Γ^k (n+1); F̂Γ^{k−1} (n+1); Q_k (n); lift_k]. Independent of the ring-buffer position.
     pub fn state(&self) -> Vec<f64> {
         let (ns, nw) = (self.pre.lat.ns, self.pre.lat.nw);
