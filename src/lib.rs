@@ -8,12 +8,14 @@
 //! - [`system`]: the coupled modal + electric equations and the RK4 integrator;
 //! - [`aero`]: the discrete-time 3-D vortex lattice (spec §4);
 //! - [`analysis`]: time-domain runs, summaries, spectra, linear flutter;
+//! - [`plot`]: PNG line plots with an embedded font;
 //! - [`cli`]: the `piezoflag` command line.
 
 pub mod aero;
 pub mod analysis;
 pub mod cli;
 pub mod electric;
+pub mod plot;
 pub mod spec;
 pub mod structure;
 pub mod system;

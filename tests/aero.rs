@@ -2,6 +2,8 @@
 //!
 //! Reference values: spec §4 (Theodorsen C(k), Wagner φ(s), converged 3-D C_Lα).
 
+#![allow(clippy::needless_range_loop)] // index loops mirror the formulas
+
 use piezoflag::aero::dense::DenseAero;
 use piezoflag::aero::{AeroError, AeroModel, RigidModes};
 use piezoflag::spec::{AeroOptions, ModelDefinition, SpanwiseSpacing};
@@ -318,7 +320,8 @@ fn fast_step_equals_dense_step() {
         let dt = fast.time_step();
         assert_eq!(dt, dense.time_step());
         let (q, qd) = motion(n, 0.0);
-        let e0 = max_rel(&fast.start(&q, &qd).to_vec(), dense.start(&q, &qd));
+        let f0 = fast.start(&q, &qd).to_vec();
+        let e0 = max_rel(&f0, dense.start(&q, &qd));
         assert!(e0 < 1e-9, "start: {e0}");
         let mut t = 0.0;
         let mut worst: f64 = 0.0;
@@ -401,6 +404,22 @@ fn set_speed_keeps_wake_and_state_round_trips() {
     assert!(matches!(
         copy.set_state(&before[1..]),
         Err(AeroError::StateLength { .. })
+    ));
+    let mut bad_state = before.clone();
+    bad_state[3] = f64::NAN;
+    assert!(matches!(
+        copy.set_state(&bad_state),
+        Err(AeroError::NonFiniteState { index: 3, .. })
+    ));
+    // Absurd lattices are refused with the sizes, not allocated.
+    let huge = opts_3d(400, 200, 20000);
+    assert!(matches!(
+        AeroModel::new(modes.length(), 0.1, &huge, 1.225, 20.0, &modes),
+        Err(AeroError::TooLarge { plate: 40000, .. })
+    ));
+    assert!(matches!(
+        AeroModel::new(modes.length(), 0.1, &opts, -1.0, 20.0, &modes),
+        Err(AeroError::InvalidDensity { .. })
     ));
 }
 

@@ -116,6 +116,15 @@ pub enum AeroError {
     /// A state vector with a non-finite entry.
     #[error("aerodynamic state entry {index} is not finite ({value})")]
     NonFiniteState { index: usize, value: f64 },
+    /// The influence matrices would not fit in memory.
+    #[error(
+        "lattice too large: {plate} plate × ({plate} + {wake}) wake influence coefficients exceed {limit}"
+    )]
+    TooLarge {
+        plate: usize,
+        wake: usize,
+        limit: usize,
+    },
     /// The influence matrix could not be inverted.
     #[error("the lattice influence matrix is singular or ill-conditioned ({reason})")]
     Singular { reason: String },
@@ -177,7 +186,7 @@ struct Pre {
     z_slope: Vec<f64>,
     /// Z Φ, r × n.
     z_phi: Vec<f64>,
-    /// M_w = Z A_pw as N_w blocks of r × N_s (row-major per block).
+    /// M_w = Z A_pw, r × (N_w N_s) row-major, wake column k·N_s + s (logical row order).
     mw: Vec<f64>,
     relaxation: f64,
 }
@@ -220,6 +229,43 @@ pub struct AeroModel {
     forces: Vec<f64>,
     /// Scratch for the r outputs.
     out: Vec<f64>,
+    /// Scratch: the wake in logical order, N_w N_s.
+    gather: Vec<f64>,
+}
+
+/// Dot product with four independent accumulators (lets the compiler vectorise).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for i in 0..4 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+/// Largest number of influence coefficients (symmetric plate × (plate + wake)) accepted:
+/// 1.5e8 (1.2 GB of f64), far above the default 150 × 300.
+pub const MAX_INFLUENCE: usize = 150_000_000;
+
+fn check_size(lat: &Lattice) -> Result<(), AeroError> {
+    let plate = lat.nx * lat.ns;
+    let wake = lat.nw * lat.ns;
+    if plate.saturating_mul(plate.saturating_add(wake)) > MAX_INFLUENCE {
+        return Err(AeroError::TooLarge {
+            plate,
+            wake,
+            limit: MAX_INFLUENCE,
+        });
+    }
+    Ok(())
 }
 
 fn check_speed(speed: f64) -> Result<(), AeroError> {
@@ -258,8 +304,9 @@ impl AeroModel {
             return Err(AeroError::InvalidDensity { density });
         }
         let lat = Lattice::new(length, span, opts)?;
+        check_size(&lat)?;
         let ml = modes.length();
-        if !((ml - length).abs() <= 1e-9 * length) {
+        if (ml - length).abs() > 1e-9 * length || ml.is_nan() {
             return Err(AeroError::LengthMismatch {
                 length,
                 modes_length: ml,
@@ -278,6 +325,7 @@ impl AeroModel {
             fgam_old: vec![0.0; n + 1],
             forces: vec![0.0; n + 1],
             out: vec![0.0; nr],
+            gather: vec![0.0; nw * ns],
             pre: Arc::new(pre),
         })
     }
@@ -376,26 +424,18 @@ impl AeroModel {
         if !wake {
             return;
         }
-        let blk = nr * ns;
-        let mut sub = |k: usize, g: &[f64]| {
-            let b = &pre.mw[k * blk..(k + 1) * blk];
-            for (r, o) in self.out.iter_mut().enumerate() {
-                let row = &b[r * ns..(r + 1) * ns];
-                let mut s = 0.0;
-                for (a, x) in row.iter().zip(g) {
-                    s += a * x;
-                }
-                *o -= s;
-            }
-        };
-        if nw >= 2 {
-            let slots = nw - 1;
-            for k in 0..slots {
-                let slot = (self.head + k) % slots;
-                sub(k, &self.ring[slot * ns..(slot + 1) * ns]);
-            }
+        // Gather the wake in logical row order (two copies out of the ring buffer), then one
+        // contiguous dot product per output row.
+        let g = &mut self.gather;
+        let w = (nw - 1) * ns;
+        let h = self.head * ns;
+        g[..w - h].copy_from_slice(&self.ring[h..]);
+        g[w - h..w].copy_from_slice(&self.ring[..h]);
+        g[w..].copy_from_slice(&self.acc);
+        let len = nw * ns;
+        for (r, o) in self.out.iter_mut().enumerate() {
+            *o -= dot(&pre.mw[r * len..(r + 1) * len], g);
         }
-        sub(nw - 1, &self.acc);
     }
 
     /// Generalised forces Q_k of the last step (n entries, N).
@@ -428,7 +468,8 @@ impl AeroModel {
         nw * ns + ns + 2 * (n + 1)
     }
 
-    /// The aerodynamic memory: [wake rows 0..N_w−1 (N_s each, last = accumulator); Γ_TE (N_s);
+    /// The aerodynamic memory (U is not part of it: restore the speed with `set_speed`):
+    /// [wake rows 0..N_w−1 (N_s each, last = accumulator); Γ_TE (N_s);
     /// F̂Γ^k (n+1); F̂Γ^{k−1} (n+1); Q_k (n); lift_k]. Independent of the ring-buffer position.
     pub fn state(&self) -> Vec<f64> {
         let (ns, nw) = (self.pre.lat.ns, self.pre.lat.nw);
@@ -502,11 +543,7 @@ impl AeroModel {
             p[((nw - 1) * ns + s, (nw - 1) * ns + s)] += alpha;
         }
         // M_w as a dense r × (N_w N_s) matrix.
-        let blk = nr * ns;
-        let mw = Mat::<f64>::from_fn(nr, nwake, |r, c| {
-            let (k, s) = (c / ns, c % ns);
-            pre.mw[k * blk + r * ns + s]
-        });
+        let mw = Mat::<f64>::from_fn(nr, nwake, |r, c| pre.mw[r * nwake + c]);
         let mwp = &mw * &p;
         let u = self.speed;
         let my = Mat::<f64>::from_fn(nr, 2 * n, |r, c| {
@@ -712,13 +749,11 @@ fn precompute<S: ModeShapes + ?Sized>(
         }
     }
     let mwt = zt.transpose() * &apw; // r × N_w N_s
-    let blk = nr * ns;
-    let mut mw = vec![0.0; nw * blk];
-    for k in 0..nw {
-        for r in 0..nr {
-            for s in 0..ns {
-                mw[k * blk + r * ns + s] = mwt[(r, k * ns + s)];
-            }
+    let len = nw * ns;
+    let mut mw = vec![0.0; nr * len];
+    for r in 0..nr {
+        for c in 0..len {
+            mw[r * len + c] = mwt[(r, c)];
         }
     }
     Ok(Pre {

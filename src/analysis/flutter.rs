@@ -38,7 +38,7 @@
 use crate::aero::{AeroError, AeroModel};
 use crate::structure::ModeSet;
 use faer::Mat;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// Continuous-time linearisation about rest, state x = [q, q̇, electric…]:
@@ -157,11 +157,19 @@ impl LinearStructure {
         let r = &eye + (&z * &t3) * 0.5;
         let p = &eye + &z * &r;
         let hrb = (&r * &self.b) * h;
-        let mut phi = eye.clone();
-        let mut sum = Mat::<f64>::zeros(nx, nx);
-        for _ in 0..substeps {
-            sum = &sum + &phi;
-            phi = &p * &phi;
+        // Φ = P^m and Σ_{j<m} P^j by binary powering (all terms are polynomials in P, so they
+        // commute): O(log m) products for any sub-step count.
+        let mut phi = eye.clone(); // P^k
+        let mut sum = Mat::<f64>::zeros(nx, nx); // Σ_{j<k} P^j
+        for bit in (0..usize::BITS - substeps.leading_zeros()).rev() {
+            // k → 2k
+            sum = &sum + &phi * &sum;
+            phi = &phi * &phi;
+            if (substeps >> bit) & 1 == 1 {
+                // k → k + 1
+                sum = &sum + &phi;
+                phi = &p * &phi;
+            }
         }
         StructureStep {
             gamma: &sum * &hrb,
@@ -254,7 +262,8 @@ pub fn eigenvalues_at(
 }
 
 /// Speed range and refinement of the analysis.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct FlutterOptions {
     /// Lowest speed, m/s (default 2; > 0).
     pub u_min: f64,
@@ -442,9 +451,9 @@ pub fn flutter_analysis(
         }
     }
     let mut crossings = Vec::new();
-    for b in 0..n {
+    for (b, tr) in track.iter().enumerate() {
         for k in 1..speeds.len() {
-            let (sa, sb) = (track[b][k - 1], track[b][k]);
+            let (sa, sb) = (tr[k - 1], tr[k]);
             if (sa.0 < 0.0) == (sb.0 < 0.0) {
                 continue;
             }
@@ -498,4 +507,103 @@ pub fn flutter_analysis(
         options: *opts,
         branches,
     })
+}
+
+/// Draw a flutter report as a two-panel PNG: Re s (1/s) and frequency (Hz) of every branch vs U,
+/// with the onset marked in the title. `size` in px (e.g. (900, 800)).
+pub fn plot_report(
+    report: &FlutterReport,
+    path: &std::path::Path,
+    size: (u32, u32),
+) -> Result<(), crate::plot::PlotError> {
+    use crate::plot::{Legend, Panel, Series, figure};
+    let series = |f: &dyn Fn(&BranchPoint) -> f64| -> Vec<Series> {
+        report
+            .branches
+            .iter()
+            .map(|b| Series {
+                name: format!(
+                    "branch {} ({:.2} Hz at U_min)",
+                    b.mode + 1,
+                    b.start_frequency_hz
+                ),
+                points: b.points.iter().map(|p| (p.speed_m_s, f(p))).collect(),
+            })
+            .collect()
+    };
+    let title = match (report.flutter_speed_m_s, report.flutter_frequency_hz) {
+        (Some(u), Some(f)) => format!("Linear flutter: U_f = {u:.2} m/s, f_f = {f:.2} Hz"),
+        _ => format!(
+            "Linear flutter: none in {}–{} m/s",
+            report.options.u_min, report.options.u_max
+        ),
+    };
+    let panels = [
+        Panel {
+            title: "Growth rate Re s".into(),
+            x_label: "flow speed U (m/s)".into(),
+            y_label: "Re s (1/s)".into(),
+            series: series(&|p| p.real_per_s),
+            zero_line: true,
+            legend: Legend::LowerLeft,
+        },
+        Panel {
+            title: "Frequency Im s / 2π".into(),
+            x_label: "flow speed U (m/s)".into(),
+            y_label: "frequency (Hz)".into(),
+            series: series(&|p| p.frequency_hz),
+            zero_line: false,
+            legend: Legend::Hidden,
+        },
+    ];
+    figure(path, Some(&title), &panels, size)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Φ, Γ from binary powering equal m explicit RK4 sub-steps of a damped oscillator with Q
+    /// held (relative 1e-12), for m = 1, 5, 13.
+    #[test]
+    #[allow(clippy::needless_range_loop)]
+    fn discretize_matches_explicit_rk4() {
+        let mut a = Mat::<f64>::zeros(2, 2);
+        a[(0, 1)] = 1.0;
+        a[(1, 0)] = -400.0;
+        a[(1, 1)] = -0.6;
+        let mut b = Mat::<f64>::zeros(2, 1);
+        b[(1, 0)] = 2.0;
+        for m in [1usize, 5, 13] {
+            let ls = LinearStructure {
+                a: a.clone(),
+                b: b.clone(),
+                n_modes: 1,
+                max_time_step: 1e-3,
+            };
+            let dt = m as f64 * 1e-3 - 1e-9;
+            let st = ls.discretize(dt);
+            assert_eq!(st.substeps, m);
+            let (x0, q) = ([0.3, -1.1], 0.7);
+            let f = |x: [f64; 2]| [x[1], -400.0 * x[0] - 0.6 * x[1] + 2.0 * q];
+            let mut x = x0;
+            for _ in 0..m {
+                let k1 = f(x);
+                let k2 = f([x[0] + 0.5 * st.h * k1[0], x[1] + 0.5 * st.h * k1[1]]);
+                let k3 = f([x[0] + 0.5 * st.h * k2[0], x[1] + 0.5 * st.h * k2[1]]);
+                let k4 = f([x[0] + st.h * k3[0], x[1] + st.h * k3[1]]);
+                for i in 0..2 {
+                    x[i] += st.h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+                }
+            }
+            for i in 0..2 {
+                let y = st.phi[(i, 0)] * x0[0] + st.phi[(i, 1)] * x0[1] + st.gamma[(i, 0)] * q;
+                assert!(
+                    (y - x[i]).abs() < 1e-12 * (1.0 + x[i].abs()),
+                    "m = {m}: {y} vs {}",
+                    x[i]
+                );
+            }
+        }
+    }
 }
