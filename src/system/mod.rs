@@ -105,9 +105,48 @@ pub struct CoupledModel {
     stiffness: Vec<f64>,
     hash: u64,
     kernels: NonlinearKernels,
+    /// Flat per-sheet data when every port is a parallel group (the common case's fast path).
+    parallel_ports: Option<ParallelPorts>,
     /// The vortex lattice with its U-independent precomputation (at U = 1 m/s); each
     /// simulator clones it and sets its own U.
     aero: AeroModel,
+}
+
+/// Flat per-sheet port data when all ports are parallel groups: V_m = p_m V_{port(m)} and
+/// the port's source current Σ p_m Θ_m ġ_m.
+#[derive(Debug, Clone)]
+struct ParallelPorts {
+    sheet_port: Vec<usize>,
+    sheet_polarity: Vec<f64>,
+    sheet_ptheta: Vec<f64>,
+    inverse_capacitance: Vec<f64>,
+}
+
+impl ParallelPorts {
+    fn new(ports: &[PortInfo], links: &[SheetLink]) -> Option<Self> {
+        if ports.iter().any(|p| p.wiring != Wiring::Parallel) {
+            return None;
+        }
+        let ns = links.len();
+        let mut pp = ParallelPorts {
+            sheet_port: vec![usize::MAX; ns],
+            sheet_polarity: vec![0.0; ns],
+            sheet_ptheta: vec![0.0; ns],
+            inverse_capacitance: ports.iter().map(|p| 1.0 / p.capacitance).collect(),
+        };
+        for (k, p) in ports.iter().enumerate() {
+            for m in &p.members {
+                pp.sheet_port[m.sheet] = k;
+                pp.sheet_polarity[m.sheet] = m.polarity;
+                pp.sheet_ptheta[m.sheet] = m.polarity * links[m.sheet].coupling;
+            }
+        }
+        // sheets in no port (cannot happen for validated definitions) disable the fast path
+        if pp.sheet_port.contains(&usize::MAX) {
+            return None;
+        }
+        Some(pp)
+    }
 }
 
 /// The nonlinear forces rewritten over distinct monomials, so that each is one dense mat-vec:
@@ -119,6 +158,7 @@ pub struct CoupledModel {
 struct NonlinearKernels {
     triples: Vec<[usize; 3]>,
     pairs: Vec<[usize; 2]>,
+    pair_index: Vec<usize>,
     stiffness: Vec<f64>,
     mass: Vec<f64>,
     velocity: Vec<f64>,
@@ -161,9 +201,10 @@ impl NonlinearKernels {
                 stiffness.push(perms(t).iter().map(|&[j, k, l]| c.p(i, j, k, l)).sum());
             }
         }
-        let mut mass = Vec::with_capacity(n * n * pairs.len());
-        for i in 0..n {
-            for l in 0..n {
+        // N(q) is symmetric: rows over pairs i ≤ l only
+        let mut mass = Vec::with_capacity(pairs.len() * pairs.len());
+        for &[i, l] in &pairs {
+            {
                 for &[j, k] in &pairs {
                     mass.push(if j == k {
                         c.m(i, j, j, l)
@@ -173,9 +214,15 @@ impl NonlinearKernels {
                 }
             }
         }
-        let mut velocity = Vec::with_capacity(n * n * pairs.len());
-        for i in 0..n {
-            for j in 0..n {
+        // z_(ij) = Σ_(kl) V_(ij)(kl) q̇_k q̇_l is symmetric in (i, j): rows over pairs i ≤ j only
+        let mut velocity = Vec::with_capacity(pairs.len() * pairs.len());
+        let mut pair_index = vec![0; n * n];
+        for (p, &[a, b]) in pairs.iter().enumerate() {
+            pair_index[a * n + b] = p;
+            pair_index[b * n + a] = p;
+        }
+        for &[i, j] in &pairs {
+            {
                 for &[k, l] in &pairs {
                     velocity.push(if k == l {
                         c.m(i, j, k, k)
@@ -188,6 +235,7 @@ impl NonlinearKernels {
         NonlinearKernels {
             triples,
             pairs,
+            pair_index,
             stiffness,
             mass,
             velocity,
@@ -249,7 +297,9 @@ impl CoupledModel {
         hasher.update(def.to_toml().as_bytes());
         let digest = hasher.finalize();
         let hash = u64::from_le_bytes(digest[..8].try_into().unwrap());
+        let parallel_ports = ParallelPorts::new(&ports, &links);
         Ok(CoupledModel {
+            parallel_ports,
             def: def.clone(),
             modes,
             coefficients: coefficients.clone(),
@@ -509,6 +559,8 @@ struct Inputs {
     flow_speed: f64,
     port_input: Vec<f64>,
     resistance: Vec<Option<f64>>,
+    /// 1/R (0 when open), kept with `resistance`.
+    conductance: Vec<f64>,
     external_force: f64,
     shaker_amplitude: f64,
     shaker_frequency: f64,
@@ -518,6 +570,8 @@ struct Inputs {
 /// Scratch buffers for the right-hand side (no allocation per step).
 #[derive(Debug, Clone)]
 struct Work {
+    port_src: Vec<f64>,
+    zpair: Vec<f64>,
     mono: Vec<f64>,
     mono2: Vec<f64>,
     mass: Vec<f64>,
@@ -580,6 +634,11 @@ impl Simulator {
             flow_speed: def.flow.speed,
             port_input: vec![0.0; np],
             resistance: model.ports.iter().map(|p| p.load.resistance()).collect(),
+            conductance: model
+                .ports
+                .iter()
+                .map(|p| p.load.resistance().map_or(0.0, |r| 1.0 / r))
+                .collect(),
             external_force: 0.0,
             shaker_amplitude: def.shaker.amplitude,
             shaker_frequency: def.shaker.frequency,
@@ -590,6 +649,8 @@ impl Simulator {
         let len = y.len();
         let nmono = n * (n + 1) * (n + 2) / 6;
         let work = Work {
+            port_src: vec![0.0; np],
+            zpair: vec![0.0; n * (n + 1) / 2],
             mono: vec![0.0; nmono],
             mono2: vec![0.0; nmono],
             mass: vec![0.0; n * n],
@@ -795,6 +856,7 @@ impl Simulator {
             }
         }
         self.state.inputs.resistance[k] = ohms;
+        self.state.inputs.conductance[k] = ohms.map_or(0.0, |r| 1.0 / r);
         Ok(())
     }
 
@@ -1129,9 +1191,13 @@ impl Simulator {
         let y = take(ylen);
         let u = take(1)[0];
         let port_input = take(np);
-        let resistance = take(np)
+        let resistance: Vec<Option<f64>> = take(np)
             .into_iter()
             .map(|r| if r.is_nan() { None } else { Some(r) })
+            .collect();
+        let conductance = resistance
+            .iter()
+            .map(|r| r.map_or(0.0, |r| 1.0 / r))
             .collect();
         let rest = take(3);
         let aero_force = take(n);
@@ -1164,6 +1230,7 @@ impl Simulator {
                 flow_speed: u,
                 port_input,
                 resistance,
+                conductance,
                 external_force: rest[0],
                 shaker_amplitude: rest[1],
                 shaker_frequency: rest[2],
@@ -1179,17 +1246,20 @@ const STATE_VERSION: u32 = 1;
 
 #[inline]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
-    // four accumulators let the compiler vectorise without reassociation
+    // four independent accumulators over exact chunks: no bounds checks, vectorisable
     let mut acc = [0.0; 4];
-    let chunks = a.len() / 4;
-    for c in 0..chunks {
-        for k in 0..4 {
-            acc[k] += a[4 * c + k] * b[4 * c + k];
-        }
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
     }
     let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for k in 4 * chunks..a.len() {
-        s += a[k] * b[k];
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
     }
     s
 }
@@ -1276,13 +1346,10 @@ impl Dynamics<'_> {
         let n = self.n;
         let m = &self.model;
         let nl = m.def.nonlinear.electric == Switch::On;
+        let (q, qd) = (&y[..n], &y[n..2 * n]);
         for (e, edge) in m.edges.iter().enumerate() {
-            let mut s = 0.0;
-            let mut sd = 0.0;
-            for i in 0..n {
-                s += edge.slope[i] * y[i];
-                sd += edge.slope[i] * y[n + i];
-            }
+            let s = dot(&edge.slope, q);
+            let sd = dot(&edge.slope, qd);
             let f = if nl { 1.0 + 0.5 * s * s } else { 1.0 };
             w.slopes[e] = s;
             w.slope_rates[e] = f * sd;
@@ -1352,6 +1419,9 @@ impl Dynamics<'_> {
     /// Total point force at x_f at time t, N.
     pub(crate) fn point_force(&self, t: f64) -> f64 {
         let i = &self.inputs;
+        if i.shaker_amplitude == 0.0 {
+            return i.external_force;
+        }
         i.external_force
             + i.shaker_amplitude * (2.0 * std::f64::consts::PI * i.shaker_frequency * t).sin()
     }
@@ -1360,14 +1430,50 @@ impl Dynamics<'_> {
     pub(crate) fn derivative(&self, t: f64, y: &[f64], dy: &mut [f64], w: &mut Work) {
         let n = self.n;
         let m = self.model;
-        let c = &m.coefficients;
-        let (q, rest) = y.split_at(n);
-        let qd = &rest[..n];
         let inp = &self.inputs;
         let f = self.point_force(t);
 
         // electric: sheet voltages
         self.sheet_rates(y, w);
+        let fast = match self.mode {
+            PortMode::Voltage => m.parallel_ports.as_ref(),
+            PortMode::Current => None,
+        };
+        if let Some(pp) = fast {
+            let v = &y[2 * n..2 * n + m.ports.len()];
+            for j in 0..pp.sheet_port.len() {
+                w.sheet_v[j] = pp.sheet_polarity[j] * v[pp.sheet_port[j]];
+            }
+        } else {
+            self.sheet_voltages(y, w);
+        }
+        self.electric_forces(y, w, f);
+        self.mechanics(y, dy, w);
+        if let Some(pp) = fast {
+            let np = m.ports.len();
+            let (mut p_load, mut p_host) = (0.0, 0.0);
+            let src = &mut w.port_src;
+            src.iter_mut().for_each(|x| *x = 0.0);
+            for j in 0..pp.sheet_port.len() {
+                src[pp.sheet_port[j]] += pp.sheet_ptheta[j] * w.dg[j];
+            }
+            for k in 0..np {
+                let v = y[2 * n + k];
+                let i_load = inp.conductance[k] * v;
+                let i_host = inp.port_input[k];
+                dy[2 * n + k] = (src[k] - i_load - i_host) * pp.inverse_capacitance[k];
+                p_load += v * i_load;
+                p_host += v * i_host;
+            }
+            self.ledger(y, dy, f, p_load, p_host);
+        } else {
+            self.general_ports(y, dy, w, f);
+        }
+    }
+
+    fn sheet_voltages(&self, y: &[f64], w: &mut Work) {
+        let n = self.n;
+        let m = self.model;
         for (k, p) in m.ports.iter().enumerate() {
             let v = self.port_voltage(y, k);
             match p.wiring {
@@ -1384,6 +1490,15 @@ impl Dynamics<'_> {
                 }
             }
         }
+    }
+
+    /// Right-hand side of the modal equations before the nonlinear structural terms:
+    /// point force, aerodynamic force, linear damping and stiffness, electric force.
+    fn electric_forces(&self, y: &[f64], w: &mut Work, f: f64) {
+        let n = self.n;
+        let m = self.model;
+        let (q, qd) = (&y[..n], &y[n..2 * n]);
+        let inp = &self.inputs;
         // generalised electric force: Σ_m Θ_m V_m [φ′_i (1 + ½ w′²)]
         w.edge_charge.iter_mut().for_each(|x| *x = 0.0);
         for (j, link) in m.links.iter().enumerate() {
@@ -1408,6 +1523,14 @@ impl Dynamics<'_> {
                 w.rhs[i] -= ce * fac * edge.slope[i];
             }
         }
+    }
+
+    /// Nonlinear structural terms, the mass-matrix solve, and dy[..2n].
+    fn mechanics(&self, y: &[f64], dy: &mut [f64], w: &mut Work) {
+        let n = self.n;
+        let m = self.model;
+        let c = &m.coefficients;
+        let (q, qd) = (&y[..n], &y[n..2 * n]);
         // cubic stiffness over distinct triples
         let kn = &m.kernels;
         if m.def.nonlinear.stiffness == Switch::On {
@@ -1420,30 +1543,36 @@ impl Dynamics<'_> {
                 w.rhs[i] -= dot(row, &w.mono[..nt]);
             }
         }
-        // mass matrix
-        for i in 0..n {
-            for l in 0..n {
-                w.mass[i * n + l] = if i == l {
-                    m.modes.generalized_masses[i]
-                } else {
-                    0.0
-                };
-            }
-        }
         if m.def.nonlinear.inertia != InertiaVariant::Off {
+            // mass matrix M + N(q)
+            for i in 0..n {
+                for l in 0..n {
+                    w.mass[i * n + l] = if i == l {
+                        m.modes.generalized_masses[i]
+                    } else {
+                        0.0
+                    };
+                }
+            }
             let np = kn.pairs.len();
             for (p, &[a, b]) in kn.pairs.iter().enumerate() {
                 w.mono[p] = q[a] * q[b];
                 w.mono2[p] = qd[a] * qd[b];
             }
-            for il in 0..n * n {
-                w.mass[il] += dot(&kn.mass[il * np..(il + 1) * np], &w.mono[..np]);
+            for (p, &[i, l]) in kn.pairs.iter().enumerate() {
+                let v = dot(&kn.mass[p * np..(p + 1) * np], &w.mono[..np]);
+                w.mass[i * n + l] += v;
+                if i != l {
+                    w.mass[l * n + i] += v;
+                }
+            }
+            for p in 0..np {
+                w.zpair[p] = dot(&kn.velocity[p * np..(p + 1) * np], &w.mono2[..np]);
             }
             for i in 0..n {
                 let mut vel = 0.0;
                 for j in 0..n {
-                    let r = (i * n + j) * np;
-                    vel += q[j] * dot(&kn.velocity[r..r + np], &w.mono2[..np]);
+                    vel += q[j] * w.zpair[kn.pair_index[i * n + j]];
                 }
                 w.rhs[i] -= vel;
             }
@@ -1463,11 +1592,24 @@ impl Dynamics<'_> {
                 }
             }
         }
-        // solve (M + N) q̈ = rhs by Cholesky
-        cholesky_solve(&mut w.mass, &mut w.rhs, n);
+        // solve (M + N) q̈ = rhs by Cholesky (diagonal without axial inertia)
+        if m.def.nonlinear.inertia == InertiaVariant::Off {
+            for i in 0..n {
+                w.rhs[i] /= m.modes.generalized_masses[i];
+            }
+        } else {
+            cholesky_solve(&mut w.mass, &mut w.rhs, n);
+        }
         dy[..n].copy_from_slice(qd);
         dy[n..2 * n].copy_from_slice(&w.rhs);
 
+    }
+
+    /// Port equations for any wiring and port mode, then the ledger.
+    fn general_ports(&self, y: &[f64], dy: &mut [f64], w: &mut Work, f: f64) {
+        let n = self.n;
+        let m = self.model;
+        let inp = &self.inputs;
         // port equations and ledger powers
         let mut p_load = 0.0;
         let mut p_host = 0.0;
@@ -1511,6 +1653,15 @@ impl Dynamics<'_> {
             }
             p_load += v * i_load;
         }
+        self.ledger(y, dy, f, p_load, p_host);
+    }
+
+    /// Ledger powers: damping, loads, host, point force, air.
+    fn ledger(&self, y: &[f64], dy: &mut [f64], f: f64, p_load: f64, p_host: f64) {
+        let n = self.n;
+        let m = self.model;
+        let inp = &self.inputs;
+        let qd = &y[n..2 * n];
         let lo = 2 * n + self.ne;
         let mut p_damp = 0.0;
         let mut p_aero = 0.0;
