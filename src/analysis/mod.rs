@@ -4,3 +4,4 @@
 pub mod flutter;
 pub mod run;
 pub mod signal;
+pub mod study;

@@ -9,6 +9,8 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::Arc;
 
+pub mod study;
+
 /// Piezo-aeroelastic flapping-flag harvester: modes, simulation, FMU export.
 #[derive(Debug, Parser)]
 #[command(
@@ -86,6 +88,9 @@ pub enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Harvesting study (forced vibration, power vs U, load sweep) and the co-simulation FMU.
+    #[command(subcommand)]
+    Study(study::StudyCommand),
 }
 
 /// Run the CLI; returns the process exit code.
@@ -105,6 +110,7 @@ pub fn main_with_args(cli: Cli) -> Result<(), String> {
             csv,
             json,
         } => simulate(&model, duration, u, sample, window, csv, json),
+        Command::Study(cmd) => study::main(cmd),
     }
 }
 

@@ -1,0 +1,573 @@
+//! `piezoflag study …`: the harvesting study of the paper, each study one command writing a
+//! CSV table, a JSON file and a PNG (see [`crate::analysis::study`]), and `study fmu`, which
+//! exports the FMU used by the circuit co-simulations (`examples/ngspice_bridge.py`).
+//!
+//! Flutter damping/frequency versus U and LCO versus U (up and down) are the `flutter` and
+//! `sweep` commands, not repeated here.
+
+use super::ModelArgs;
+use crate::analysis::study::{
+    ForcedOptions, ForcedRow, LoadSweep, PowerRow, Timing, forced_sweep, load_sweep,
+    power_vs_speed, spaced,
+};
+use crate::plot::{Legend, Panel, Series, figure};
+use crate::system::PortMode;
+use clap::{Args, Subcommand, ValueEnum};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The study subcommands.
+#[derive(Debug, Subcommand)]
+pub enum StudyCommand {
+    /// Forced vibration (still air, the model's shaker): tip amplitude w/L, tip acceleration,
+    /// a port's AC voltage and power versus the shaker force F₀, with and without coupling.
+    #[command(
+        after_help = "Example (the paper's Figs. 5 and 10, film #4 on 430 kΩ):\n  piezoflag study forced examples/partly_covered.toml --forces 0.4:14.4:8 --port film4 -o study/forced"
+    )]
+    Forced {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Forces F₀ in N: LO:HI:N (N evenly spaced values) or a comma list.
+        #[arg(long, default_value = "0.4:14.4:8")]
+        forces: String,
+        /// Port whose voltage and power are reported.
+        #[arg(long, default_value = "film4")]
+        port: String,
+        /// Skip the runs without electric coupling.
+        #[arg(long)]
+        coupled_only: bool,
+        #[command(flatten)]
+        out: OutArgs,
+    },
+    /// Power versus flow speed U per port and in total, share of the best port, reference
+    /// power V_AC²/R beside the mean power.
+    #[command(
+        after_help = "Example (bounded LCOs need the inertia term off, spec §7):\n  piezoflag study power examples/partly_covered.toml --speeds 22:30:9 --set nonlinear.inertia=off -o study/power"
+    )]
+    Power {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Flow speeds in m/s: LO:HI:N or a comma list.
+        #[arg(long, default_value = "22:30:9")]
+        speeds: String,
+        #[command(flatten)]
+        out: OutArgs,
+    },
+    /// Load-resistance sweep of one port at fixed conditions: power versus R, optimum marked,
+    /// compared with R_opt ≈ 1/(ωC).
+    #[command(
+        after_help = "Example:\n  piezoflag study load examples/partly_covered.toml --port film8 --u 23 --set nonlinear.inertia=off --resistances 1e5:1e8:16 -o study/load"
+    )]
+    Load {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Port to sweep.
+        #[arg(long)]
+        port: String,
+        /// Flow speed U, m/s (overrides flow.speed; use --set shaker.amplitude=… for a forced run).
+        #[arg(long)]
+        u: Option<f64>,
+        /// Resistances in Ω: LO:HI:N (geometric) or a comma list.
+        #[arg(long, default_value = "1e5:1e8:16")]
+        resistances: String,
+        #[command(flatten)]
+        out: OutArgs,
+    },
+    /// Export the FMU for the circuit co-simulations (a stand-in until `piezoflag export` lands).
+    #[command(
+        after_help = "Example:\n  piezoflag study fmu examples/partly_covered.toml -o target/partly_covered_current.fmu --ports current"
+    )]
+    Fmu {
+        #[command(flatten)]
+        model: ModelArgs,
+        /// Output .fmu path.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Port causality.
+        #[arg(long, value_enum, default_value_t = Ports::Voltage)]
+        ports: Ports,
+    },
+}
+
+/// Port causality of the exported FMU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Ports {
+    /// Input current, output voltage.
+    Voltage,
+    /// Input voltage, output source current (the host holds the capacitance).
+    Current,
+}
+
+/// Output and timing options of a study.
+#[derive(Debug, Args)]
+pub struct OutArgs {
+    /// Output prefix: writes PREFIX.csv, PREFIX.json and PREFIX.png.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Simulated time per point, s.
+    #[arg(long, default_value_t = 12.0)]
+    duration: f64,
+    /// Steady-state window at the end of each run, s (default 40 % of the duration).
+    #[arg(long)]
+    window: Option<f64>,
+}
+
+impl OutArgs {
+    fn timing(&self) -> Timing {
+        Timing {
+            duration: self.duration,
+            window: self.window,
+        }
+    }
+    fn path(&self, ext: &str) -> PathBuf {
+        let mut s = self.output.as_os_str().to_owned();
+        s.push(format!(".{ext}"));
+        PathBuf::from(s)
+    }
+}
+
+/// Parse `LO:HI:N` (N values, geometric when `log`) or a comma list; `what` names the option.
+pub fn parse_values(what: &str, text: &str, log: bool) -> Result<Vec<f64>, String> {
+    let bad = |why: &str| format!("--{what} {text}: {why}");
+    let num = |s: &str| {
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| bad(&format!("'{s}' is not a finite number")))
+    };
+    let parts: Vec<&str> = text.split(':').collect();
+    match parts.len() {
+        1 => text.split(',').map(num).collect(),
+        3 => {
+            let (lo, hi) = (num(parts[0])?, num(parts[1])?);
+            let n: usize = parts[2]
+                .trim()
+                .parse()
+                .ok()
+                .filter(|&n| n >= 1)
+                .ok_or_else(|| bad("N must be a whole number ≥ 1"))?;
+            if hi < lo {
+                return Err(bad("expected LO ≤ HI"));
+            }
+            if log && lo <= 0.0 {
+                return Err(bad("a geometric range needs LO > 0"));
+            }
+            Ok(spaced(lo, hi, n, log))
+        }
+        _ => Err(bad("expected LO:HI:N or a comma list")),
+    }
+}
+
+/// Run a study subcommand.
+pub fn main(cmd: StudyCommand) -> Result<(), String> {
+    match cmd {
+        StudyCommand::Forced {
+            model,
+            forces,
+            port,
+            coupled_only,
+            out,
+        } => {
+            let def = model.load()?;
+            let opts = ForcedOptions {
+                forces: parse_values("forces", &forces, false)?,
+                port,
+                uncoupled: !coupled_only,
+                timing: out.timing(),
+            };
+            let rows = forced_sweep(&def, &opts).map_err(|e| e.to_string())?;
+            write_forced(&rows, &opts.port, &out)
+        }
+        StudyCommand::Power { model, speeds, out } => {
+            let def = model.load()?;
+            let u = parse_values("speeds", &speeds, false)?;
+            let rows = power_vs_speed(&def, &u, &out.timing()).map_err(|e| e.to_string())?;
+            write_power(&rows, &out)
+        }
+        StudyCommand::Load {
+            model,
+            port,
+            u,
+            resistances,
+            out,
+        } => {
+            let mut def = model.load()?;
+            if let Some(u) = u {
+                if !(u.is_finite() && u >= 0.0) {
+                    return Err(format!("--u {u}: expected a finite flow speed ≥ 0 m/s"));
+                }
+                def.flow.speed = u;
+            }
+            let r = parse_values("resistances", &resistances, true)?;
+            let s = load_sweep(&def, &port, &r, &out.timing()).map_err(|e| e.to_string())?;
+            write_load(&s, &out)
+        }
+        StudyCommand::Fmu {
+            model,
+            output,
+            ports,
+        } => {
+            let def = model.load()?;
+            let mode = match ports {
+                Ports::Voltage => PortMode::Voltage,
+                Ports::Current => PortMode::Current,
+            };
+            let r = crate::fmu::export(&def, &output, mode, &crate::fmu::ExportOptions::default())
+                .map_err(|e| e.to_string())?;
+            println!(
+                "wrote {} (modelIdentifier {}, {} ports, {} variables, GUID {})",
+                r.path.display(),
+                r.model_identifier,
+                r.ports,
+                r.variables,
+                r.guid
+            );
+            Ok(())
+        }
+    }
+}
+
+fn write_file(path: &Path, text: &str) -> Result<(), String> {
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| format!("--output {}: {e}", dir.display()))?;
+    }
+    std::fs::write(path, text).map_err(|e| format!("--output {}: {e}", path.display()))
+}
+
+fn series(name: &str, pts: impl Iterator<Item = (f64, f64)>) -> Series {
+    Series {
+        name: name.into(),
+        points: pts.collect(),
+    }
+}
+
+fn panel(title: &str, x: &str, y: &str, s: Vec<Series>) -> Panel {
+    Panel {
+        title: title.into(),
+        x_label: x.into(),
+        y_label: y.into(),
+        series: s,
+        zero_line: false,
+        legend: Legend::UpperLeft,
+    }
+}
+
+fn write_forced(rows: &[ForcedRow], port: &str, out: &OutArgs) -> Result<(), String> {
+    let mut csv = String::from(
+        "force_n,coupled,bounded,tip_amplitude_over_length,tip_acceleration_g,frequency_hz,\
+port_voltage_amplitude_v,port_voltage_rms_v,port_power_w,reference_power_w,resistance_ohm\n",
+    );
+    for r in rows {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{:.6e},{:.6e},{:.6},{:.6e},{:.6e},{:.6e},{:.6e},{}",
+            r.force_n,
+            r.coupled,
+            r.bounded,
+            r.tip_amplitude_over_length,
+            r.tip_acceleration_g,
+            r.frequency_hz,
+            r.port_voltage_amplitude_v,
+            r.port_voltage_rms_v,
+            r.port_power_w,
+            r.reference_power_w,
+            r.resistance_ohm
+        );
+    }
+    write_file(&out.path("csv"), &csv)?;
+    write_file(
+        &out.path("json"),
+        &serde_json::to_string_pretty(rows).unwrap(),
+    )?;
+    let set = |coupled: bool, f: &dyn Fn(&ForcedRow) -> f64| {
+        rows.iter()
+            .filter(|r| r.coupled == coupled)
+            .map(|r| (r.force_n, f(r)))
+            .collect::<Vec<_>>()
+    };
+    let both = |f: &dyn Fn(&ForcedRow) -> f64| {
+        let mut v = vec![series("coupled", set(true, f).into_iter())];
+        let u = set(false, f);
+        if !u.is_empty() {
+            v.push(series("without coupling", u.into_iter()));
+        }
+        v
+    };
+    let x = "shaker force F0 (N)";
+    let mut power = both(&|r| r.port_power_w * 1e6);
+    power.push(series(
+        "reference V_AC^2/R (coupled)",
+        set(true, &|r| r.reference_power_w * 1e6).into_iter(),
+    ));
+    let panels = [
+        panel(
+            "tip amplitude",
+            x,
+            "w/L",
+            both(&|r| r.tip_amplitude_over_length),
+        ),
+        panel(
+            "tip acceleration",
+            x,
+            "amplitude (g)",
+            both(&|r| r.tip_acceleration_g),
+        ),
+        panel(
+            &format!("{port} AC voltage"),
+            x,
+            "amplitude (V)",
+            both(&|r| r.port_voltage_amplitude_v),
+        ),
+        panel(&format!("{port} power"), x, "power (µW)", power),
+    ];
+    figure(
+        &out.path("png"),
+        Some("forced vibration"),
+        &panels,
+        (900, 1400),
+    )
+    .map_err(|e| e.to_string())?;
+    println!(
+        "{:>8} {:>8} {:>10} {:>10} {:>12} {:>12} {:>12}",
+        "F0 (N)", "coupled", "w/L", "acc (g)", "V ampl (V)", "P (µW)", "Pref (µW)"
+    );
+    for r in rows {
+        println!(
+            "{:>8.3} {:>8} {:>10.5} {:>10.3} {:>12.5} {:>12.5} {:>12.5}",
+            r.force_n,
+            r.coupled,
+            r.tip_amplitude_over_length,
+            r.tip_acceleration_g,
+            r.port_voltage_amplitude_v,
+            r.port_power_w * 1e6,
+            r.reference_power_w * 1e6
+        );
+    }
+    wrote(out);
+    Ok(())
+}
+
+fn wrote(out: &OutArgs) {
+    println!(
+        "wrote {}, {}, {}",
+        out.path("csv").display(),
+        out.path("json").display(),
+        out.path("png").display()
+    );
+}
+
+fn write_power(rows: &[PowerRow], out: &OutArgs) -> Result<(), String> {
+    let names: Vec<&str> = rows[0].ports.iter().map(|p| p.name.as_str()).collect();
+    let mut csv = String::from("speed_m_s,bounded,tip_amplitude_over_length,frequency_hz");
+    for n in &names {
+        let _ = write!(
+            csv,
+            ",{n}_voltage_amplitude_v,{n}_power_w,{n}_reference_power_w"
+        );
+    }
+    csv.push_str(",total_power_w,total_reference_power_w,best_port,best_share\n");
+    for r in rows {
+        let _ = write!(
+            csv,
+            "{},{},{:.6e},{:.6}",
+            r.speed_m_s, r.bounded, r.tip_amplitude_over_length, r.frequency_hz
+        );
+        for p in &r.ports {
+            let _ = write!(
+                csv,
+                ",{:.6e},{:.6e},{:.6e}",
+                p.voltage_amplitude_v, p.power_w, p.reference_power_w
+            );
+        }
+        let _ = writeln!(
+            csv,
+            ",{:.6e},{:.6e},{},{:.5}",
+            r.total_power_w, r.total_reference_power_w, r.best_port, r.best_share
+        );
+    }
+    write_file(&out.path("csv"), &csv)?;
+    write_file(
+        &out.path("json"),
+        &serde_json::to_string_pretty(rows).unwrap(),
+    )?;
+    let bounded: Vec<&PowerRow> = rows.iter().filter(|r| r.bounded).collect();
+    if bounded.is_empty() {
+        return Err(format!(
+            "--speeds: no run stayed bounded ({} speeds); the energy-consistent inertia term \
+has no bounded LCO, try --set nonlinear.inertia=off (tables written, no plot)",
+            rows.len()
+        ));
+    }
+    let x = "flow speed U (m/s)";
+    let mut per: Vec<Series> = names
+        .iter()
+        .enumerate()
+        .map(|(k, n)| {
+            series(
+                n,
+                bounded
+                    .iter()
+                    .map(|r| (r.speed_m_s, r.ports[k].power_w * 1e6)),
+            )
+        })
+        .collect();
+    per.push(series(
+        "total",
+        bounded.iter().map(|r| (r.speed_m_s, r.total_power_w * 1e6)),
+    ));
+    let panels = [
+        panel(
+            "mean power per port and total (bounded runs)",
+            x,
+            "power (µW)",
+            per,
+        ),
+        panel(
+            "total: mean power vs reference power V_AC^2/R",
+            x,
+            "power (µW)",
+            vec![
+                series(
+                    "mean power",
+                    bounded.iter().map(|r| (r.speed_m_s, r.total_power_w * 1e6)),
+                ),
+                series(
+                    "reference V_AC^2/R",
+                    bounded
+                        .iter()
+                        .map(|r| (r.speed_m_s, r.total_reference_power_w * 1e6)),
+                ),
+            ],
+        ),
+        panel(
+            "share of the best port",
+            x,
+            "share",
+            vec![series(
+                "best port / total",
+                bounded.iter().map(|r| (r.speed_m_s, r.best_share)),
+            )],
+        ),
+    ];
+    figure(
+        &out.path("png"),
+        Some("power versus flow speed"),
+        &panels,
+        (900, 1200),
+    )
+    .map_err(|e| e.to_string())?;
+    println!(
+        "{:>8} {:>8} {:>10} {:>12} {:>12} {:>10} {:>7}",
+        "U (m/s)", "bounded", "w/L", "P tot (µW)", "Pref (µW)", "best", "share"
+    );
+    for r in rows {
+        println!(
+            "{:>8.2} {:>8} {:>10.5} {:>12.5} {:>12.5} {:>10} {:>7.3}",
+            r.speed_m_s,
+            r.bounded,
+            r.tip_amplitude_over_length,
+            r.total_power_w * 1e6,
+            r.total_reference_power_w * 1e6,
+            r.best_port,
+            r.best_share
+        );
+    }
+    wrote(out);
+    Ok(())
+}
+
+fn write_load(s: &LoadSweep, out: &OutArgs) -> Result<(), String> {
+    let mut csv = String::from(
+        "resistance_ohm,voltage_amplitude_v,voltage_rms_v,power_w,frequency_hz,bounded\n",
+    );
+    for p in &s.points {
+        let _ = writeln!(
+            csv,
+            "{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{}",
+            p.resistance_ohm,
+            p.voltage_amplitude_v,
+            p.voltage_rms_v,
+            p.power_w,
+            p.frequency_hz,
+            p.bounded
+        );
+    }
+    write_file(&out.path("csv"), &csv)?;
+    write_file(&out.path("json"), &serde_json::to_string_pretty(s).unwrap())?;
+    let pmax = s.optimum_power_w * 1e6;
+    let vline =
+        |name: &str, r: f64| series(name, [(r.log10(), 0.0), (r.log10(), pmax)].into_iter());
+    let panels = [panel(
+        &format!(
+            "{} at U = {} m/s: power vs load resistance",
+            s.port, s.speed_m_s
+        ),
+        "log10 R (Ω)",
+        "mean power (µW)",
+        vec![
+            series(
+                "simulated",
+                s.points
+                    .iter()
+                    .map(|p| (p.resistance_ohm.log10(), p.power_w * 1e6)),
+            ),
+            vline(
+                &format!("optimum {:.4e} Ω", s.optimum_resistance_ohm),
+                s.optimum_resistance_ohm,
+            ),
+            vline(
+                &format!("1/(ωC) = {:.4e} Ω", s.theory_resistance_ohm),
+                s.theory_resistance_ohm,
+            ),
+        ],
+    )];
+    figure(&out.path("png"), None, &panels, (900, 600)).map_err(|e| e.to_string())?;
+    println!("{:>14} {:>12} {:>12}", "R (Ω)", "V ampl (V)", "P (µW)");
+    for p in &s.points {
+        println!(
+            "{:>14.4e} {:>12.5} {:>12.6}",
+            p.resistance_ohm,
+            p.voltage_amplitude_v,
+            p.power_w * 1e6
+        );
+    }
+    println!(
+        "optimum R = {:.4e} Ω (P = {:.5} µW at {:.4} Hz); 1/(ωC) = {:.4e} Ω with C = {:.4} nF; \
+difference {:+.2} %",
+        s.optimum_resistance_ohm,
+        pmax,
+        s.optimum_frequency_hz,
+        s.theory_resistance_ohm,
+        s.capacitance_f * 1e9,
+        100.0 * s.relative_difference
+    );
+    wrote(out);
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_values;
+
+    #[test]
+    fn value_lists() {
+        assert_eq!(parse_values("f", "1,2.5", false).unwrap(), vec![1.0, 2.5]);
+        assert_eq!(
+            parse_values("f", "0:1:3", false).unwrap(),
+            vec![0.0, 0.5, 1.0]
+        );
+        let e = parse_values("forces", "1:x:3", false).unwrap_err();
+        assert_eq!(e, "--forces 1:x:3: 'x' is not a finite number");
+        assert!(
+            parse_values("r", "0:10:3", true)
+                .unwrap_err()
+                .contains("LO > 0")
+        );
+        assert!(
+            parse_values("r", "1:2:0", true)
+                .unwrap_err()
+                .contains("N must")
+        );
+    }
+}
