@@ -1,0 +1,503 @@
+"""Co-simulate the piezoflag FMU with ngspice (shared library, ctypes): the paper's harvesting
+circuit (its Fig. 9) on chosen ports — a full-wave bridge of four DF04S-like diodes charging
+C0 = 22 uF across the effective load R.
+
+Usage (from the repository root; the venv comes from tests/python/setup_venv.sh, libngspice0 from
+tests/python/setup_ngspice.sh):
+
+    python examples/ngspice_bridge.py forced [--stop 30] [--force 14.4] [--out target/ngspice]
+    python examples/ngspice_bridge.py lco    [--stop 30] [--u 23]       [--out target/ngspice]
+    python examples/ngspice_bridge.py both   --compare     # also runs the pure-Python bridge
+
+Each case exports its FMU with `piezoflag study fmu ... --ports current` (cargo), prints the port
+AC voltage amplitude, the DC voltage across C0 and the DC power V_DC^2/R, and writes a PNG.
+
+Design choices
+--------------
+* Port mode: **current ports** (the FMU outputs the piezo source current, input is the port
+  voltage; the sheet capacitance C is in the netlist). The bridge with C0 is a stiff, switching
+  network; with current ports every node voltage, the sheet's included, is an unknown that
+  ngspice solves implicitly, and the FMU is a smooth current source. With voltage ports ngspice
+  would need a voltage source straight across the diodes whose value lags by one step: an
+  algebraic loop closed explicitly through diodes, large current spikes, rejected steps.
+* Synchronisation: ngspice drives, in its own variable time steps, through EXTERNAL current
+  sources (`ngSpice_Init_Sync` + `GetISRCData`). ngspice asks for the source current at a trial
+  time t: the FMU is rolled back to the last *accepted* time t_a (`fmi2SetFMUstate`), stepped
+  with `fmi2DoStep(t_a, t - t_a)` holding the port voltage accepted at t_a (zero-order hold of
+  the back-coupling force, which is weak for these sheets), and the source current at t is
+  returned; Newton iterations at the same t reuse it. ngspice reports each accepted time point
+  through `SendData`; there the FMU state is saved (`fmi2GetFMUstate`, reusing one state
+  buffer) with the accepted node voltages. A rejected step simply shows up as a request at a new
+  t < the last trial time; the rollback handles it. The run is a foreground `run`, so every FMU
+  call happens in the caller's thread, in order (no locking, deterministic).
+* Diode model, DF04S-like: `.model DF04S D(IS=14.11n N=1.984 RS=33.89m BV=400 IBV=5u)` — the
+  widely used 1N4004 fit (the DF04S is a 1 A / 400 V glass-passivated bridge of such junctions:
+  VF ~ 1.0-1.1 V at 1 A, IR ~ 5 uA at 400 V). At the uA currents of PVDF films it conducts with
+  about 0.3-0.35 V per diode. Junction capacitance (CJO ~ 25 pF) and transit time are left out:
+  at 9 Hz two junctions in series add ~ 0.2 % to a 7 nF film, and the pure-Python reference then
+  solves exactly the same circuit (RS is negligible at these currents: < 1 uV).
+"""
+
+import argparse
+import ctypes
+import math
+import os
+import subprocess
+import sys
+import time
+from ctypes import CFUNCTYPE, POINTER, byref, c_bool, c_char_p, c_double, c_int, c_void_p
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2FMUstate
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+MODEL = os.path.join(REPO, "examples", "partly_covered.toml")
+
+C0 = 22e-6
+DIODE = dict(IS=14.11e-9, N=1.984, RS=33.89e-3, BV=400.0, IBV=5e-6)
+DIODE_MODEL = ".model DF04S D(IS=14.11n N=1.984 RS=33.89m BV=400 IBV=5u)"
+GMIN = 1e-12  # ngspice's default gmin across every junction
+VT = 1.380649e-23 * 300.15 / 1.602176634e-19  # thermal voltage at TNOM = 27 C
+
+# The two runs of the issue: forced test (film #4 on 430 kOhm, shaker 8.6 Hz at 60 mm) and an
+# LCO in the wind tunnel (750 kOhm). The energy-consistent inertia term has no bounded LCO at
+# 23 m/s for this model (the CLI reports divergence at t = 1.86 s), so the LCO run uses
+# nonlinear.inertia=off, as spec section 7 suggests.
+# The FMU's current-port mode refuses series-wired ports (the sheet capacitances of a series
+# string are not one capacitor on the host's side), and the partly covered model wires each
+# patch pair in series. The co-simulation FMUs therefore wire the patch pairs in parallel (the
+# bottom sheet still reversed, so the two add: C doubles, and so does the coupling) — a
+# legitimate alternative wiring, but not the model file's: patch numbers here differ from
+# `piezoflag simulate` on the unmodified model.
+PARALLEL_PATCHES = [f"ports.patch{k}.wiring=parallel" for k in (1, 2, 3)]
+CASES = {
+    "forced": dict(sets=PARALLEL_PATCHES, ports={"film4": 430e3}, force=14.4, u=0.0, tip0=0.0),
+    "lco": dict(sets=PARALLEL_PATCHES + ["nonlinear.inertia=off"],
+                ports={"film8": 750e3, "patch1": 750e3}, force=0.0, u=23.0, tip0=0.01),
+}
+
+
+# ----------------------------------------------------------------------------------- the FMU
+def export_fmu(path, sets, model=MODEL):
+    """Export the current-port FMU with the CLI (builds it with cargo when needed)."""
+    cmd = ["cargo", "run", "--release", "--quiet", "--", "study", "fmu", model, "-o", path,
+           "--ports", "current"]
+    for s in sets:
+        cmd += ["--set", s]
+    subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
+    return path
+
+
+class Flag:
+    """The FMU (current ports) with the chosen ports' built-in loads removed."""
+
+    def __init__(self, fmu_path, ports, force, u, tip0, name="flag"):
+        self.md = read_model_description(fmu_path)
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        names = self._port_names(fmu_path)
+        self.index = [names.index(p) + 1 for p in ports]  # 1-based FMU port numbers
+        self.dir = extract(fmu_path)
+        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        f = self.fmu
+        f.instantiate()
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.setReal([self.vr["initial.tip_deflection"], self.vr["shaker.amplitude"]], [tip0, force])
+        f.setReal([self.vr[f"port[{k}].R"] for k in self.index], [0.0] * len(ports))
+        f.setReal([self.vr["U"]], [u])
+        f.exitInitializationMode()
+        self.v_in = [self.vr[f"port[{k}].v"] for k in self.index]
+        self.i_out = [self.vr[f"port[{k}].i"] for k in self.index]
+        self.cap = np.array(f.getReal([self.vr[f"port[{k}].C"] for k in self.index]))
+        self.state = fmi2FMUstate()
+        self.saved = False
+
+    @staticmethod
+    def _port_names(fmu_path):
+        import tomllib
+        import zipfile
+        with zipfile.ZipFile(fmu_path) as z:
+            d = tomllib.loads(z.read("resources/model.toml").decode())
+        if d.get("ports"):
+            return [p["name"] for p in d["ports"]]
+        return [s["name"] for s in d["sheets"]]
+
+    def source_current(self):
+        return np.array(self.fmu.getReal(self.i_out))
+
+    def step(self, t, h, v):
+        self.fmu.setReal(self.v_in, list(v))
+        self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+
+    def save(self):
+        # fmi2GetFMUstate with a non-NULL state overwrites it (one buffer for the whole run)
+        self.fmu.fmi2GetFMUstate(self.fmu.component, byref(self.state))
+        self.saved = True
+
+    def restore(self):
+        self.fmu.fmi2SetFMUstate(self.fmu.component, self.state)
+
+    def tip(self):
+        return self.fmu.getReal([self.vr["tip.deflection"]])[0]
+
+    def close(self):
+        if self.saved:
+            self.fmu.fmi2FreeFMUstate(self.fmu.component, byref(self.state))
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
+
+# ------------------------------------------------------------------------------- ngspice API
+class VecValues(ctypes.Structure):
+    _fields_ = [("name", c_char_p), ("creal", c_double), ("cimag", c_double),
+                ("is_scale", c_bool), ("is_complex", c_bool)]
+
+
+class VecValuesAll(ctypes.Structure):
+    _fields_ = [("veccount", c_int), ("vecindex", c_int), ("vecsa", POINTER(POINTER(VecValues)))]
+
+
+SendChar = CFUNCTYPE(c_int, c_char_p, c_int, c_void_p)
+SendStat = CFUNCTYPE(c_int, c_char_p, c_int, c_void_p)
+ControlledExit = CFUNCTYPE(c_int, c_int, c_bool, c_bool, c_int, c_void_p)
+SendData = CFUNCTYPE(c_int, POINTER(VecValuesAll), c_int, c_int, c_void_p)
+SendInitData = CFUNCTYPE(c_int, c_void_p, c_int, c_void_p)
+BGThreadRunning = CFUNCTYPE(c_int, c_bool, c_int, c_void_p)
+GetSRCData = CFUNCTYPE(c_int, POINTER(c_double), c_double, c_char_p, c_int, c_void_p)
+GetSyncData = CFUNCTYPE(c_int, c_double, POINTER(c_double), c_double, c_int, c_int, c_int,
+                        c_void_p)
+
+_LIB = None
+
+
+def ngspice_lib():
+    global _LIB
+    if _LIB is None:
+        try:
+            _LIB = ctypes.CDLL("libngspice.so.0")
+        except OSError as e:
+            raise SystemExit(f"libngspice.so.0 not found ({e}); run: bash tests/python/setup_ngspice.sh")
+        _LIB.ngSpice_Command.argtypes = [c_char_p]
+        _LIB.ngSpice_Circ.argtypes = [POINTER(c_char_p)]
+    return _LIB
+
+
+def netlist(ports, caps, resistances, stop, tmax):
+    lines = ["piezoflag harvesting circuit (paper Fig. 9): DF04S bridge, C0 = 22 uF, R"]
+    save = []
+    for p, c, r in zip(ports, caps, resistances):
+        lines += [
+            f"* port {p}: FMU source current into node {p}a, sheet capacitance {c:.6e} F",
+            f"I{p} {p}b {p}a external",
+            f"C{p} {p}a {p}b {c:.9e}",
+            f"D1{p} {p}a {p}p DF04S",
+            f"D2{p} {p}b {p}p DF04S",
+            f"D3{p} 0 {p}a DF04S",
+            f"D4{p} 0 {p}b DF04S",
+            f"C0{p} {p}p 0 {C0:g}",
+            f"RL{p} {p}p 0 {r:g}",
+        ]
+        save += [f"v({p}a)", f"v({p}b)", f"v({p}p)"]
+    lines += [DIODE_MODEL, ".options reltol=1e-4",
+              f".save {' '.join(save)}", f".tran {tmax:g} {stop:g} 0 {tmax:g} uic", ".end"]
+    return lines
+
+
+def run_ngspice(flag, ports, resistances, stop, tmax=5e-5, log=None):
+    """March ngspice and the FMU together; returns dict of arrays (accepted points only)."""
+    lib = ngspice_lib()
+    n = len(ports)
+    st = dict(t_acc=0.0, v_acc=np.zeros(n), i_acc=flag.source_current(), t_fmu=0.0, i_fmu=None,
+              rollbacks=0, steps=0, idx=None, error=None)
+    st["i_fmu"] = st["i_acc"]
+    flag.save()
+    out = {"t": [], "vac": [], "vdc": []}
+    msgs = []
+    pos = {p: k for k, p in enumerate(ports)}
+
+    def at(t):
+        if t == st["t_fmu"]:
+            return st["i_fmu"]
+        if t == st["t_acc"]:
+            return st["i_acc"]
+        if t < st["t_acc"]:
+            raise RuntimeError(f"ngspice asked for t = {t} before the accepted {st['t_acc']}")
+        if st["t_fmu"] != st["t_acc"]:
+            flag.restore()  # roll back to the last accepted point
+            st["rollbacks"] += 1
+        flag.step(st["t_acc"], t - st["t_acc"], st["v_acc"])
+        st["t_fmu"], st["i_fmu"] = t, flag.source_current()
+        st["steps"] += 1
+        return st["i_fmu"]
+
+    @GetSRCData
+    def isrc(ret, t, name, ident, user):
+        if st["error"]:
+            ret[0] = 0.0
+            return 0
+        try:
+            key = name.decode().lower()
+            key = key[1:] if key.startswith("i") else key
+            ret[0] = float(at(t)[pos_lower[key]])
+        except Exception as e:  # noqa: BLE001 - reported after the run
+            st["error"] = f"GetISRCData({name!r}, t = {t}): {e!r}"
+            ret[0] = 0.0
+        return 0
+
+    pos_lower = {p.lower(): k for p, k in pos.items()}
+
+    @SendData
+    def send_data(data, count, ident, user):
+        d = data.contents
+        if st["error"]:
+            return 0
+        try:
+            if st["idx"] is None:
+                names = [d.vecsa[i].contents.name.decode().lower() for i in range(d.veccount)]
+                # node vectors come as "film4a" or "v(film4a)" depending on the version
+                st["idx"] = {nm[2:-1] if nm.startswith("v(") else nm: i
+                             for i, nm in enumerate(names)}
+                st["names"] = names
+            ix = st["idx"]
+            vals = [d.vecsa[i].contents.creal for i in range(d.veccount)]
+            t = vals[ix["time"]]
+            va = np.array([vals[ix[f"{p.lower()}a"]] - vals[ix[f"{p.lower()}b"]] for p in ports])
+            vdc = np.array([vals[ix[f"{p.lower()}p"]] for p in ports])
+        except Exception as e:  # noqa: BLE001 - reported after the run
+            st["error"] = f"SendData: {e!r} (vectors {st.get('names')})"
+            lib.ngSpice_Command(b"stop")
+            return 0
+        if t > st["t_acc"]:
+            if t != st["t_fmu"]:
+                at(t)  # ngspice accepted a time it had not asked the sources for: step there
+            flag.save()
+            st["t_acc"], st["i_acc"] = t, st["i_fmu"]
+        st["v_acc"] = va
+        out["t"].append(t)
+        out["vac"].append(va)
+        out["vdc"].append(vdc)
+        return 0
+
+    @SendChar
+    def send_char(text, ident, user):
+        s = text.decode(errors="replace")
+        msgs.append(s)
+        if log:
+            print(s, file=log)
+        return 0
+
+    @SendStat
+    def send_stat(text, ident, user):
+        return 0
+
+    @ControlledExit
+    def controlled_exit(status, unload, quit_, ident, user):
+        msgs.append(f"ngspice exit {status}")
+        return 0
+
+    @BGThreadRunning
+    def bg(running, ident, user):
+        return 0
+
+    @SendInitData
+    def send_init(data, ident, user):
+        return 0
+
+    # ngspice-39 crashes when a callback slot is NULL in some paths: give it every callback
+    cbs = (send_char, send_stat, controlled_exit, send_data, send_init, bg, isrc)
+    lib.ngSpice_Init(send_char, send_stat, controlled_exit, send_data, send_init, bg, None)
+    ident = c_int(0)
+    lib.ngSpice_Init_Sync(isrc, isrc, None, byref(ident), None)
+    lines = netlist(ports, flag.cap, resistances, stop, tmax)
+    arr = (c_char_p * (len(lines) + 1))(*[l.encode() for l in lines], None)
+    if lib.ngSpice_Circ(arr) != 0:
+        raise RuntimeError("ngspice rejected the netlist:\n" + "\n".join(msgs[-20:]))
+    t0 = time.time()
+    lib.ngSpice_Command(b"run")
+    wall = time.time() - t0
+    lib.ngSpice_Command(b"destroy all")
+    lib.ngSpice_Command(b"remcirc")
+    del cbs
+    if st["error"]:
+        raise RuntimeError(st["error"])
+    errors = [m for m in msgs if "error" in m.lower() and "stderr" in m.lower()]
+    if not out["t"] or out["t"][-1] < stop * (1 - 1e-9):
+        raise RuntimeError(f"ngspice stopped at t = {out['t'][-1] if out['t'] else 0}: "
+                           + "\n".join(msgs[-20:]))
+    if errors:
+        raise RuntimeError("ngspice reported errors:\n" + "\n".join(errors))
+    return dict(t=np.array(out["t"]), vac=np.array(out["vac"]), vdc=np.array(out["vdc"]),
+                rollbacks=st["rollbacks"], fmu_steps=st["steps"], wall_s=wall,
+                netlist=lines)
+
+
+# ------------------------------------------------------------ pure-Python bridge (reference)
+def _diode(v):
+    """Shockley diode with ngspice's gmin: current and conductance (exp limited for Newton)."""
+    nvt = DIODE["N"] * VT
+    x = v / nvt
+    if x > 40.0:
+        e = math.exp(40.0)
+        i = DIODE["IS"] * (e * (1.0 + x - 40.0) - 1.0)
+        g = DIODE["IS"] * e / nvt
+    else:
+        e = math.exp(x)
+        i = DIODE["IS"] * (e - 1.0)
+        g = DIODE["IS"] * e / nvt
+    return i + GMIN * v, g + GMIN
+
+
+def run_python_bridge(flag, resistances, stop, h=2e-5):
+    """Fixed step h: the FMU steps t -> t+h holding the port voltage of t; the circuit (sheet C,
+    four Shockley diodes, C0 || R) is solved by backward Euler with Newton at t+h using the
+    source current at t+h — the same coupling as the ngspice run, same diode equations."""
+    n = len(resistances)
+    x = np.zeros((n, 3))  # per port: va, vb, vp (ground = DC minus)
+    t = 0.0
+    nsteps = int(round(stop / h))
+    ts, vac, vdc = [], [], []
+    every = max(1, int(round(1e-3 / h)))
+    for s in range(nsteps):
+        v = x[:, 0] - x[:, 1]
+        flag.step(t, h, v)
+        t = (s + 1) * h
+        isrc = flag.source_current()
+        for k in range(n):
+            c, r = flag.cap[k], resistances[k]
+            xo = x[k].copy()
+            xk = xo.copy()
+            for it in range(60):
+                va, vb, vp = xk
+                i1, g1 = _diode(va - vp)
+                i2, g2 = _diode(vb - vp)
+                i3, g3 = _diode(-va)
+                i4, g4 = _diode(-vb)
+                ic = c * ((va - vb) - (xo[0] - xo[1])) / h
+                f = np.array([
+                    -isrc[k] + ic + i1 - i3,
+                    isrc[k] - ic + i2 - i4,
+                    -i1 - i2 + C0 * (vp - xo[2]) / h + vp / r,
+                ])
+                gc = c / h
+                jac = np.array([
+                    [gc + g1 + g3, -gc, -g1],
+                    [-gc, gc + g2 + g4, -g2],
+                    [-g1, -g2, g1 + g2 + C0 / h + 1.0 / r],
+                ])
+                dx = np.linalg.solve(jac, -f)
+                # limit the junction steps (like SPICE's pnjlim) to keep Newton in range
+                lim = 2.0 * DIODE["N"] * VT
+                dx = np.clip(dx, -max(lim, 0.1), max(lim, 0.1))
+                xk = xk + dx
+                if np.max(np.abs(dx)) < 1e-9:
+                    break
+            else:
+                raise RuntimeError(f"Python bridge: Newton did not converge at t = {t}")
+            x[k] = xk
+        if (s + 1) % every == 0:
+            ts.append(t)
+            vac.append(x[:, 0] - x[:, 1])
+            vdc.append(x[:, 2].copy())
+    return dict(t=np.array(ts), vac=np.array(vac), vdc=np.array(vdc))
+
+
+# ------------------------------------------------------------------------------- reporting
+def summary(res, ports, resistances, tail=1.0):
+    t = res["t"]
+    sel = t >= t[-1] - min(tail, 0.5 * t[-1])
+    rows = []
+    for k, p in enumerate(ports):
+        vac = res["vac"][sel, k]
+        vdc = res["vdc"][-1, k]
+        rows.append(dict(port=p, R_ohm=resistances[k], vac_amplitude_V=float(0.5 * (vac.max() - vac.min())),
+                         vdc_V=float(vdc), pdc_W=float(vdc ** 2 / resistances[k]),
+                         t_s=float(t[-1])))
+    return rows
+
+
+def plot(res, ports, resistances, title, path, ref=None):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(3, 1, figsize=(9, 10), sharex=True)
+    t = res["t"]
+    for k, p in enumerate(ports):
+        ax[0].plot(t, res["vac"][:, k], lw=0.4, label=f"{p} (ngspice)")
+        ax[1].plot(t, res["vdc"][:, k], label=f"{p} (ngspice)")
+        ax[2].plot(t, res["vdc"][:, k] ** 2 / resistances[k] * 1e6, label=f"{p} (ngspice)")
+        if ref is not None:
+            ax[1].plot(ref["t"], ref["vdc"][:, k], "--", label=f"{p} (Python bridge)")
+            ax[2].plot(ref["t"], ref["vdc"][:, k] ** 2 / resistances[k] * 1e6, "--",
+                       label=f"{p} (Python bridge)")
+    ax[0].set_ylabel("port AC voltage (V)")
+    ax[1].set_ylabel("DC voltage across C0 (V)")
+    ax[2].set_ylabel("DC power V_DC²/R (µW)")
+    ax[2].set_xlabel("time (s)")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    ax[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run_case(name, stop, out, force=None, u=None, compare=False, ports=None, tmax=5e-5):
+    case = CASES[name]
+    ports = ports or list(case["ports"])
+    res_ohm = [case["ports"].get(p, 750e3) for p in ports]
+    force = case["force"] if force is None else force
+    u = case["u"] if u is None else u
+    os.makedirs(out, exist_ok=True)
+    fmu = export_fmu(os.path.join(out, f"{name}_current.fmu"), case["sets"])
+    flag = Flag(fmu, ports, force, u, case["tip0"], name)
+    res = run_ngspice(flag, ports, res_ohm, stop, tmax=tmax)
+    flag.close()
+    ref = None
+    if compare:
+        flag = Flag(fmu, ports, force, u, case["tip0"], name + "_py")
+        ref = run_python_bridge(flag, res_ohm, stop)
+        flag.close()
+    label = (f"forced: shaker {force} N at 8.6 Hz" if name == "forced" else
+             f"LCO: U = {u} m/s (nonlinear.inertia=off)")
+    png = os.path.join(out, f"ngspice_{name}.png")
+    plot(res, ports, res_ohm, f"{label}; DF04S bridge, C0 = 22 µF", png, ref)
+    print(f"== {label}: {stop} s, {len(res['t'])} accepted ngspice points, "
+          f"{res['fmu_steps']} FMU steps, {res['rollbacks']} rollbacks, {res['wall_s']:.1f} s wall")
+    rows = summary(res, ports, res_ohm)
+    ref_rows = summary(ref, ports, res_ohm) if ref else None
+    for k, r in enumerate(rows):
+        line = (f"{r['port']:>8}  R = {r['R_ohm'] / 1e3:.0f} kOhm  V_AC ampl {r['vac_amplitude_V']:.4f} V"
+                f"  V_DC {r['vdc_V']:.5f} V  P_DC {r['pdc_W'] * 1e6:.5f} uW")
+        if ref_rows:
+            q = ref_rows[k]
+            line += (f" | Python bridge V_DC {q['vdc_V']:.5f} V  P_DC {q['pdc_W'] * 1e6:.5f} uW"
+                     f"  (diff {100 * (r['vdc_V'] / q['vdc_V'] - 1):+.3f} %)")
+        print(line)
+    print(f"wrote {png}")
+    return rows, ref_rows
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("case", choices=["forced", "lco", "both"])
+    ap.add_argument("--stop", type=float, default=30.0, help="simulated time, s")
+    ap.add_argument("--force", type=float, help="shaker force amplitude F0, N (forced case)")
+    ap.add_argument("--u", type=float, help="flow speed, m/s (lco case)")
+    ap.add_argument("--ports", help="comma list of port names (default: the case's)")
+    ap.add_argument("--tmax", type=float, default=5e-5, help="ngspice maximum time step, s")
+    ap.add_argument("--compare", action="store_true", help="also run the pure-Python bridge")
+    ap.add_argument("--out", default=os.path.join(REPO, "target", "ngspice"))
+    a = ap.parse_args()
+    if not (a.stop > 0 and math.isfinite(a.stop)):
+        ap.error(f"--stop {a.stop}: expected a time > 0 s")
+    ports = a.ports.split(",") if a.ports else None
+    for name in (["forced", "lco"] if a.case == "both" else [a.case]):
+        run_case(name, a.stop, a.out, force=a.force, u=a.u if name == "lco" else None,
+                 compare=a.compare, ports=ports, tmax=a.tmax)
+
+
+if __name__ == "__main__":
+    main()
