@@ -169,19 +169,83 @@ GetSRCData = CFUNCTYPE(c_int, POINTER(c_double), c_double, c_char_p, c_int, c_vo
 GetSyncData = CFUNCTYPE(c_int, c_double, POINTER(c_double), c_double, c_int, c_int, c_int,
                         c_void_p)
 
-_LIB = None
+class NgSpice:
+    """The ngspice shared library, initialised once per process (it is a process-wide singleton:
+    a second ngSpice_Init, or callbacks freed while ngspice's printing thread still holds them,
+    crash it). The callbacks stay alive with this object and forward to the current run."""
 
+    _instance = None
 
-def ngspice_lib():
-    global _LIB
-    if _LIB is None:
+    @classmethod
+    def get(cls):
+        if cls._instance is None:
+            cls._instance = cls()
+        return cls._instance
+
+    def __init__(self):
         try:
-            _LIB = ctypes.CDLL("libngspice.so.0")
+            lib = ctypes.CDLL("libngspice.so.0")
         except OSError as e:
             raise SystemExit(f"libngspice.so.0 not found ({e}); run: bash tests/python/setup_ngspice.sh")
-        _LIB.ngSpice_Command.argtypes = [c_char_p]
-        _LIB.ngSpice_Circ.argtypes = [POINTER(c_char_p)]
-    return _LIB
+        lib.ngSpice_Command.argtypes = [c_char_p]
+        lib.ngSpice_Circ.argtypes = [POINTER(c_char_p)]
+        self.lib = lib
+        self.run = None  # the current run's handler (set only while a transient runs)
+        self.msgs = []
+
+        @SendChar
+        def send_char(text, ident, user):
+            self.msgs.append(text.decode(errors="replace"))
+            del self.msgs[:-200]
+            return 0
+
+        @SendStat
+        def send_stat(text, ident, user):
+            return 0
+
+        @ControlledExit
+        def controlled_exit(status, unload, quit_, ident, user):
+            self.msgs.append(f"ngspice exit {status}")
+            return 0
+
+        @SendData
+        def send_data(data, count, ident, user):
+            if self.run is not None:
+                self.run.send_data(data)
+            return 0
+
+        @SendInitData
+        def send_init(data, ident, user):
+            return 0
+
+        @BGThreadRunning
+        def bg(running, ident, user):
+            return 0
+
+        @GetSRCData
+        def src(ret, t, name, ident, user):
+            ret[0] = self.run.source(t, name) if self.run is not None else 0.0
+            return 0
+
+        # ngspice-39 crashes when some callback slots are NULL: give it every callback
+        self._keep = (send_char, send_stat, controlled_exit, send_data, send_init, bg, src)
+        lib.ngSpice_Init(send_char, send_stat, controlled_exit, send_data, send_init, bg, None)
+        self.ident = c_int(0)
+        lib.ngSpice_Init_Sync(src, src, None, byref(self.ident), None)
+
+    def transient(self, lines, handler):
+        arr = (c_char_p * (len(lines) + 1))(*[l.encode() for l in lines], None)
+        self.msgs.clear()
+        if self.lib.ngSpice_Circ(arr) != 0:
+            raise RuntimeError("ngspice rejected the netlist:\n" + "\n".join(self.msgs[-20:]))
+        self.run = handler
+        try:
+            self.lib.ngSpice_Command(b"run")
+        finally:
+            self.run = None
+            self.lib.ngSpice_Command(b"destroy all")
+            self.lib.ngSpice_Command(b"remcirc")
+        return list(self.msgs)
 
 
 def netlist(ports, caps, resistances, stop, tmax):
@@ -205,132 +269,91 @@ def netlist(ports, caps, resistances, stop, tmax):
     return lines
 
 
-def run_ngspice(flag, ports, resistances, stop, tmax=5e-5, log=None):
-    """March ngspice and the FMU together; returns dict of arrays (accepted points only)."""
-    lib = ngspice_lib()
-    n = len(ports)
-    st = dict(t_acc=0.0, v_acc=np.zeros(n), i_acc=flag.source_current(), t_fmu=0.0, i_fmu=None,
-              rollbacks=0, steps=0, idx=None, error=None)
-    st["i_fmu"] = st["i_acc"]
-    flag.save()
-    out = {"t": [], "vac": [], "vdc": []}
-    msgs = []
-    pos = {p: k for k, p in enumerate(ports)}
+class _Run:
+    """One co-simulation: answers ngspice's source requests and records accepted points."""
 
-    def at(t):
-        if t == st["t_fmu"]:
-            return st["i_fmu"]
-        if t == st["t_acc"]:
-            return st["i_acc"]
-        if t < st["t_acc"]:
-            raise RuntimeError(f"ngspice asked for t = {t} before the accepted {st['t_acc']}")
-        if st["t_fmu"] != st["t_acc"]:
-            flag.restore()  # roll back to the last accepted point
-            st["rollbacks"] += 1
-        flag.step(st["t_acc"], t - st["t_acc"], st["v_acc"])
-        st["t_fmu"], st["i_fmu"] = t, flag.source_current()
-        st["steps"] += 1
-        return st["i_fmu"]
+    def __init__(self, flag, ports):
+        n = len(ports)
+        self.flag = flag
+        self.ports = ports
+        self.pos = {p.lower(): k for k, p in enumerate(ports)}
+        self.t_acc, self.v_acc = 0.0, np.zeros(n)
+        self.i_acc = flag.source_current()
+        self.t_fmu, self.i_fmu = 0.0, self.i_acc
+        self.rollbacks = self.steps = 0
+        self.idx = None
+        self.error = None
+        self.t, self.vac, self.vdc = [], [], []
+        flag.save()
 
-    @GetSRCData
-    def isrc(ret, t, name, ident, user):
-        if st["error"]:
-            ret[0] = 0.0
-            return 0
+    def at(self, t):
+        """FMU source currents at trial time t (rolling back to the accepted point if needed)."""
+        if t == self.t_fmu:
+            return self.i_fmu
+        if t == self.t_acc:
+            return self.i_acc
+        if t < self.t_acc:
+            raise RuntimeError(f"ngspice asked for t = {t} before the accepted {self.t_acc}")
+        if self.t_fmu != self.t_acc:
+            self.flag.restore()  # roll back to the last accepted point
+            self.rollbacks += 1
+        self.flag.step(self.t_acc, t - self.t_acc, self.v_acc)
+        self.t_fmu, self.i_fmu = t, self.flag.source_current()
+        self.steps += 1
+        return self.i_fmu
+
+    def source(self, t, name):
+        if self.error:
+            return 0.0
         try:
             key = name.decode().lower()
-            key = key[1:] if key.startswith("i") else key
-            ret[0] = float(at(t)[pos_lower[key]])
+            return float(self.at(t)[self.pos[key[1:] if key.startswith("i") else key]])
         except Exception as e:  # noqa: BLE001 - reported after the run
-            st["error"] = f"GetISRCData({name!r}, t = {t}): {e!r}"
-            ret[0] = 0.0
-        return 0
+            self.error = f"GetISRCData({name!r}, t = {t}): {e!r}"
+            return 0.0
 
-    pos_lower = {p.lower(): k for p, k in pos.items()}
-
-    @SendData
-    def send_data(data, count, ident, user):
-        d = data.contents
-        if st["error"]:
-            return 0
+    def send_data(self, data):
+        if self.error:
+            return
         try:
-            if st["idx"] is None:
+            d = data.contents
+            if self.idx is None:
                 names = [d.vecsa[i].contents.name.decode().lower() for i in range(d.veccount)]
                 # node vectors come as "film4a" or "v(film4a)" depending on the version
-                st["idx"] = {nm[2:-1] if nm.startswith("v(") else nm: i
-                             for i, nm in enumerate(names)}
-                st["names"] = names
-            ix = st["idx"]
+                self.idx = {nm[2:-1] if nm.startswith("v(") else nm: i
+                            for i, nm in enumerate(names)}
+            ix = self.idx
             vals = [d.vecsa[i].contents.creal for i in range(d.veccount)]
             t = vals[ix["time"]]
-            va = np.array([vals[ix[f"{p.lower()}a"]] - vals[ix[f"{p.lower()}b"]] for p in ports])
-            vdc = np.array([vals[ix[f"{p.lower()}p"]] for p in ports])
+            va = np.array([vals[ix[f"{p.lower()}a"]] - vals[ix[f"{p.lower()}b"]] for p in self.ports])
+            vdc = np.array([vals[ix[f"{p.lower()}p"]] for p in self.ports])
+            if t > self.t_acc:
+                if t != self.t_fmu:
+                    self.at(t)  # accepted a time the sources were not asked for: step there
+                self.flag.save()
+                self.t_acc, self.i_acc = t, self.i_fmu
+            self.v_acc = va
+            self.t.append(t)
+            self.vac.append(va)
+            self.vdc.append(vdc)
         except Exception as e:  # noqa: BLE001 - reported after the run
-            st["error"] = f"SendData: {e!r} (vectors {st.get('names')})"
-            lib.ngSpice_Command(b"stop")
-            return 0
-        if t > st["t_acc"]:
-            if t != st["t_fmu"]:
-                at(t)  # ngspice accepted a time it had not asked the sources for: step there
-            flag.save()
-            st["t_acc"], st["i_acc"] = t, st["i_fmu"]
-        st["v_acc"] = va
-        out["t"].append(t)
-        out["vac"].append(va)
-        out["vdc"].append(vdc)
-        return 0
+            self.error = f"SendData: {e!r} (vectors {sorted(self.idx or [])})"
 
-    @SendChar
-    def send_char(text, ident, user):
-        s = text.decode(errors="replace")
-        msgs.append(s)
-        if log:
-            print(s, file=log)
-        return 0
 
-    @SendStat
-    def send_stat(text, ident, user):
-        return 0
-
-    @ControlledExit
-    def controlled_exit(status, unload, quit_, ident, user):
-        msgs.append(f"ngspice exit {status}")
-        return 0
-
-    @BGThreadRunning
-    def bg(running, ident, user):
-        return 0
-
-    @SendInitData
-    def send_init(data, ident, user):
-        return 0
-
-    # ngspice-39 crashes when a callback slot is NULL in some paths: give it every callback
-    cbs = (send_char, send_stat, controlled_exit, send_data, send_init, bg, isrc)
-    lib.ngSpice_Init(send_char, send_stat, controlled_exit, send_data, send_init, bg, None)
-    ident = c_int(0)
-    lib.ngSpice_Init_Sync(isrc, isrc, None, byref(ident), None)
+def run_ngspice(flag, ports, resistances, stop, tmax=5e-5):
+    """March ngspice and the FMU together; returns dict of arrays (accepted points only)."""
+    ng = NgSpice.get()
+    run = _Run(flag, ports)
     lines = netlist(ports, flag.cap, resistances, stop, tmax)
-    arr = (c_char_p * (len(lines) + 1))(*[l.encode() for l in lines], None)
-    if lib.ngSpice_Circ(arr) != 0:
-        raise RuntimeError("ngspice rejected the netlist:\n" + "\n".join(msgs[-20:]))
     t0 = time.time()
-    lib.ngSpice_Command(b"run")
+    msgs = ng.transient(lines, run)
     wall = time.time() - t0
-    lib.ngSpice_Command(b"destroy all")
-    lib.ngSpice_Command(b"remcirc")
-    del cbs
-    if st["error"]:
-        raise RuntimeError(st["error"])
-    errors = [m for m in msgs if "error" in m.lower() and "stderr" in m.lower()]
-    if not out["t"] or out["t"][-1] < stop * (1 - 1e-9):
-        raise RuntimeError(f"ngspice stopped at t = {out['t'][-1] if out['t'] else 0}: "
-                           + "\n".join(msgs[-20:]))
-    if errors:
-        raise RuntimeError("ngspice reported errors:\n" + "\n".join(errors))
-    return dict(t=np.array(out["t"]), vac=np.array(out["vac"]), vdc=np.array(out["vdc"]),
-                rollbacks=st["rollbacks"], fmu_steps=st["steps"], wall_s=wall,
-                netlist=lines)
+    if run.error:
+        raise RuntimeError(run.error)
+    if not run.t or run.t[-1] < stop * (1 - 1e-9):
+        raise RuntimeError(f"ngspice stopped at t = {run.t[-1] if run.t else 0}: " + "\n".join(msgs[-20:]))
+    return dict(t=np.array(run.t), vac=np.array(run.vac), vdc=np.array(run.vdc),
+                rollbacks=run.rollbacks, fmu_steps=run.steps, wall_s=wall, netlist=lines)
 
 
 # ------------------------------------------------------------ pure-Python bridge (reference)

@@ -1,0 +1,13 @@
+#!/usr/bin/env bash
+# The ngspice co-simulation checks: install libngspice0 if missing (apt, idempotent), the pinned
+# venv (idempotent), then run tests/python/test_ngspice.py (about a minute).
+# Usage (from anywhere): bash tests/python/run_ngspice.sh
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+repo="$(cd "$here/../.." && pwd)"
+bash "$here/setup_ngspice.sh"
+py="$(bash "$here/setup_venv.sh" | tail -n 1)"
+out="$repo/target/ngspice-test"
+mkdir -p "$out"
+(cd "$repo" && cargo build --release --quiet)
+"$py" "$here/test_ngspice.py" "$out"

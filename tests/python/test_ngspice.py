@@ -1,0 +1,109 @@
+"""Short ngspice co-simulation checks (issue 5): the FMU (current ports) with the paper's
+harvesting circuit in ngspice against the fmpy + pure-Python diode-bridge co-simulation of the
+same FMU and the same diode equations.
+
+Usage: python tests/python/test_ngspice.py OUTDIR   (run by tests/python/run_ngspice.sh)
+Prints one PASS/FAIL line per check with the numbers, and 'N passed, N failed'.
+"""
+
+import os
+import sys
+import time
+import traceback
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "..", "examples"))
+import ngspice_bridge as nb  # noqa: E402
+
+OUT = sys.argv[1] if len(sys.argv) > 1 else os.path.join(nb.REPO, "target", "ngspice-test")
+os.makedirs(OUT, exist_ok=True)
+TOL = 0.02  # the issue's 2 % on the DC voltage
+results = []
+_fmus = {}
+
+
+def check(name):
+    def wrap(f):
+        t0 = time.time()
+        try:
+            info = f()
+            results.append(True)
+            print(f"PASS {name} ({time.time() - t0:.1f} s): {info}")
+        except Exception as e:  # noqa: BLE001 - report every failure
+            results.append(False)
+            print(f"FAIL {name}: {e}")
+            traceback.print_exc()
+        return f
+    return wrap
+
+
+def fmu(case):
+    if case not in _fmus:
+        _fmus[case] = nb.export_fmu(os.path.join(OUT, f"{case}_current.fmu"), nb.CASES[case]["sets"])
+    return _fmus[case]
+
+
+def both(case, ports, stop, tmax, force=None, u=None):
+    c = nb.CASES[case]
+    force = c["force"] if force is None else force
+    u = c["u"] if u is None else u
+    res = [c["ports"][p] for p in ports]
+    flag = nb.Flag(fmu(case), ports, force, u, c["tip0"], "spice")
+    sp = nb.run_ngspice(flag, ports, res, stop, tmax=tmax)
+    flag.close()
+    flag = nb.Flag(fmu(case), ports, force, u, c["tip0"], "py")
+    py = nb.run_python_bridge(flag, res, stop)
+    flag.close()
+    return sp, py, res
+
+
+def compare(sp, py, ports, res):
+    out = {}
+    for k, p in enumerate(ports):
+        vs, vp = float(sp["vdc"][-1, k]), float(py["vdc"][-1, k])
+        assert np.isfinite(vs) and vs > 0.0 and vp > 0.0, (vs, vp)
+        rel = abs(vs / vp - 1.0)
+        assert rel < TOL, f"{p}: ngspice V_DC {vs} V vs Python bridge {vp} V: {100 * rel:.3f} % > 2 %"
+        out[p] = dict(vdc_ngspice_V=round(vs, 6), vdc_python_V=round(vp, 6),
+                      pdc_ngspice_W=float(f"{vs ** 2 / res[k]:.4e}"),
+                      pdc_python_W=float(f"{vp ** 2 / res[k]:.4e}"), rel_diff=float(f"{rel:.2e}"))
+    return out
+
+
+@check("forced 14.4 N, film4 430 kOhm, 1.5 s: ngspice (tmax 50 us) vs Python bridge, V_DC within 2 %")
+def _():
+    sp, py, res = both("forced", ["film4"], 1.5, 5e-5)
+    info = compare(sp, py, ["film4"], res)
+    # C0 charges: the DC voltage grows over the run (sampled each 0.25 s) and stays below the
+    # port's AC amplitude (the bridge can only pass what exceeds its diode drops)
+    t, v = sp["t"], sp["vdc"][:, 0]
+    samples = [v[np.searchsorted(t, s)] for s in (0.25, 0.5, 0.75, 1.0, 1.25)] + [v[-1]]
+    assert all(b > a for a, b in zip(samples, samples[1:])), samples
+    vac = 0.5 * np.ptp(sp["vac"][t > 1.0, 0])
+    assert v[-1] < vac, (v[-1], vac)
+    info["ngspice_points"] = len(t)
+    info["vac_amplitude_V"] = round(float(vac), 4)
+    return info
+
+
+@check("forced, ngspice with tmax 2 ms (rejected steps rolled back via fmi2SetFMUstate): V_DC within 2 %")
+def _():
+    sp, py, res = both("forced", ["film4"], 1.5, 2e-3)
+    assert sp["rollbacks"] > 0, "expected ngspice to reject some steps at this tmax"
+    info = compare(sp, py, ["film4"], res)
+    info["rollbacks"] = sp["rollbacks"]
+    info["ngspice_points"] = len(sp["t"])
+    return info
+
+
+@check("LCO U = 23 m/s (inertia off), patch1 (parallel) and film8 on 750 kOhm, 1.5 s: V_DC within 2 %")
+def _():
+    sp, py, res = both("lco", ["patch1", "film8"], 1.5, 5e-5)
+    return compare(sp, py, ["patch1", "film8"], res)
+
+
+npass = sum(results)
+print(f"{npass} passed, {len(results) - npass} failed")
+sys.exit(0 if npass == len(results) else 1)
