@@ -1,0 +1,225 @@
+//! The harvesting study, short versions: the physics that must hold (issue 5 item 4).
+//!
+//! Partly covered model (examples/partly_covered.toml). Tolerances are stated per assertion.
+use piezoflag::analysis::study::{
+    ForcedOptions, StudyError, Timing, forced_sweep, load_sweep, power_vs_speed, spaced,
+};
+use piezoflag::spec::{Load, ModelDefinition};
+use std::path::Path;
+use std::process::Command;
+
+fn partly(overrides: &[&str]) -> ModelDefinition {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/partly_covered.toml");
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    ModelDefinition::load(Some(&path), &o).unwrap()
+}
+
+fn timing(duration: f64) -> Timing {
+    Timing {
+        duration,
+        window: None,
+    }
+}
+
+#[test]
+fn forced_amplitude_and_voltage_grow_with_force_and_power_is_v2_over_r() {
+    let def = partly(&[]);
+    let opts = ForcedOptions {
+        forces: vec![0.4, 2.0, 6.0, 14.4],
+        port: "film4".into(),
+        uncoupled: true,
+        timing: timing(6.0),
+    };
+    let rows = forced_sweep(&def, &opts).unwrap();
+    assert_eq!(rows.len(), 8);
+    for coupled in [true, false] {
+        let r: Vec<_> = rows.iter().filter(|r| r.coupled == coupled).collect();
+        for w in r.windows(2) {
+            // the paper's trends (Figs. 5, 10): strictly growing with F0
+            assert!(
+                w[1].tip_amplitude_over_length > w[0].tip_amplitude_over_length,
+                "{w:?}"
+            );
+            assert!(w[1].tip_acceleration_g > w[0].tip_acceleration_g, "{w:?}");
+            assert!(
+                w[1].port_voltage_amplitude_v > w[0].port_voltage_amplitude_v,
+                "{w:?}"
+            );
+            assert!(w[1].port_power_w > w[0].port_power_w, "{w:?}");
+        }
+        for x in &r {
+            assert!(x.bounded);
+            assert_eq!(x.resistance_ohm, 430e3);
+            // power bookkeeping: the mean power in the resistor is <V²>/R (relative 1e-6)
+            let p = x.port_voltage_rms_v.powi(2) / x.resistance_ohm;
+            assert!(
+                (x.port_power_w - p).abs() <= 1e-6 * p,
+                "P {} vs Vrms²/R {p}",
+                x.port_power_w
+            );
+            // reference power V_AC²/R: exactly that, and above the mean power
+            let pref = x.port_voltage_amplitude_v.powi(2) / x.resistance_ohm;
+            assert!((x.reference_power_w - pref).abs() <= 1e-12 * pref);
+            assert!(x.reference_power_w > x.port_power_w);
+            // driven near mode 2 (8.7 Hz) at the shaker frequency
+            assert!((x.frequency_hz - 8.6).abs() < 0.2, "{}", x.frequency_hz);
+        }
+    }
+    // the linear range: the small-force response is proportional to F0 (5 %)
+    let c: Vec<_> = rows.iter().filter(|r| r.coupled).collect();
+    let ratio = (c[1].tip_amplitude_over_length / c[0].tip_amplitude_over_length) / 5.0;
+    assert!((ratio - 1.0).abs() < 0.05, "w(2 N)/w(0.4 N)/5 = {ratio}");
+    // the PVDF film is weakly coupled: the back-force changes the tip amplitude by < 1 %
+    for (a, b) in c.iter().zip(rows.iter().filter(|r| !r.coupled)) {
+        let d = (a.tip_amplitude_over_length / b.tip_amplitude_over_length - 1.0).abs();
+        assert!(d < 0.01, "coupled vs uncoupled at {} N: {d}", a.force_n);
+    }
+}
+
+#[test]
+fn resistance_optimum_is_one_over_omega_c_for_a_weakly_coupled_film() {
+    // forced vibration (4 N at 8.6 Hz) and an LCO at U = 23 m/s (inertia off, spec §7)
+    for (sets, duration) in [
+        (vec!["shaker.amplitude=4", "initial.tip_deflection=0"], 5.0),
+        (vec!["flow.speed=23", "nonlinear.inertia=off"], 8.0),
+    ] {
+        let def = partly(&sets);
+        let r = spaced(3e5, 3e7, 11, true);
+        let s = load_sweep(&def, "film8", &r, &timing(duration)).unwrap();
+        assert!(s.points.iter().all(|p| p.bounded));
+        // the issue's criterion: within 10 % of 1/(ωC)
+        assert!(
+            s.relative_difference.abs() < 0.10,
+            "{sets:?}: optimum {} Ω vs 1/(ωC) = {} Ω",
+            s.optimum_resistance_ohm,
+            s.theory_resistance_ohm
+        );
+        // the sampled maximum is interior, powers rise then fall
+        let best = s
+            .points
+            .iter()
+            .position(|p| p.power_w == s.optimum_power_w)
+            .unwrap();
+        assert!(best > 0 && best < s.points.len() - 1);
+        assert!(
+            s.points[..=best]
+                .windows(2)
+                .all(|w| w[1].power_w > w[0].power_w)
+        );
+        assert!(
+            s.points[best..]
+                .windows(2)
+                .all(|w| w[1].power_w < w[0].power_w)
+        );
+        // the voltage grows with R towards open circuit
+        assert!(
+            s.points
+                .windows(2)
+                .all(|w| w[1].voltage_amplitude_v > w[0].voltage_amplitude_v)
+        );
+    }
+}
+
+#[test]
+fn power_versus_speed_totals_and_shares() {
+    let def = partly(&["nonlinear.inertia=off"]);
+    let rows = power_vs_speed(&def, &[22.0, 26.0], &timing(8.0)).unwrap();
+    for r in &rows {
+        assert!(r.bounded, "U = {}", r.speed_m_s);
+        let sum: f64 = r.ports.iter().map(|p| p.power_w).sum();
+        assert!((r.total_power_w - sum).abs() <= 1e-12 * sum);
+        assert!(r.best_share > 1.0 / r.ports.len() as f64 && r.best_share <= 1.0);
+        let best = r.ports.iter().find(|p| p.name == r.best_port).unwrap();
+        assert!((best.power_w / r.total_power_w - r.best_share).abs() < 1e-12);
+        for p in &r.ports {
+            let rr = p.resistance_ohm.unwrap();
+            assert!((p.reference_power_w - p.voltage_amplitude_v.powi(2) / rr).abs() < 1e-15);
+        }
+        assert!(r.total_reference_power_w > r.total_power_w);
+    }
+    // the LCO grows with U above flutter: amplitude and total power
+    assert!(rows[1].tip_amplitude_over_length > rows[0].tip_amplitude_over_length);
+    assert!(rows[1].total_power_w > rows[0].total_power_w);
+    // the energy-consistent model has no bounded LCO there: reported, not an error
+    let r = power_vs_speed(&partly(&[]), &[23.0], &timing(4.0)).unwrap();
+    assert!(!r[0].bounded);
+}
+
+#[test]
+fn bad_study_input_names_the_field_and_value() {
+    let def = partly(&[]);
+    let t = timing(1.0);
+    let e = load_sweep(&def, "film42", &[1e5, 1e6, 1e7], &t).unwrap_err();
+    assert!(
+        e.to_string().starts_with("port = film42: expected one of"),
+        "{e}"
+    );
+    let e = load_sweep(&def, "film4", &[1e5, -1.0, 1e7], &t).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "resistance = -1: expected a resistance > 0 Ω"
+    );
+    let e = power_vs_speed(&def, &[f64::NAN], &t).unwrap_err();
+    assert!(matches!(e, StudyError::Invalid { .. }), "{e}");
+    let mut open = def.clone();
+    open.default_load = Load::Open; // film5 has no load of its own: now open circuit
+    let opts = ForcedOptions {
+        forces: vec![1.0],
+        port: "film5".into(),
+        uncoupled: false,
+        timing: t.clone(),
+    };
+    let e = forced_sweep(&open, &opts).unwrap_err();
+    assert!(e.to_string().contains("resistor load"), "{e}");
+    let e = power_vs_speed(&def, &[20.0], &timing(-1.0)).unwrap_err();
+    assert_eq!(e.to_string(), "duration = -1: expected a time > 0 s");
+}
+
+#[test]
+fn cli_study_writes_table_json_and_png_and_errors_are_one_line() {
+    let dir = std::env::temp_dir().join(format!("piezoflag-study-{}", std::process::id()));
+    let prefix = dir.join("forced");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/partly_covered.toml");
+    let out = Command::new(env!("CARGO_BIN_EXE_piezoflag"))
+        .args(["study", "forced"])
+        .arg(&model)
+        .args(["--forces", "1,4", "--duration", "2", "--coupled-only", "-o"])
+        .arg(&prefix)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("forced.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    assert!(csv.starts_with("force_n,coupled,"));
+    let png = std::fs::read(dir.join("forced.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("forced.json")).unwrap()).unwrap();
+    assert_eq!(json.as_array().unwrap().len(), 2);
+    for args in [
+        vec!["study", "forced", "--forces", "1:x:3", "-o", "/tmp/x"],
+        vec!["study", "load", "--port", "nope", "-o", "/tmp/x"],
+        vec![
+            "study",
+            "power",
+            "--speeds",
+            "20",
+            "--duration=-2",
+            "-o",
+            "/tmp/x",
+        ],
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_piezoflag"))
+            .args(&args)
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
