@@ -58,6 +58,11 @@ C0 = 22e-6
 DIODE = dict(IS=14.11e-9, N=1.984, RS=33.89e-3, BV=400.0, IBV=5e-6)
 DIODE_MODEL = ".model DF04S D(IS=14.11n N=1.984 RS=33.89m BV=400 IBV=5u)"
 GMIN = 1e-12  # ngspice's default gmin across every junction
+# A shunt conductance from every node to ground (ngspice `.options rshunt`): while all four
+# diodes block, the port's two terminals are otherwise tied to ground only through 4 gmin, and
+# ngspice then gave up ("timestep too small, trouble with node film8b") in the LCO run. At
+# 1e10 Ohm it loads C0 || R by 1e-4 relative; the Python reference has the same shunts.
+RSHUNT = 1e10
 VT = 1.380649e-23 * 300.15 / 1.602176634e-19  # thermal voltage at TNOM = 27 C
 
 # The two runs of the issue: forced test (film #4 on 430 kOhm, shaker 8.6 Hz at 60 mm) and an
@@ -264,7 +269,7 @@ def netlist(ports, caps, resistances, stop, tmax):
             f"RL{p} {p}p 0 {r:g}",
         ]
         save += [f"v({p}a)", f"v({p}b)", f"v({p}p)"]
-    lines += [DIODE_MODEL, ".options reltol=1e-4",
+    lines += [DIODE_MODEL, f".options reltol=1e-4 rshunt={RSHUNT:g}",
               f".save {' '.join(save)}", f".tran {tmax:g} {stop:g} 0 {tmax:g} uic", ".end"]
     return lines
 
@@ -374,7 +379,7 @@ def _diode(v):
 
 def run_python_bridge(flag, resistances, stop, h=2e-5):
     """Fixed step h: the FMU steps t -> t+h holding the port voltage of t; the circuit (sheet C,
-    four Shockley diodes, C0 || R) is solved by backward Euler with Newton at t+h using the
+    four Shockley diodes, C0 || R, RSHUNT from each node to ground) is solved by backward Euler with Newton at t+h using the
     source current at t+h — the same coupling as the ngspice run, same diode equations."""
     n = len(resistances)
     x = np.zeros((n, 3))  # per port: va, vb, vp (ground = DC minus)
@@ -398,16 +403,17 @@ def run_python_bridge(flag, resistances, stop, h=2e-5):
                 i3, g3 = _diode(-va)
                 i4, g4 = _diode(-vb)
                 ic = c * ((va - vb) - (xo[0] - xo[1])) / h
+                gs = 1.0 / RSHUNT
                 f = np.array([
-                    -isrc[k] + ic + i1 - i3,
-                    isrc[k] - ic + i2 - i4,
-                    -i1 - i2 + C0 * (vp - xo[2]) / h + vp / r,
+                    -isrc[k] + ic + i1 - i3 + gs * va,
+                    isrc[k] - ic + i2 - i4 + gs * vb,
+                    -i1 - i2 + C0 * (vp - xo[2]) / h + vp / r + gs * vp,
                 ])
                 gc = c / h
                 jac = np.array([
-                    [gc + g1 + g3, -gc, -g1],
-                    [-gc, gc + g2 + g4, -g2],
-                    [-g1, -g2, g1 + g2 + C0 / h + 1.0 / r],
+                    [gc + g1 + g3 + gs, -gc, -g1],
+                    [-gc, gc + g2 + g4 + gs, -g2],
+                    [-g1, -g2, g1 + g2 + C0 / h + 1.0 / r + gs],
                 ])
                 dx = np.linalg.solve(jac, -f)
                 # limit the junction steps (like SPICE's pnjlim) to keep Newton in range
