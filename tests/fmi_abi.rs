@@ -4,6 +4,7 @@
 mod fmi_common;
 use common::*;
 use fmi_common as common;
+use piezoflag::spec::ModelDefinition;
 use piezoflag::system::PortMode;
 use std::ffi::c_void;
 use std::sync::{Arc, OnceLock};
@@ -570,9 +571,13 @@ fn serialized_state_restores_in_a_fresh_process() {
             "--nocapture",
         ])
         .env(CHILD_ENV, &path)
-        .status()
+        .output()
         .unwrap();
-    assert!(st.success());
+    assert!(
+        st.status.success(),
+        "child: {}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     let got = std::fs::read_to_string(format!("{}.out", path.display())).unwrap();
     assert_eq!(got, format!("{:?}", bits(&expected)));
 }
@@ -725,4 +730,101 @@ fn dlclose_while_host_threads_live_on() {
     drop(Arc::try_unwrap(a).ok().expect("last reference")); // dlclose
     go_tx.send(()).unwrap();
     worker.join().unwrap();
+}
+
+fn aero_fmu() -> &'static Unpacked {
+    static F: OnceLock<Unpacked> = OnceLock::new();
+    F.get_or_init(|| {
+        let def = piezoflag::spec::ModelDefinition::from_toml_with_overrides(
+            piezoflag::spec::DEFAULT_MODEL_TOML,
+            &[
+                "mesh.elements=40".to_string(),
+                "aero.chordwise=8".to_string(),
+                "aero.spanwise=3".to_string(),
+                "aero.wake_rows=8".to_string(),
+            ],
+        )
+        .unwrap();
+        export_unpacked(
+            &def,
+            PortMode::Voltage,
+            &scratch(&format!("abi_aero_{}", std::process::id())),
+        )
+    })
+}
+
+#[test]
+fn flow_speed_may_change_at_any_communication_point() {
+    let f = aero_fmu();
+    let a = Api::load(&f.lib);
+    let log = Log::default();
+    let cb = callbacks(&log);
+    let c = a.instantiate_with("aero", &f.guid, &f.resource_uri(), &cb, false);
+    assert!(!c.is_null(), "{}", log.text());
+    a.init(c);
+    let vrs = [f.vr("tip.deflection"), f.vr("lift"), f.vr("port[1].v")];
+    let u = f.vr("U");
+    // The engine, driven the same way.
+    let def = ModelDefinition::from_toml(
+        &std::fs::read_to_string(f.dir.join("resources/model.toml")).unwrap(),
+    )
+    .unwrap();
+    let mut sim = piezoflag::system::Simulator::new(
+        Arc::new(piezoflag::system::CoupledModel::new(&def).unwrap()),
+        PortMode::Voltage,
+    )
+    .unwrap();
+    let mut t = 0.0;
+    for (speed, steps) in [(23.0, 150), (10.0, 60), (0.0, 20), (23.0, 40)] {
+        assert_eq!(a.set(c, u, speed), OK, "{}", log.text());
+        sim.set_flow_speed(speed).unwrap();
+        let (t1, out) = a.run(c, t, &vec![1e-3; steps], &vrs);
+        for row in &out {
+            t += 1e-3;
+            sim.advance_to(t).unwrap();
+            assert_eq!(row[0].to_bits(), sim.tip().deflection.to_bits());
+            assert_eq!(row[1].to_bits(), sim.lift().to_bits());
+        }
+        t = t1;
+        let last = out.last().unwrap();
+        assert!(last.iter().all(|x| x.is_finite()));
+        if speed > 0.0 {
+            assert!(last[1] != 0.0, "lift at U = {speed}");
+        } else {
+            assert_eq!(last[1], 0.0, "still air: no lift");
+        }
+    }
+    // State round trip with the wake.
+    let mut s: *mut c_void = std::ptr::null_mut();
+    let mut n = 0;
+    unsafe {
+        (a.get_state)(c, &mut s);
+        (a.state_size)(c, s, &mut n);
+    }
+    let mut bytes = vec![0u8; n];
+    unsafe { (a.serialize)(c, s, bytes.as_mut_ptr(), n) };
+    let x = a.run(c, t, &[1e-3; 30], &vrs).1;
+    let c2 = a.instantiate_with("aero2", &f.guid, &f.resource_uri(), &cb, false);
+    let mut s2: *mut c_void = std::ptr::null_mut();
+    unsafe {
+        assert_eq!(
+            (a.deserialize)(c2, bytes.as_ptr(), n, &mut s2),
+            OK,
+            "{}",
+            log.text()
+        );
+        assert_eq!((a.set_state)(c2, s2), OK);
+    }
+    let y = a.run(c2, t, &[1e-3; 30], &vrs).1;
+    assert_eq!(
+        bits(&x),
+        bits(&y),
+        "serialized state with the wake continues bit-identically"
+    );
+    unsafe {
+        (a.free_state)(c, &mut s);
+        (a.free_state)(c2, &mut s2);
+        (a.free)(c);
+        (a.free)(c2);
+    }
 }

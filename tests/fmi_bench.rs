@@ -29,9 +29,6 @@ fn cost_per_do_step() {
         let mut best_engine = f64::INFINITY;
         let mut best_fmu = f64::INFINITY;
         let mut best_fmu_all = f64::INFINITY;
-        let all: Vec<u32> = (1..=f.xml.matches("causality=\"output\"").count() as u32)
-            .map(|k| k + 0)
-            .collect();
         let outs: Vec<u32> = ["tip.deflection", "port[1].v"]
             .iter()
             .map(|x| f.vr(x))
@@ -45,7 +42,6 @@ fn cost_per_do_step() {
                 s[v..v + s[v..].find('"').unwrap()].parse().unwrap()
             })
             .collect();
-        let _ = all;
         for _ in 0..3 {
             let mut sim = Simulator::new(model.clone(), PortMode::Voltage).unwrap();
             let t0 = Instant::now();

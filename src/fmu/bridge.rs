@@ -454,7 +454,10 @@ impl Slave for FlagSlave {
                 self.ensure_built()?;
                 self.sim.modal_coordinates().get(i).copied().unwrap_or(0.0)
             }
-            Binding::Lift => 0.0,
+            Binding::Lift => {
+                self.ensure_built()?;
+                self.sim.lift()
+            }
             Binding::PortOutput(k) => {
                 let p = self.port(k)?;
                 match self.mode() {

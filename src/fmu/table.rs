@@ -615,10 +615,11 @@ impl VariableTable {
     }
 
     /// Inputs that an output depends on directly (1-based indices), per the model equations:
-    /// the port voltage (voltage mode), tip position/velocity, modal coordinates and lift are
-    /// states; the host power V·i needs the input i; in current mode the imposed voltage enters
-    /// the source current (V/R), the powers and, through the coupling force, the acceleration;
-    /// the acceleration always depends on the external force.
+    /// the port voltage (voltage mode), tip position/velocity and modal coordinates are states;
+    /// the host power V·i needs the input i; in current mode the imposed voltage enters the
+    /// source current (V/R), the powers and, through the coupling force, the acceleration; the
+    /// acceleration depends on the external force and on U (switching the flow on or off
+    /// changes the aerodynamic force at once), and so does the lift.
     pub fn output_dependencies(&self, b: Binding) -> Vec<usize> {
         let idx = |b| self.index_of(b).expect("binding in table");
         let all_ports = || {
@@ -636,9 +637,13 @@ impl VariableTable {
             (PortMode::Current, Binding::TipAcceleration) => {
                 let mut v = all_ports();
                 v.push(idx(Binding::ExternalForce));
+                v.push(idx(Binding::FlowSpeed));
                 v
             }
-            (PortMode::Voltage, Binding::TipAcceleration) => vec![idx(Binding::ExternalForce)],
+            (PortMode::Voltage, Binding::TipAcceleration) => {
+                vec![idx(Binding::ExternalForce), idx(Binding::FlowSpeed)]
+            }
+            (_, Binding::Lift) => vec![idx(Binding::FlowSpeed)],
             _ => vec![],
         };
         d.sort_unstable();
