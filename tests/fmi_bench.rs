@@ -24,7 +24,12 @@ fn cost_per_do_step() {
         model.ports().len(),
         model.mode_count()
     );
-    for (h, n) in [(1e-3, 4000usize), (1e-4, 20000)] {
+    for (u, h, n) in [
+        (0.0, 1e-3, 2000usize),
+        (0.0, 1e-4, 10000),
+        (23.0, 1e-3, 1000),
+        (23.0, 1e-4, 5000),
+    ] {
         // Engine alone, reading the same outputs.
         let mut best_engine = f64::INFINITY;
         let mut best_fmu = f64::INFINITY;
@@ -42,8 +47,9 @@ fn cost_per_do_step() {
                 s[v..v + s[v..].find('"').unwrap()].parse().unwrap()
             })
             .collect();
-        for _ in 0..3 {
+        for _ in 0..5 {
             let mut sim = Simulator::new(model.clone(), PortMode::Voltage).unwrap();
+            sim.set_flow_speed(u).unwrap();
             let t0 = Instant::now();
             let mut t = 0.0;
             let mut acc = 0.0;
@@ -58,6 +64,7 @@ fn cost_per_do_step() {
             for (vrs, best) in [(&outs, &mut best_fmu), (&out_vrs, &mut best_fmu_all)] {
                 let c = api.instantiate_with("b", &f.guid, &f.resource_uri(), &cb, false);
                 api.init(c);
+                assert_eq!(api.set(c, f.vr("U"), u), OK);
                 let mut buf = vec![0.0; vrs.len()];
                 let t0 = Instant::now();
                 let mut t = 0.0;
@@ -76,7 +83,7 @@ fn cost_per_do_step() {
             }
         }
         println!(
-            "h = {h:e}: engine {:.2} us/step, FMU (2 outputs) {:.2} us/step ({:+.1} %), FMU (all {} outputs) {:.2} us/step ({:+.1} %)",
+            "U = {u} m/s, h = {h:e}: engine {:.2} us/step, FMU (2 outputs) {:.2} us/step ({:+.1} %), FMU (all {} outputs) {:.2} us/step ({:+.1} %)",
             best_engine * 1e6,
             best_fmu * 1e6,
             (best_fmu / best_engine - 1.0) * 100.0,
