@@ -267,13 +267,20 @@ def _():
     }
 
 
-@check("benchmark: simulated seconds per wall second under fmpy (h = 1e-3)")
+@check("benchmark: simulated seconds per wall second under fmpy (h = 1e-3; U = 0 and 23 m/s)")
 def _():
-    t0 = time.time()
-    simulate_fmu(VOLT, fmi_type="CoSimulation", stop_time=10.0, output_interval=1e-3,
-                 output=["tip.deflection", "port[1].v"])
-    wall = time.time() - t0
-    return {"stop_s": 10.0, "wall_s": round(wall, 3), "simulated_s_per_wall_s": round(10.0 / wall, 1)}
+    out = {}
+    for u, stop in ((0.0, 10.0), (23.0, 1.0)):  # U = 23: flutter grows past |w|/L = 1 at 1.34 s
+        t0 = time.time()
+        r = simulate_fmu(VOLT, fmi_type="CoSimulation", stop_time=stop, output_interval=1e-3,
+                         start_values={"U": u}, output=["tip.deflection", "port[1].v", "lift"])
+        wall = time.time() - t0
+        assert np.all(np.isfinite(r["tip.deflection"]))
+        if u > 0:
+            assert np.any(r["lift"] != 0.0)
+        out[f"U={u}"] = {"stop_s": stop, "wall_s": round(wall, 3),
+                         "simulated_s_per_wall_s": round(stop / wall, 1)}
+    return out
 
 
 with open(os.path.join(DIR, "report.json"), "w") as f:
