@@ -2,9 +2,42 @@
 //! `modelDescription.xml` and its GUID, the bridge to the simulator, documentation, icon and
 //! packaging.
 //!
-//! Export: [`export()`] writes a complete `.fmu`; its shared library is this crate's own cdylib,
-//! found next to the running executable and checked against the executable's build id so that
-//! a stale library is never packaged.
+//! # Export
+//! [`export()`] writes a complete `.fmu`:
+//!
+//! ```no_run
+//! use piezoflag::fmu::{export, ExportOptions};
+//! use piezoflag::spec::ModelDefinition;
+//! use piezoflag::system::PortMode;
+//! let def = ModelDefinition::default_model();
+//! let report = export(&def, "flag.fmu".as_ref(), PortMode::Voltage, &ExportOptions::default())?;
+//! println!("{} ({}), {} ports", report.path.display(), report.guid, report.ports);
+//! # Ok::<(), piezoflag::fmu::ExportError>(())
+//! ```
+//!
+//! Its shared library is this crate's own cdylib (`libpiezoflag.so`), found next to the running
+//! executable (or one level up from `deps/` and `examples/`). The build script embeds one build
+//! id (a hash of the sources) into the binary and the library; a library with another id is
+//! never packaged. When the executable is a cargo build of this crate and the library is missing
+//! or stale, [`export()`] runs `cargo build --lib` with the same profile once (unless
+//! [`ExportOptions::no_build`]), so `cargo run --release -- export …` works from a fresh clone.
+//!
+//! # The package
+//! `modelDescription.xml` (generated from the one [`table::VariableTable`] with serde +
+//! quick-xml), `binaries/linux64/<modelIdentifier>.so`, `resources/model.toml` (the definition)
+//! and `resources/export.toml` (port mode, default experiment), `documentation/index.html`,
+//! `model.png`. The GUID hashes the description and the resources; `fmi2Instantiate` rebuilds
+//! both from the resources and refuses another GUID.
+//!
+//! # Loading it in fmpy
+//! ```text
+//! from fmpy import simulate_fmu
+//! r = simulate_fmu("flag.fmu", fmi_type="CoSimulation", stop_time=2.0, output_interval=1e-3,
+//!                  start_values={"U": 15.0, "port[1].R": 4.3e5}, output=["tip.deflection", "port[1].v"])
+//! ```
+//! A host network on port k reads `port[k].v` and sets the current `port[k].i` it draws
+//! (voltage ports), or sets `port[k].v` and reads the source current `port[k].i` (current ports,
+//! for stiff networks such as rectifiers; the host then holds the capacitance `port[k].C`).
 
 pub mod bridge;
 pub mod doc;
