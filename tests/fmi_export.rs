@@ -138,3 +138,49 @@ fn bad_experiment_settings_are_refused() {
     .unwrap_err();
     assert!(err.to_string().contains("step_size = -1"), "{err}");
 }
+
+#[test]
+fn partly_covered_model_exports_and_current_ports_on_series_groups_are_refused() {
+    let dir = common::scratch("export_partly");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/partly_covered.toml"
+    ))
+    .unwrap();
+    let def = ModelDefinition::from_toml(&text).unwrap();
+    let rep = export(
+        &def,
+        &dir.join("p.fmu"),
+        PortMode::Voltage,
+        &ExportOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(rep.ports, def.effective_ports().len());
+    let series = def
+        .effective_ports()
+        .iter()
+        .any(|p| p.wiring == piezoflag::spec::Wiring::Series && p.sheets.len() > 1);
+    let cur = export(
+        &def,
+        &dir.join("c.fmu"),
+        PortMode::Current,
+        &ExportOptions::default(),
+    );
+    if series {
+        let err = cur.unwrap_err();
+        assert!(
+            err.to_string().contains("cannot run with Current ports"),
+            "{err}"
+        );
+    } else {
+        cur.unwrap();
+    }
+    if let Ok(out) = std::env::var("PIEZOFLAG_FMU_OUT") {
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::copy(
+            dir.join("p.fmu"),
+            std::path::Path::new(&out).join("partly_covered_voltage.fmu"),
+        )
+        .unwrap();
+    }
+}

@@ -33,12 +33,20 @@ impl Exported {
         let model = CoupledModel::new(&def).map_err(|e| SlaveError::Failed {
             message: format!("cannot build model \"{}\": {e}", def.name),
         })?;
+        let model = Arc::new(model);
+        // The simulator must accept the port mode (e.g. no current ports on series groups).
+        Simulator::new(model.clone(), settings.port_mode).map_err(|e| SlaveError::Failed {
+            message: format!(
+                "model \"{}\" cannot run with {:?} ports: {e}",
+                def.name, settings.port_mode
+            ),
+        })?;
         let table = VariableTable::build(&model, settings.port_mode);
         let info = super::description_info(&def, &settings);
         let (_, guid) = model_description(&table, &info, &[&def.to_toml(), &settings.to_toml()]);
         Ok(Exported {
             def,
-            model: Arc::new(model),
+            model,
             settings,
             table,
             info,

@@ -21,6 +21,7 @@ from fmpy.validation import validate_fmu
 DIR = sys.argv[1]
 VOLT = os.path.join(DIR, "fully_covered_voltage.fmu")
 CURR = os.path.join(DIR, "fully_covered_current.fmu")
+ALL = sorted(os.path.join(DIR, f) for f in os.listdir(DIR) if f.endswith(".fmu"))
 BIN = os.path.join(os.path.dirname(sys.executable), "fmutool")
 report = {}
 results = []
@@ -44,20 +45,21 @@ def check(name):
     return wrap
 
 
-@check("fmpy validate_fmu (voltage and current ports)")
+@check("fmpy validate_fmu (every exported FMU)")
 def _():
     out = {}
-    for p in (VOLT, CURR):
+    assert len(ALL) >= 3, ALL
+    for p in ALL:
         problems = validate_fmu(p)
         assert problems == [], problems
         out[os.path.basename(p)] = "no problems"
     return out
 
 
-@check("fmutool -check (voltage and current ports)")
+@check("fmutool -check (every exported FMU)")
 def _():
     out = {}
-    for p in (VOLT, CURR):
+    for p in ALL:
         r = subprocess.run([BIN, "-input", p, "-check"], capture_output=True, text=True)
         text = r.stdout + r.stderr
         assert r.returncode == 0, text

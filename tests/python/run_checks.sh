@@ -8,5 +8,5 @@ py="$(bash "$here/setup_venv.sh" | tail -n 1)"
 out="$repo/target/fmi-python"
 rm -rf "$out"
 mkdir -p "$out"
-(cd "$repo" && PIEZOFLAG_FMU_OUT="$out" cargo test --release --quiet --test fmi_export package_contents_and_guid)
+(cd "$repo" && PIEZOFLAG_FMU_OUT="$out" cargo test --release --quiet --test fmi_export)
 "$py" "$here/check_fmu.py" "$out"
