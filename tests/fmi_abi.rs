@@ -828,3 +828,55 @@ fn flow_speed_may_change_at_any_communication_point() {
         (a.free)(c2);
     }
 }
+
+#[test]
+fn fmu_gives_the_numbers_of_the_cli_engine() {
+    // `piezoflag simulate` marches with analysis::run (samples at t0 + s·dt); a host stepping on
+    // the same grid (as libcosim does with integer time) must get the same numbers.
+    let f = aero_fmu();
+    let def = ModelDefinition::from_toml(
+        &std::fs::read_to_string(f.dir.join("resources/model.toml")).unwrap(),
+    )
+    .unwrap();
+    let model = Arc::new(piezoflag::system::CoupledModel::new(&def).unwrap());
+    let mut sim = piezoflag::system::Simulator::new(model, PortMode::Voltage).unwrap();
+    sim.set_flow_speed(18.0).unwrap();
+    let opts = piezoflag::analysis::run::RunOptions {
+        duration: 0.3,
+        sample_interval: Some(1e-3),
+        window: None,
+    };
+    let (hist, div) = piezoflag::analysis::run::run(&mut sim, &opts, |_| {}).unwrap();
+    assert!(div.is_none());
+    let a = Api::load(&f.lib);
+    let log = Log::default();
+    let cb = callbacks(&log);
+    let c = a.instantiate_with("cli", &f.guid, &f.resource_uri(), &cb, false);
+    assert_eq!(a.set(c, f.vr("U"), 18.0), OK);
+    a.init(c);
+    let vrs = [
+        f.vr("tip.deflection"),
+        f.vr("tip.acceleration"),
+        f.vr("port[1].v"),
+    ];
+    for s in 0..hist.time.len() - 1 {
+        let (t0, t1) = (s as f64 * 1e-3, (s + 1) as f64 * 1e-3);
+        assert_eq!(unsafe { (a.do_step)(c, t0, t1 - t0, 0) }, OK);
+        let v = a.get(c, &vrs);
+        let want = [
+            hist.tip_deflection[s + 1],
+            hist.tip_acceleration[s + 1],
+            hist.port_voltage[0][s + 1],
+        ];
+        for k in 0..3 {
+            let rel = (v[k] - want[k]).abs() / want[k].abs().max(1e-300);
+            assert!(
+                rel <= 1e-9,
+                "sample {s}, output {k}: FMU {} vs CLI engine {} (rel {rel:e})",
+                v[k],
+                want[k]
+            );
+        }
+    }
+    unsafe { (a.free)(c) };
+}
