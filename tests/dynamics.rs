@@ -194,7 +194,17 @@ electric = "off"
     // "short circuit": R C ω ≈ 1.6e-3 (R = 2 kΩ keeps the RC pole, 1/RC ≈ 7e3 1/s, inside RK4's
     // stability region at the 1e-4 s step)
     let (t_sc, model) = run_with("default_load={kind=\"resistor\", resistance=2e3}");
-    let (t_oc, _) = run_with("default_load={kind=\"open\"}");
+    let (t_oc, model_oc) = run_with("default_load={kind=\"open\"}");
+    // the linearisation's eigenvalues give the same open-circuit frequency
+    let (a, _) = model_oc.linear_matrices();
+    let eig = a.eigenvalues().unwrap();
+    let w_lin = eig.iter().map(|z| z.im).fold(0.0_f64, f64::max);
+    let w_oc = 2.0 * std::f64::consts::PI / t_oc;
+    println!("open circuit: ω from the linear matrices {w_lin:.8}, from the run {w_oc:.8}");
+    assert!(
+        (w_lin - w_oc).abs() < 1e-6 * w_oc,
+        "linear ω {w_lin} vs marched {w_oc}"
+    );
     let m = model.modes();
     let chi = model.port_modal_coupling(0)[0];
     let cap = model.ports()[0].capacitance;
