@@ -203,12 +203,11 @@ pub enum Wiring {
 }
 
 /// Built-in electrical load on a port (in parallel with the host's current `i`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
 pub enum Load {
-    /// No built-in load.
-    #[default]
-    Open,
+    /// No built-in load (a struct variant so that stray keys such as `resistance` are rejected).
+    Open {},
     /// A resistor R (Ω).
     Resistor {
         /// Resistance, Ω.
@@ -439,11 +438,17 @@ impl Default for SimulationOptions {
     }
 }
 
+impl Default for Load {
+    fn default() -> Self {
+        Load::Open {}
+    }
+}
+
 impl Load {
     /// Resistance in Ω, or `None` for an open circuit.
     pub fn resistance(&self) -> Option<f64> {
         match self {
-            Load::Open => None,
+            Load::Open {} => None,
             Load::Resistor { resistance } => Some(*resistance),
         }
     }

@@ -66,6 +66,9 @@ fn unknown_keys_and_bad_overrides_are_rejected() {
     assert!(msg.contains("sometimes"), "{msg}");
     let msg = error_text(&["sheets.nosuch.length=0.1"]);
     assert!(msg.contains("nosuch"), "{msg}");
+    // a stray key on the open-circuit load is not silently ignored
+    let msg = error_text(&["default_load={kind=\"open\", resistance=5}"]);
+    assert!(msg.contains("resistance"), "{msg}");
     let msg = error_text(&["shaker.amplitude"]);
     assert!(msg.contains("KEY=VALUE"), "{msg}");
     let msg = ModelDefinition::from_toml("name = \"x\"\n[substrate]\nlength = 1.0\n")
