@@ -21,7 +21,7 @@ fn free_vibration_residual(overrides: &[&str]) -> f64 {
     let mut o = vec![
         "initial.tip_deflection=0.1",
         "modes.damping=0",
-        "default_load.kind=\"open\"",
+        "default_load={kind=\"open\"}",
     ];
     o.extend_from_slice(overrides);
     let mut sim = simulator(&fully_covered(&o));
