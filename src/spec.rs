@@ -213,6 +213,22 @@ pub enum Load {
         /// Resistance, Ω.
         resistance: f64,
     },
+    /// A full-wave bridge of four ideal diodes, each with a forward drop V_f, charging C₀ across
+    /// R (the paper's harvesting circuit). Two diodes conduct at a time: the bridge conducts
+    /// when |V| reaches V_dc + 2 V_f.
+    Bridge {
+        /// Storage capacitance C₀, F (paper: 22e-6).
+        capacitance: f64,
+        /// Load resistance R across C₀, Ω (paper: 430e3 forced test, 750e3 wind tunnel).
+        resistance: f64,
+        /// Forward drop of one diode, V (default 0.5).
+        #[serde(default = "default_forward_drop")]
+        forward_drop: f64,
+    },
+}
+
+fn default_forward_drop() -> f64 {
+    0.5
 }
 
 /// An electrical port: one sheet or a group of sheets wired together.
@@ -445,10 +461,22 @@ impl Default for Load {
 }
 
 impl Load {
-    /// Resistance in Ω, or `None` for an open circuit.
+    /// (C₀ in F, R in Ω, V_f in V) of a bridge load.
+    pub fn bridge(&self) -> Option<(f64, f64, f64)> {
+        match self {
+            Load::Bridge {
+                capacitance,
+                resistance,
+                forward_drop,
+            } => Some((*capacitance, *resistance, *forward_drop)),
+            _ => None,
+        }
+    }
+
+    /// Resistance in Ω of a resistor load, or `None` for an open circuit or a bridge.
     pub fn resistance(&self) -> Option<f64> {
         match self {
-            Load::Open {} => None,
+            Load::Open {} | Load::Bridge { .. } => None,
             Load::Resistor { resistance } => Some(*resistance),
         }
     }
@@ -805,6 +833,28 @@ impl ModelDefinition {
 }
 
 fn check_load(key: &str, load: &Load) -> Result<(), SpecError> {
+    if let Load::Bridge {
+        capacitance,
+        resistance,
+        forward_drop,
+    } = load
+    {
+        for (name, v, lo) in [
+            ("capacitance", *capacitance, "a capacitance > 0 F"),
+            ("resistance", *resistance, "a resistance > 0 Ω"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(format!("{key}.{name}"), v, lo));
+            }
+        }
+        if !(forward_drop.is_finite() && *forward_drop >= 0.0) {
+            return Err(invalid(
+                format!("{key}.forward_drop"),
+                forward_drop,
+                "a diode forward drop ≥ 0 V",
+            ));
+        }
+    }
     if let Load::Resistor { resistance } = load
         && !(resistance.is_finite() && *resistance > 0.0)
     {

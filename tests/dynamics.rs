@@ -270,3 +270,100 @@ fn forced_vibration_trends_follow_the_paper() {
         last = Some((r.tip_amplitude_over_length, film4.voltage_amplitude_v, a3));
     }
 }
+
+/// One film, one linear mode, shaken at 8 Hz, feeding an ideal bridge with forward drop.
+fn bridge_case(extra: &[&str]) -> ModelDefinition {
+    let base = r#"
+name = "one_film_bridge"
+[substrate]
+length = 0.513
+width = 0.1016
+thickness = 0.000375
+density = 2840.0
+modulus = 68.9e9
+[materials.DT4-028K]
+modulus = 3.0e9
+density = 1789.0
+e31 = -0.01
+permittivity = 107e-12
+thickness = 40e-6
+[[sheets]]
+name = "film"
+material = "DT4-028K"
+x_start = 0.0
+length = 0.171
+width = 0.016
+surface = "top"
+[modes]
+count = 1
+damping = 0.015
+[nonlinear]
+stiffness = "off"
+inertia = "off"
+electric = "off"
+[shaker]
+amplitude = 0.5
+frequency = 3.0
+position = 0.513
+[default_load]
+kind = "bridge"
+capacitance = 4.7e-6
+resistance = 4.3e6
+forward_drop = 0.1
+"#;
+    let o: Vec<String> = extra.iter().map(|s| s.to_string()).collect();
+    ModelDefinition::from_toml_with_overrides(base, &o).unwrap()
+}
+
+#[test]
+fn bridge_dc_voltage_matches_the_charge_balance() {
+    // Steady state of an ideal bridge fed by a sinusoidal source current of amplitude I at ω,
+    // through the port capacitance C_p: per half period the source gives 2I/ω, 2C_p(V_dc + 2V_f)
+    // of it swings C_p from −V_c to +V_c, the rest feeds R: V_dc π/(ωR) = 2I/ω − 2C_p(V_dc + 2V_f),
+    // so V_dc = (2I − 4ωC_pV_f) R / (π + 2ωRC_p). Ripple (T/2)/(RC₀) ≈ 1 %: compare the mean.
+    let def = bridge_case(&[]);
+    let mut sim = simulator(&def);
+    let (h, div) = run(
+        &mut sim,
+        &RunOptions {
+            duration: 120.0,
+            sample_interval: Some(1e-3),
+            window: Some(5.0),
+        },
+        |_| {},
+    )
+    .unwrap();
+    assert!(div.is_none());
+    let r = summarise(&sim, &h, None, Some(5.0));
+    let model = sim.model().clone();
+    let cp = model.ports()[0].capacitance;
+    // source current amplitude from the modal velocity: i_s = χ q̇
+    let chi = model.port_modal_coupling(0)[0];
+    let n0 = h.time.len() - 5000;
+    let qd: Vec<f64> = h.modal[0][n0..]
+        .windows(3)
+        .map(|w| (w[2] - w[0]) / (2.0 * h.dt))
+        .collect();
+    let i_amp = chi.abs() * piezoflag::analysis::signal::amplitude(&qd);
+    let w = 2.0 * std::f64::consts::PI * 3.0;
+    let (rl, vf) = (4.3e6, 0.1);
+    let predicted =
+        (2.0 * i_amp - 4.0 * w * cp * vf) * rl / (std::f64::consts::PI + 2.0 * w * rl * cp);
+    let measured = r.ports[0].dc_voltage_v;
+    println!(
+        "bridge: I = {i_amp:.4e} A, V_dc measured {measured:.4} V, predicted {predicted:.4} V, AC amplitude {:.4} V",
+        r.ports[0].voltage_amplitude_v
+    );
+    assert!(predicted > 0.2, "case too weak: {predicted}");
+    assert!(
+        (measured - predicted).abs() < 0.01 * predicted,
+        "V_dc {measured} vs {predicted}"
+    );
+    // the AC voltage is clamped at V_dc + 2V_f (up to the ripple)
+    assert!((r.ports[0].voltage_amplitude_v - (measured + 2.0 * vf)).abs() < 0.1 * measured);
+    assert!(
+        r.energy_balance_residual < 1e-6,
+        "energy residual {}",
+        r.energy_balance_residual
+    );
+}

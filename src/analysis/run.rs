@@ -48,6 +48,8 @@ pub struct History {
     pub port_voltage: Vec<Vec<f64>>,
     /// Port power (built-in load + host), per port, W.
     pub port_power: Vec<Vec<f64>>,
+    /// DC voltage across C₀ of bridge loads, per port, V (0 without a bridge).
+    pub port_dc_voltage: Vec<Vec<f64>>,
 }
 
 /// Summary of one port.
@@ -59,8 +61,11 @@ pub struct PortReport {
     pub voltage_amplitude_v: f64,
     /// RMS voltage, V.
     pub voltage_rms_v: f64,
-    /// Mean electrical power into the built-in load and the host, W.
+    /// Mean electrical power into the built-in load and the host, W (for a bridge load: the
+    /// DC power V_dc²/R in its load resistor).
     pub mean_power_w: f64,
+    /// Mean DC voltage across C₀ of a bridge load in the window, V (0 without a bridge).
+    pub dc_voltage_v: f64,
 }
 
 /// Divergence details.
@@ -206,6 +211,7 @@ pub fn run(
         modal_acceleration: vec![Vec::with_capacity(samples + 1); n],
         port_voltage: vec![Vec::with_capacity(samples + 1); np],
         port_power: vec![Vec::with_capacity(samples + 1); np],
+        port_dc_voltage: vec![Vec::with_capacity(samples + 1); np],
         ..Default::default()
     };
     let t0 = sim.time();
@@ -226,6 +232,7 @@ pub fn run(
             let p = sim.port(k);
             h.port_voltage[k].push(p.voltage);
             h.port_power[k].push(p.load_power + p.host_power);
+            h.port_dc_voltage[k].push(p.dc_voltage);
         }
     };
     record(sim, &mut h);
@@ -303,6 +310,7 @@ pub fn summarise(
                 voltage_amplitude_v: amplitude(&v),
                 voltage_rms_v: rms(&v),
                 mean_power_w: mean(&h.port_power[k][a..]),
+                dc_voltage_v: mean(&h.port_dc_voltage[k][a..]),
             }
         })
         .collect();

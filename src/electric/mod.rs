@@ -61,6 +61,18 @@ pub struct PortInfo {
     pub coupling: f64,
 }
 
+impl PortInfo {
+    /// Electric states this port owns in voltage-port mode: its voltage (parallel) or its
+    /// sheets' voltages (series), plus V_dc of a bridge load.
+    pub fn state_count(&self) -> usize {
+        let own = match self.wiring {
+            Wiring::Parallel => 1,
+            Wiring::Series => self.members.len(),
+        };
+        own + usize::from(self.load.bridge().is_some())
+    }
+}
+
 /// Build the sheets' electrical constants.
 pub fn sheets(def: &ModelDefinition) -> Vec<SheetElectric> {
     let ts = def.substrate.thickness;

@@ -124,7 +124,10 @@ struct ParallelPorts {
 
 impl ParallelPorts {
     fn new(ports: &[PortInfo], links: &[SheetLink]) -> Option<Self> {
-        if ports.iter().any(|p| p.wiring != Wiring::Parallel) {
+        if ports
+            .iter()
+            .any(|p| p.wiring != Wiring::Parallel || p.load.bridge().is_some())
+        {
             return None;
         }
         let ns = links.len();
@@ -423,6 +426,11 @@ impl CoupledModel {
                     off += p.members.len();
                 }
             }
+            // a bridge is not conducting at rest (|V| < 2V_f): open port, C₀ discharging
+            if let Some((c0, r, _)) = p.load.bridge() {
+                a[(off, off)] = -1.0 / (r * c0);
+                off += 1;
+            }
         }
         (a, b)
     }
@@ -431,14 +439,7 @@ impl CoupledModel {
     fn electric_states(&self, mode: PortMode) -> usize {
         match mode {
             PortMode::Current => 0,
-            PortMode::Voltage => self
-                .ports
-                .iter()
-                .map(|p| match p.wiring {
-                    Wiring::Parallel => 1,
-                    Wiring::Series => p.members.len(),
-                })
-                .sum(),
+            PortMode::Voltage => self.ports.iter().map(PortInfo::state_count).sum(),
         }
     }
 }
@@ -463,8 +464,11 @@ pub struct PortOutputs {
     pub source_current: f64,
     /// Power delivered to the host's network V·i, W.
     pub host_power: f64,
-    /// Power dissipated in the built-in load V²/R, W.
+    /// Power dissipated in the built-in load (V²/R of a resistor; V_dc²/R of a bridge's load
+    /// resistor, diode losses excluded), W.
     pub load_power: f64,
+    /// DC voltage across C₀ of a bridge load, V (0 without a bridge).
+    pub dc_voltage: f64,
 }
 
 /// Energies (J) at the current time and the integrated powers since t = 0.
@@ -612,6 +616,13 @@ struct Dynamics<'a> {
 impl Simulator {
     /// A simulator at t = 0 with the definition's initial condition and inputs.
     pub fn new(model: Arc<CoupledModel>, mode: PortMode) -> Result<Self, SimError> {
+        if mode == PortMode::Current && model.ports.iter().any(|p| p.load.bridge().is_some()) {
+            return Err(SimError::InvalidInput {
+                name: "port mode".into(),
+                value: f64::NAN,
+                expected: "voltage ports when a port has a built-in bridge load (in current-port mode the host holds the network)".into(),
+            });
+        }
         if mode == PortMode::Current
             && model
                 .ports
@@ -665,10 +676,9 @@ impl Simulator {
         let mut acc = 0;
         for p in &model.ports {
             offsets.push(acc);
-            acc += match (mode, p.wiring) {
-                (PortMode::Current, _) => 0,
-                (_, Wiring::Parallel) => 1,
-                (_, Wiring::Series) => p.members.len(),
+            acc += match mode {
+                PortMode::Current => 0,
+                PortMode::Voltage => p.state_count(),
             };
         }
         let mut sim = Simulator {
@@ -981,6 +991,47 @@ impl Simulator {
         self.state.time = t + h;
     }
 
+    /// Keep each bridge on its conduction constraint |V| ≤ V_dc + 2V_f: an overshoot left by a
+    /// step is the charge the ideal diodes pass at once into C₀ (charge conserving); the energy
+    /// that costs goes to the load's ledger.
+    fn project_bridges(&mut self) {
+        if self.mode != PortMode::Voltage {
+            return;
+        }
+        let n = self.n;
+        for k in 0..self.model.ports.len() {
+            let p = &self.model.ports[k];
+            let Some((c0, _, vf)) = p.load.bridge() else {
+                continue;
+            };
+            let base = 2 * n + self.offsets[k];
+            let dc = base + p.state_count() - 1;
+            let v = self.dynamics().port_voltage(&self.state.y, k);
+            let vdc = self.state.y[dc];
+            let excess = v.abs() - (vdc + 2.0 * vf);
+            if excess <= 0.0 {
+                continue;
+            }
+            let cp = p.capacitance;
+            let dq = cp * c0 / (cp + c0) * excess; // charge through the bridge
+            let sigma = v.signum();
+            let before = self.dynamics().energies(&self.state.y).3;
+            match p.wiring {
+                Wiring::Parallel => self.state.y[base] -= sigma * dq / cp,
+                Wiring::Series => {
+                    for (j, mm) in p.members.iter().enumerate() {
+                        let cm = self.model.sheets[mm.sheet].capacitance;
+                        self.state.y[base + j] -= mm.polarity * sigma * dq / cm;
+                    }
+                }
+            }
+            self.state.y[dc] += dq / c0;
+            let after = self.dynamics().energies(&self.state.y).3;
+            let lo = 2 * n + self.ne;
+            self.state.y[lo + 1] += before - after;
+        }
+    }
+
     fn check(&self) -> Result<(), (f64, String)> {
         let n = self.n;
         let tip: f64 = self.state.y[..n].iter().sum();
@@ -1057,6 +1108,7 @@ impl Simulator {
                 self.backup.copy_from_slice(&self.state.y);
                 let saved_t = self.state.time;
                 self.rk4_step(h);
+                self.project_bridges();
                 if s + 1 == steps {
                     self.state.time = boundary;
                 }
@@ -1244,6 +1296,29 @@ impl Simulator {
 const STATE_MAGIC: &[u8; 4] = b"PZFS";
 const STATE_VERSION: u32 = 1;
 
+/// Ideal full-wave bridge with forward drop V_f per diode charging C₀ across R, fed from a
+/// port of capacitance C_p at voltage v whose net source current (before the bridge) is i_net.
+/// Returns (current drawn by the bridge from the port, with the sign of v; dV_dc/dt).
+///
+/// The bridge conducts when |v| ≥ V_dc + 2V_f and the current it would take,
+/// i_b = (C₀ σ i_net + C_p V_dc/R)/(C₀ + C_p) with σ = sign v, is positive; |v| then moves with
+/// V_dc: dV_dc/dt = (σ i_net − V_dc/R)/(C₀ + C_p). Otherwise C₀ discharges through R.
+fn bridge_current(v: f64, vdc: f64, i_net: f64, cp: f64, c0: f64, r: f64, vf: f64) -> (f64, f64) {
+    let sigma = if v > 0.0 || (v == 0.0 && i_net >= 0.0) {
+        1.0
+    } else {
+        -1.0
+    };
+    let threshold = vdc + 2.0 * vf;
+    if v.abs() >= threshold * (1.0 - 1e-12) {
+        let ib = (c0 * sigma * i_net + cp * vdc / r) / (c0 + cp);
+        if ib > 0.0 {
+            return (sigma * ib, (sigma * i_net - vdc / r) / (c0 + cp));
+        }
+    }
+    (0.0, -vdc / (r * c0))
+}
+
 #[inline]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     // four independent accumulators over exact chunks: no bounds checks, vectorisable
@@ -1303,14 +1378,16 @@ impl Dynamics<'_> {
         self.sheet_rates(y, w);
         let p = &self.model.ports[k];
         let v = self.port_voltage(y, k);
-        let r = self.inputs.resistance[k];
-        let load_i = r.map_or(0.0, |r| v / r);
+        let load_i = self.inputs.conductance[k] * v;
+        let bridge = p.load.bridge().map(|(_, r, _)| {
+            let vdc = y[2 * n + self.offsets[k] + p.state_count() - 1];
+            (vdc, vdc * vdc / r)
+        });
         let src: f64 = p
             .members
             .iter()
             .map(|m| m.polarity * self.model.links[m.sheet].coupling * w.dg[m.sheet])
             .sum();
-        let _ = n;
         let host_i = match self.mode {
             PortMode::Voltage => self.inputs.port_input[k],
             PortMode::Current => src - load_i,
@@ -1319,7 +1396,8 @@ impl Dynamics<'_> {
             voltage: v,
             source_current: src - load_i,
             host_power: v * host_i,
-            load_power: v * load_i,
+            load_power: bridge.map_or(v * load_i, |b| b.1),
+            dc_voltage: bridge.map_or(0.0, |b| b.0),
         }
     }
 
@@ -1410,6 +1488,10 @@ impl Dynamics<'_> {
                             el += 0.5 * m.sheets[mm.sheet].capacitance * y[base + j] * y[base + j];
                         }
                     }
+                }
+                if let Some((c0, _, _)) = p.load.bridge() {
+                    let vdc = y[base + p.state_count() - 1];
+                    el += 0.5 * c0 * vdc * vdc;
                 }
             }
         }
@@ -1614,12 +1696,41 @@ impl Dynamics<'_> {
         let mut p_host = 0.0;
         for (k, p) in m.ports.iter().enumerate() {
             let v = self.port_voltage(y, k);
-            let r = inp.resistance[k];
-            let i_load = r.map_or(0.0, |r| v / r);
+            let mut i_load = inp.conductance[k] * v;
             match self.mode {
                 PortMode::Voltage => {
                     let i_host = inp.port_input[k];
                     let base = 2 * n + self.offsets[k];
+                    if let Some((c0, r, vf)) = p.load.bridge() {
+                        // source current seen at the terminals: Σ p Θ ġ (parallel) or
+                        // C_eq Σ p Θ ġ / C_m (series); then the ideal-diode bridge (module doc)
+                        let i_s: f64 = match p.wiring {
+                            Wiring::Parallel => p
+                                .members
+                                .iter()
+                                .map(|mm| mm.polarity * m.links[mm.sheet].coupling * w.dg[mm.sheet])
+                                .sum(),
+                            Wiring::Series => {
+                                p.capacitance
+                                    * p.members
+                                        .iter()
+                                        .map(|mm| {
+                                            mm.polarity
+                                                * m.links[mm.sheet].coupling
+                                                * w.dg[mm.sheet]
+                                                / m.sheets[mm.sheet].capacitance
+                                        })
+                                        .sum::<f64>()
+                            }
+                        };
+                        let dc = base + p.state_count() - 1;
+                        let vdc = y[dc];
+                        let (i_b, dvdc) =
+                            bridge_current(v, vdc, i_s - i_load - i_host, p.capacitance, c0, r, vf);
+                        dy[dc] = dvdc;
+                        p_load += vdc * vdc / r + 2.0 * vf * i_b.abs();
+                        i_load += i_b;
+                    }
                     match p.wiring {
                         Wiring::Parallel => {
                             let src: f64 = p
@@ -1650,7 +1761,9 @@ impl Dynamics<'_> {
                     p_host += v * (src - i_load);
                 }
             }
-            p_load += v * i_load;
+            if p.load.bridge().is_none() {
+                p_load += v * i_load;
+            }
         }
         self.ledger(y, dy, f, p_load, p_host);
     }
