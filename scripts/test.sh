@@ -11,3 +11,6 @@ RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --lib --quiet
 
 echo "== Rust tests (release)"
 cargo test --release
+
+echo "== FMU checks in real hosts (fmpy validate/simulate, fmutool, libcosimpy; pinned venv)"
+bash tests/python/run_checks.sh

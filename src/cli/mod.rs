@@ -1,5 +1,7 @@
 //! The `piezoflag` command line.
 
+pub mod export;
+
 use crate::analysis::run::{RunOptions, run, summarise, write_csv};
 use crate::spec::ModelDefinition;
 use crate::system::{CoupledModel, PortMode, Simulator};
@@ -36,7 +38,7 @@ pub struct ModelArgs {
 }
 
 impl ModelArgs {
-    fn load(&self) -> Result<ModelDefinition, String> {
+    pub(crate) fn load(&self) -> Result<ModelDefinition, String> {
         ModelDefinition::load(self.model.as_deref(), &self.set).map_err(|e| e.to_string())
     }
 }
@@ -58,6 +60,12 @@ pub enum Command {
         #[arg(long, default_value_t = 11)]
         points: usize,
     },
+    /// Write the model as an FMI 2.0 Co-Simulation FMU.
+    #[command(
+        after_help = "Examples:\n  piezoflag export -o fully_covered.fmu\n  piezoflag export \
+examples/partly_covered.toml -o partly_covered.fmu --stop-time 20\n  piezoflag export -o flag_current.fmu --ports current"
+    )]
+    Export(export::ExportArgs),
     /// March the coupled model in time and summarise the steady state.
     #[command(
         after_help = "Examples:\n  piezoflag simulate examples/partly_covered.toml --duration 20 \
@@ -91,6 +99,7 @@ pub enum Command {
 /// Run the CLI; returns the process exit code.
 pub fn main_with_args(cli: Cli) -> Result<(), String> {
     match cli.command {
+        Command::Export(args) => export::run(&args),
         Command::Modes {
             model,
             json,

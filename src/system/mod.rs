@@ -1697,6 +1697,7 @@ impl Dynamics<'_> {
         for (k, p) in m.ports.iter().enumerate() {
             let v = self.port_voltage(y, k);
             let mut i_load = inp.conductance[k] * v;
+            p_load += v * i_load;
             match self.mode {
                 PortMode::Voltage => {
                     let i_host = inp.port_input[k];
@@ -1760,9 +1761,6 @@ impl Dynamics<'_> {
                         .sum();
                     p_host += v * (src - i_load);
                 }
-            }
-            if p.load.bridge().is_none() {
-                p_load += v * i_load;
             }
         }
         self.ledger(y, dy, f, p_load, p_host);

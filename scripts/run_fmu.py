@@ -1,0 +1,48 @@
+"""Simulate an exported piezoflag FMU with fmpy (Co-Simulation) and print a summary.
+
+Usage: python scripts/run_fmu.py FMU [--u 22] [--stop 10] [--step 1e-3] [--inertia off|consistent|printed]
+
+The default runs just above the fully covered flag's flutter speed (20.7 m/s) with the axial
+inertia term off, where the flag settles on a bounded limit cycle (with the energy-consistent
+inertia term the response grows without bound above flutter: spec section 7).
+"""
+import argparse
+import sys
+
+import numpy as np
+from fmpy import read_model_description, simulate_fmu
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("fmu")
+    ap.add_argument("--u", type=float, default=22.0, help="flow speed U, m/s")
+    ap.add_argument("--inertia", choices=["off", "consistent", "printed"], default="off",
+                    help="nonlinear axial inertia variant (FMU parameter nonlinear.inertia)")
+    ap.add_argument("--stop", type=float, default=10.0, help="stop time, s")
+    ap.add_argument("--step", type=float, default=1e-3, help="communication step, s")
+    a = ap.parse_args()
+    md = read_model_description(a.fmu)
+    ports = sorted({v.name.split("]")[0] + "]" for v in md.modelVariables if v.name.startswith("port[")},
+                   key=lambda s: int(s[5:-1]))
+    outputs = ["tip.deflection", "tip.acceleration", "lift", "P_total"] + [p + ".v" for p in ports]
+    res = simulate_fmu(a.fmu, fmi_type="CoSimulation", stop_time=a.stop, output_interval=a.step,
+                       start_values={"U": a.u, "nonlinear.inertia": {"off": 0, "consistent": 1, "printed": 2}[a.inertia]}, output=outputs)
+    t = res["time"]
+    tail = t >= t[-1] - 0.4 * (t[-1] - t[0])
+    tip = res["tip.deflection"][tail]
+    print(f"{md.modelName}: {len(md.modelVariables)} variables, {len(ports)} ports, fmpy co-simulation "
+          f"to t = {t[-1]:.3f} s at U = {a.u} m/s (h = {a.step} s, nonlinear.inertia = {a.inertia})")
+    print(f"  tip deflection amplitude  {0.5 * (tip.max() - tip.min()):.5f} m over the last 40 %")
+    print(f"  tip acceleration max      {np.abs(res['tip.acceleration'][tail]).max() / 9.80665:.4f} g")
+    print(f"  mean total power          {res['P_total'][tail].mean():.4e} W")
+    for p in ports[:4]:
+        v = res[p + ".v"][tail]
+        print(f"  {p}.v amplitude           {0.5 * (v.max() - v.min()):.5f} V")
+    if len(ports) > 4:
+        print(f"  ... ({len(ports) - 4} more ports)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,73 @@
+//! `piezoflag export`: write the model as an FMI 2.0 Co-Simulation FMU.
+
+use super::ModelArgs;
+use crate::fmu::{ExportOptions, export};
+use crate::system::PortMode;
+use clap::{Args, ValueEnum};
+use std::path::PathBuf;
+
+/// Port causality of the exported FMU.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum PortsArg {
+    /// Input host current `port[k].i` (A), output voltage `port[k].v` (V); the FMU holds the
+    /// sheet capacitance.
+    Voltage,
+    /// Input host voltage `port[k].v` (V), output source current `port[k].i` (A); the host holds
+    /// the capacitance.
+    Current,
+}
+
+/// Arguments of `export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Output `.fmu` path.
+    #[arg(short = 'o', long = "output")]
+    pub output: PathBuf,
+    /// Port causality.
+    #[arg(long, value_enum, default_value_t = PortsArg::Voltage)]
+    pub ports: PortsArg,
+    /// DefaultExperiment stop time, s (default 10).
+    #[arg(long)]
+    pub stop_time: Option<f64>,
+    /// DefaultExperiment communication step, s (default 1e-3).
+    #[arg(long)]
+    pub step_size: Option<f64>,
+    /// Package this shared library instead of the one built next to the executable.
+    #[arg(long)]
+    pub library: Option<PathBuf>,
+    /// Never run cargo to (re)build a missing or stale library.
+    #[arg(long)]
+    pub no_build: bool,
+}
+
+/// Run `export`.
+pub fn run(args: &ExportArgs) -> Result<(), String> {
+    let def = args.model.load()?;
+    let mode = match args.ports {
+        PortsArg::Voltage => PortMode::Voltage,
+        PortsArg::Current => PortMode::Current,
+    };
+    let options = ExportOptions {
+        library: args.library.clone(),
+        stop_time: args.stop_time,
+        step_size: args.step_size,
+        no_build: args.no_build,
+    };
+    let r = export(&def, &args.output, mode, &options).map_err(|e| e.to_string())?;
+    println!(
+        "wrote {} (modelIdentifier {}, GUID {}, {} variables, {} ports{})",
+        r.path.display(),
+        r.model_identifier,
+        r.guid,
+        r.variables,
+        r.ports,
+        if r.built_library {
+            ", library rebuilt"
+        } else {
+            ""
+        }
+    );
+    Ok(())
+}
