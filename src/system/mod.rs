@@ -1319,6 +1319,20 @@ fn bridge_current(v: f64, vdc: f64, i_net: f64, cp: f64, c0: f64, r: f64, vf: f6
     (0.0, -vdc / (r * c0))
 }
 
+/// Σ_ijkl T_ijkl a_i b_j c_k d_l for a flat n⁴ tensor.
+fn contract4(t: &[f64], n: usize, [a, b, c, d]: [&[f64]; 4]) -> f64 {
+    let mut sum = 0.0;
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                let base = ((i * n + j) * n + k) * n;
+                sum += a[i] * b[j] * c[k] * dot(&t[base..base + n], d);
+            }
+        }
+    }
+    sum
+}
+
 #[inline]
 fn dot(a: &[f64], b: &[f64]) -> f64 {
     // four independent accumulators over exact chunks: no bounds checks, vectorisable
@@ -1452,30 +1466,11 @@ impl Dynamics<'_> {
         }
         if m.def.nonlinear.inertia != InertiaVariant::Off {
             // ½ Σ M_ijkl q_i q̇_j q_k q̇_l
-            let mut t = 0.0;
-            for i in 0..n {
-                for j in 0..n {
-                    for k in 0..n {
-                        for l in 0..n {
-                            t += c.m(i, j, k, l) * q[i] * qd[j] * q[k] * qd[l];
-                        }
-                    }
-                }
-            }
-            kin += 0.5 * t;
+            kin += 0.5 * contract4(&c.inertia, n, [q, qd, q, qd]);
         }
         if m.def.nonlinear.stiffness == Switch::On {
-            let mut u = 0.0;
-            for i in 0..n {
-                for j in 0..n {
-                    for k in 0..n {
-                        for l in 0..n {
-                            u += c.p(i, j, k, l) * q[i] * q[j] * q[k] * q[l];
-                        }
-                    }
-                }
-            }
-            strain += 0.25 * u;
+            // ¼ Σ P_ijkl q_i q_j q_k q_l
+            strain += 0.25 * contract4(&c.stiffness, n, [q, q, q, q]);
         }
         let mut el = 0.0;
         if self.mode == PortMode::Voltage {
