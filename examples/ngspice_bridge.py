@@ -9,7 +9,7 @@ tests/python/setup_ngspice.sh):
     python examples/ngspice_bridge.py lco    [--stop 30] [--u 23]       [--out target/ngspice]
     python examples/ngspice_bridge.py both   --compare     # also runs the pure-Python bridge
 
-Each case exports its FMU with `piezoflag study fmu ... --ports current` (cargo), prints the port
+Each case exports its FMU with `piezoflag export MODEL -o X.fmu --ports current` (cargo), prints the port
 AC voltage amplitude, the DC voltage across C0 and the DC power V_DC^2/R, and writes a PNG.
 
 Design choices
@@ -86,7 +86,7 @@ CASES = {
 # ----------------------------------------------------------------------------------- the FMU
 def export_fmu(path, sets, model=MODEL):
     """Export the current-port FMU with the CLI (builds it with cargo when needed)."""
-    cmd = ["cargo", "run", "--release", "--quiet", "--", "study", "fmu", model, "-o", path,
+    cmd = ["cargo", "run", "--release", "--quiet", "--", "export", model, "-o", path,
            "--ports", "current"]
     for s in sets:
         cmd += ["--set", s]

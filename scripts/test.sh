@@ -14,3 +14,6 @@ cargo test --release
 
 echo "== FMU checks in real hosts (fmpy validate/simulate, fmutool, libcosimpy; pinned venv)"
 bash tests/python/run_checks.sh
+
+echo "== ngspice co-simulation (installs libngspice0 via apt when missing; ngspice vs Python bridge)"
+bash tests/python/run_ngspice.sh

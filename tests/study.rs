@@ -162,7 +162,7 @@ fn bad_study_input_names_the_field_and_value() {
     let e = power_vs_speed(&def, &[f64::NAN], &t).unwrap_err();
     assert!(matches!(e, StudyError::Invalid { .. }), "{e}");
     let mut open = def.clone();
-    open.default_load = Load::Open; // film5 has no load of its own: now open circuit
+    open.default_load = Load::Open {}; // film5 has no load of its own: now open circuit
     let opts = ForcedOptions {
         forces: vec![1.0],
         port: "film5".into(),

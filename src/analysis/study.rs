@@ -441,7 +441,7 @@ pub fn parabola_peak(x: &[f64], y: &[f64]) -> Option<f64> {
     let d01 = (y1 - y0) / (x1 - x0);
     let d12 = (y2 - y1) / (x2 - x1);
     let a = (d12 - d01) / (x2 - x0);
-    if !(a < 0.0) {
+    if a.is_nan() || a >= 0.0 {
         return None;
     }
     let xv = 0.5 * (x0 + x1) - d01 / (2.0 * a);

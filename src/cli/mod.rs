@@ -96,7 +96,7 @@ examples/partly_covered.toml -o partly_covered.fmu --stop-time 20\n  piezoflag e
         #[arg(long)]
         json: bool,
     },
-    /// Harvesting study (forced vibration, power vs U, load sweep) and the co-simulation FMU.
+    /// Harvesting study: forced vibration vs F0, power vs U per port, load-resistance sweep.
     #[command(subcommand)]
     Study(study::StudyCommand),
 }

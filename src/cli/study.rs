@@ -1,6 +1,6 @@
 //! `piezoflag study …`: the harvesting study of the paper, each study one command writing a
-//! CSV table, a JSON file and a PNG (see [`crate::analysis::study`]), and `study fmu`, which
-//! exports the FMU used by the circuit co-simulations (`examples/ngspice_bridge.py`).
+//! CSV table, a JSON file and a PNG (see [`crate::analysis::study`]). DC numbers through the
+//! diode bridge come from the circuit co-simulation `examples/ngspice_bridge.py`.
 //!
 //! Flutter damping/frequency versus U and LCO versus U (up and down) are the `flutter` and
 //! `sweep` commands, not repeated here.
@@ -11,8 +11,7 @@ use crate::analysis::study::{
     power_vs_speed, spaced,
 };
 use crate::plot::{Legend, Panel, Series, figure};
-use crate::system::PortMode;
-use clap::{Args, Subcommand, ValueEnum};
+use clap::{Args, Subcommand};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -73,29 +72,6 @@ pub enum StudyCommand {
         #[command(flatten)]
         out: OutArgs,
     },
-    /// Export the FMU for the circuit co-simulations (a stand-in until `piezoflag export` lands).
-    #[command(
-        after_help = "Example:\n  piezoflag study fmu examples/partly_covered.toml -o target/partly_covered_current.fmu --ports current"
-    )]
-    Fmu {
-        #[command(flatten)]
-        model: ModelArgs,
-        /// Output .fmu path.
-        #[arg(short, long)]
-        output: PathBuf,
-        /// Port causality.
-        #[arg(long, value_enum, default_value_t = Ports::Voltage)]
-        ports: Ports,
-    },
-}
-
-/// Port causality of the exported FMU.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum Ports {
-    /// Input current, output voltage.
-    Voltage,
-    /// Input voltage, output source current (the host holds the capacitance).
-    Current,
 }
 
 /// Output and timing options of a study.
@@ -202,28 +178,6 @@ pub fn main(cmd: StudyCommand) -> Result<(), String> {
             let r = parse_values("resistances", &resistances, true)?;
             let s = load_sweep(&def, &port, &r, &out.timing()).map_err(|e| e.to_string())?;
             write_load(&s, &out)
-        }
-        StudyCommand::Fmu {
-            model,
-            output,
-            ports,
-        } => {
-            let def = model.load()?;
-            let mode = match ports {
-                Ports::Voltage => PortMode::Voltage,
-                Ports::Current => PortMode::Current,
-            };
-            let r = crate::fmu::export(&def, &output, mode, &crate::fmu::ExportOptions::default())
-                .map_err(|e| e.to_string())?;
-            println!(
-                "wrote {} (modelIdentifier {}, {} ports, {} variables, GUID {})",
-                r.path.display(),
-                r.model_identifier,
-                r.ports,
-                r.variables,
-                r.guid
-            );
-            Ok(())
         }
     }
 }
