@@ -601,6 +601,8 @@ pub struct Simulator {
     work: Work,
     stages: [Vec<f64>; 5],
     backup: Vec<f64>,
+    /// Scratch for the `&self` output methods (tip, port): no allocation per query.
+    output_scratch: std::cell::RefCell<(Work, Vec<f64>)>,
 }
 
 /// The right-hand side, borrowing what it needs.
@@ -689,6 +691,7 @@ impl Simulator {
             offsets,
             stages: std::array::from_fn(|_| vec![0.0; len]),
             backup: vec![0.0; len],
+            output_scratch: std::cell::RefCell::new((work.clone(), vec![0.0; len])),
             state: SimState {
                 time: 0.0,
                 y,
@@ -898,10 +901,9 @@ impl Simulator {
     pub fn tip(&self) -> TipOutputs {
         let n = self.n;
         let y = &self.state.y;
-        let mut w = self.work.clone();
-        let mut dy = vec![0.0; y.len()];
-        self.dynamics()
-            .derivative(self.state.time, y, &mut dy, &mut w);
+        let mut scratch = self.output_scratch.borrow_mut();
+        let (w, dy) = &mut *scratch;
+        self.dynamics().derivative(self.state.time, y, dy, w);
         TipOutputs {
             deflection: y[..n].iter().sum(),
             velocity: y[n..2 * n].iter().sum(),
@@ -932,8 +934,9 @@ impl Simulator {
 
     /// Outputs of port k.
     pub fn port(&self, k: usize) -> PortOutputs {
-        let mut w = self.work.clone();
-        self.dynamics().port_outputs(&self.state.y, k, &mut w)
+        let mut scratch = self.output_scratch.borrow_mut();
+        self.dynamics()
+            .port_outputs(&self.state.y, k, &mut scratch.0)
     }
 
     fn energy_now(&self) -> (f64, f64, f64, f64) {
