@@ -37,6 +37,7 @@
 
 use crate::aero::{AeroError, AeroModel};
 use crate::structure::ModeSet;
+use crate::system::CoupledModel;
 use faer::Mat;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -135,6 +136,29 @@ impl LinearStructure {
             b,
             n_modes: n,
             max_time_step,
+        })
+    }
+
+    /// The full linearisation of a coupled model about rest, circuits included:
+    /// (A, B) = [`CoupledModel::linear_matrices`] (voltage ports, x = [q, q̇, electric states] in
+    /// the simulator's layout, built-in resistors kept, nonlinear terms dropped) and the RK4
+    /// sub-step limit `simulation.max_time_step` of the definition, so that
+    /// [`LinearStructure::discretize`] reproduces the marcher's sub-stepping.
+    pub fn from_coupled(model: &CoupledModel) -> Result<Self, FlutterError> {
+        let h = model.definition().simulation.max_time_step;
+        if !(h.is_finite() && h > 0.0) {
+            return Err(FlutterError::InvalidInput {
+                name: "simulation.max_time_step",
+                value: h,
+                expected: "a finite step > 0 s",
+            });
+        }
+        let (a, b) = model.linear_matrices();
+        Ok(LinearStructure {
+            a,
+            b,
+            n_modes: model.mode_count(),
+            max_time_step: h,
         })
     }
 
@@ -418,7 +442,9 @@ pub fn flutter_analysis(
         .eigenvalues()
         .map_err(|_| FlutterError::Eigen { speed: 0.0 })?
         .into_iter()
-        .filter(|z| z.im > 0.0)
+        // oscillatory: a clearly nonzero imaginary part (real circuit poles, e.g. −1/RC, come
+        // out of the solver with round-off imaginary parts of either sign)
+        .filter(|z| z.im > 1e-9 * z.re.hypot(z.im))
         .map(|z| (z.re, z.im))
         .collect();
     s0.sort_by(|a, b| a.1.total_cmp(&b.1));
@@ -557,6 +583,45 @@ pub fn plot_report(
         },
     ];
     figure(path, Some(&title), &panels, size)
+}
+
+/// Draw the root locus of a flutter report as a PNG: frequency Im s/2π (Hz) against Re s (1/s)
+/// for every branch, the points joined in order of increasing U. `size` in px.
+pub fn plot_root_locus(
+    report: &FlutterReport,
+    path: &std::path::Path,
+    size: (u32, u32),
+) -> Result<(), crate::plot::PlotError> {
+    use crate::plot::{Legend, Panel, Series, line_plot};
+    let o = &report.options;
+    let panel = Panel {
+        title: format!(
+            "Root locus, U = {}–{} m/s{}",
+            o.u_min,
+            o.u_max,
+            match (report.flutter_speed_m_s, report.flutter_frequency_hz) {
+                (Some(u), Some(f)) => format!(" (flutter {u:.2} m/s, {f:.2} Hz)"),
+                _ => String::new(),
+            }
+        ),
+        x_label: "Re s (1/s)".into(),
+        y_label: "Im s / 2π (Hz)".into(),
+        series: report
+            .branches
+            .iter()
+            .map(|b| Series {
+                name: format!("branch {}", b.mode + 1),
+                points: b
+                    .points
+                    .iter()
+                    .map(|p| (p.real_per_s, p.frequency_hz))
+                    .collect(),
+            })
+            .collect(),
+        zero_line: false,
+        legend: Legend::UpperLeft,
+    };
+    line_plot(path, &panel, size)
 }
 
 #[cfg(test)]

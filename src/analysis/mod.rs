@@ -1,6 +1,8 @@
 //! Analysis on top of the coupled system: time-domain runs and their summaries, signal
-//! processing, linear flutter from the coupled discrete-time eigenvalues (spec §6).
+//! processing, linear flutter from the coupled discrete-time eigenvalues, flow-speed sweeps with
+//! continuation (spec §6).
 
 pub mod flutter;
 pub mod run;
 pub mod signal;
+pub mod sweep;

@@ -256,6 +256,185 @@ pub fn run(
     Ok((h, divergence))
 }
 
+/// Automatic steady-state detection: march in windows until the amplitude settles.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteadyOptions {
+    /// Length of one window, s (default 3). The summary analyses the last window.
+    pub window: f64,
+    /// Relative change of the tip amplitude between consecutive windows below which the
+    /// response counts as steady (default 0.01 = 1 %).
+    pub tolerance: f64,
+    /// Tip amplitude w/L below which a window whose amplitude did not grow counts as at rest
+    /// (steady at zero; default 1e-5).
+    pub rest_amplitude: f64,
+    /// Longest simulated time, s (default 60): the march stops there, steady or not.
+    pub max_duration: f64,
+}
+
+impl Default for SteadyOptions {
+    fn default() -> Self {
+        SteadyOptions {
+            window: 3.0,
+            tolerance: 0.01,
+            rest_amplitude: 1e-5,
+            max_duration: 60.0,
+        }
+    }
+}
+
+/// What [`run_steady`] found.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SteadyOutcome {
+    /// The amplitude settled (or the flag came to rest) before `max_duration`.
+    pub steady: bool,
+    /// The tip amplitude w/L fell below `rest_amplitude`.
+    pub at_rest: bool,
+    /// Windows marched.
+    pub windows: usize,
+    /// Relative amplitude change between the last two windows (NaN with one window).
+    pub last_change: f64,
+}
+
+impl History {
+    /// Append `other`, dropping its first sample when it repeats this history's last time.
+    fn append(&mut self, other: History) {
+        let skip = match (self.time.last(), other.time.first()) {
+            (Some(a), Some(b)) if (a - b).abs() <= 1e-9 * self.dt.max(other.dt) => 1,
+            _ => 0,
+        };
+        if self.time.is_empty() {
+            *self = other;
+            return;
+        }
+        fn cat(a: &mut Vec<f64>, b: &[f64], skip: usize) {
+            a.extend_from_slice(&b[skip.min(b.len())..]);
+        }
+        cat(&mut self.time, &other.time, skip);
+        cat(&mut self.tip_deflection, &other.tip_deflection, skip);
+        cat(&mut self.tip_velocity, &other.tip_velocity, skip);
+        cat(&mut self.tip_acceleration, &other.tip_acceleration, skip);
+        for (a, b) in self.modal.iter_mut().zip(&other.modal) {
+            cat(a, b, skip);
+        }
+        for (a, b) in self
+            .modal_acceleration
+            .iter_mut()
+            .zip(&other.modal_acceleration)
+        {
+            cat(a, b, skip);
+        }
+        for (a, b) in self.port_voltage.iter_mut().zip(&other.port_voltage) {
+            cat(a, b, skip);
+        }
+        for (a, b) in self.port_power.iter_mut().zip(&other.port_power) {
+            cat(a, b, skip);
+        }
+    }
+
+    /// Keep only the samples at and after time `t`.
+    fn keep_from(&mut self, t: f64) {
+        let k = self.time.partition_point(|&x| x < t - 1e-9 * self.dt);
+        let cut = |v: &mut Vec<f64>| {
+            v.drain(..k.min(v.len()));
+        };
+        cut(&mut self.time);
+        cut(&mut self.tip_deflection);
+        cut(&mut self.tip_velocity);
+        cut(&mut self.tip_acceleration);
+        self.modal.iter_mut().for_each(cut);
+        self.modal_acceleration.iter_mut().for_each(cut);
+        self.port_voltage.iter_mut().for_each(cut);
+        self.port_power.iter_mut().for_each(cut);
+    }
+}
+
+/// March `sim` window by window ([`SteadyOptions::window`] seconds each) until the tip amplitude
+/// of a window differs from the previous one by less than `tolerance` (relative), the amplitude
+/// is below `rest_amplitude`·L and not growing, the response diverges, or `max_duration` is reached. Returns
+/// the histories of the last two windows (summarise them with `window = Some(opts.window)`),
+/// the divergence if any, and the outcome. `progress(fraction of max_duration)` now and then.
+pub fn run_steady(
+    sim: &mut Simulator,
+    opts: &SteadyOptions,
+    sample_interval: Option<f64>,
+    mut progress: impl FnMut(f64),
+) -> Result<(History, Option<Divergence>, SteadyOutcome), RunError> {
+    for (name, v) in [
+        ("steady window", opts.window),
+        ("steady tolerance", opts.tolerance),
+        ("steady max duration", opts.max_duration),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(RunError::Invalid {
+                name: name.into(),
+                value: v,
+                expected: "a finite value > 0".into(),
+            });
+        }
+    }
+    if !(opts.rest_amplitude.is_finite() && opts.rest_amplitude >= 0.0) {
+        return Err(RunError::Invalid {
+            name: "steady rest amplitude".into(),
+            value: opts.rest_amplitude,
+            expected: "a finite ratio ≥ 0".into(),
+        });
+    }
+    let l = sim.model().definition().substrate.length;
+    let t_start = sim.time();
+    let mut hist = History::default();
+    let mut prev_amp: Option<f64> = None;
+    let mut out = SteadyOutcome {
+        steady: false,
+        at_rest: false,
+        windows: 0,
+        last_change: f64::NAN,
+    };
+    loop {
+        let done = sim.time() - t_start;
+        let len = opts.window.min(opts.max_duration - done);
+        if len <= 1e-9 * opts.window {
+            break;
+        }
+        let t_win = sim.time();
+        let (h, div) = run(
+            sim,
+            &RunOptions {
+                duration: len,
+                sample_interval,
+                window: None,
+            },
+            |f| progress((done + f * len) / opts.max_duration),
+        )?;
+        let amp = amplitude(&h.tip_deflection) / l;
+        hist.keep_from(t_win - opts.window);
+        hist.append(h);
+        out.windows += 1;
+        if div.is_some() {
+            return Ok((hist, div, out));
+        }
+        if let Some(p) = prev_amp {
+            out.last_change = if amp > 0.0 {
+                (amp - p).abs() / amp
+            } else {
+                0.0
+            };
+            if out.last_change < opts.tolerance {
+                out.steady = true;
+                break;
+            }
+            // at rest: small and not growing (a small but growing response above flutter
+            // keeps marching)
+            if amp < opts.rest_amplitude && amp <= p {
+                out.steady = true;
+                out.at_rest = true;
+                break;
+            }
+        }
+        prev_amp = Some(amp);
+    }
+    Ok((hist, None, out))
+}
+
 /// Summarise a run's histories over its last `window` seconds.
 pub fn summarise(
     sim: &Simulator,

@@ -293,6 +293,11 @@ impl CoupledModel {
     pub fn ports(&self) -> &[PortInfo] {
         &self.ports
     }
+    /// The vortex lattice with its precomputation (built at U = 1 m/s; clone it and
+    /// [`AeroModel::set_speed`] to use it at another speed).
+    pub fn aero(&self) -> &AeroModel {
+        &self.aero
+    }
     /// Identifies the model and the library version (for serialized states).
     pub fn state_hash(&self) -> u64 {
         self.hash
