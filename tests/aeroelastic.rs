@@ -1,0 +1,472 @@
+//! The coupled aeroelastic system: flutter with the circuits, energy balance of aeroelastic runs,
+//! linear growth rates against the eigenvalues, the partly covered example against the paper,
+//! sweep continuity and the CLI contract of `flutter` and `sweep`.
+mod common;
+use common::*;
+use piezoflag::analysis::flutter::{
+    FlutterOptions, FlutterReport, LinearStructure, eigenvalues_at, flutter_analysis,
+};
+use piezoflag::analysis::sweep::{Direction, SweepOptions, sweep};
+use piezoflag::spec::ModelDefinition;
+use piezoflag::system::{CoupledModel, PortMode, Simulator};
+use std::process::Command;
+use std::sync::Arc;
+
+fn fully_covered(overrides: &[&str]) -> ModelDefinition {
+    let o: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+    ModelDefinition::from_toml_with_overrides(piezoflag::spec::DEFAULT_MODEL_TOML, &o).unwrap()
+}
+
+fn simulator(def: &ModelDefinition) -> Simulator {
+    Simulator::new(Arc::new(CoupledModel::new(def).unwrap()), PortMode::Voltage).unwrap()
+}
+
+fn coupled_flutter(model: &CoupledModel, opts: &FlutterOptions) -> FlutterReport {
+    let ls = LinearStructure::from_coupled(model).unwrap();
+    flutter_analysis(&ls, model.aero(), opts).unwrap()
+}
+
+const SMALL_LATTICE: [&str; 3] = ["aero.chordwise=10", "aero.spanwise=4", "aero.wake_rows=10"];
+
+/// Without sheets, `from_coupled` is exactly `from_modes` (same A, B to round-off, same
+/// sub-step limit) and gives the same flutter point; with the 24 films and their 750 kΩ loads
+/// the fully covered flag's flutter speed moves by less than 0.05 m/s (PVDF couples weakly;
+/// measured: 20.744 m/s, 6.252 Hz either way).
+#[test]
+fn from_coupled_reduces_to_from_modes_without_sheets() {
+    let mut def = ModelDefinition::from_toml(&bare_strip_toml()).unwrap();
+    def.modes.damping = 0.015;
+    let model = CoupledModel::new(&def).unwrap();
+    let c = LinearStructure::from_coupled(&model).unwrap();
+    let m = LinearStructure::from_modes(
+        model.modes(),
+        def.modes.damping,
+        def.simulation.max_time_step,
+    )
+    .unwrap();
+    assert_eq!(c.states(), m.states());
+    assert_eq!(c.n_modes, m.n_modes);
+    assert_eq!(c.max_time_step, m.max_time_step);
+    let scale = (0..m.states())
+        .flat_map(|i| (0..m.states()).map(move |j| (i, j)))
+        .map(|(i, j)| m.a[(i, j)].abs())
+        .fold(0.0, f64::max);
+    for i in 0..m.states() {
+        for j in 0..m.states() {
+            assert!(
+                (c.a[(i, j)] - m.a[(i, j)]).abs() <= 1e-12 * scale,
+                "A[{i},{j}]"
+            );
+        }
+        for j in 0..m.n_modes {
+            assert!(
+                (c.b[(i, j)] - m.b[(i, j)]).abs() <= 1e-12 * m.b[(i, j)].abs().max(1.0),
+                "B[{i},{j}]"
+            );
+        }
+    }
+    let opts = FlutterOptions {
+        u_min: 5.0,
+        u_max: 30.0,
+        u_step: 1.0,
+        tolerance: 0.01,
+    };
+    let rc = flutter_analysis(&c, model.aero(), &opts).unwrap();
+    let rm = flutter_analysis(&m, model.aero(), &opts).unwrap();
+    assert_eq!(
+        rc.flutter_speed_m_s.is_some(),
+        rm.flutter_speed_m_s.is_some()
+    );
+    if let (Some(a), Some(b)) = (rc.flutter_speed_m_s, rm.flutter_speed_m_s) {
+        assert!((a - b).abs() < 1e-6, "{a} vs {b}");
+    }
+    // With circuits: 24 electric states, flutter nearly unchanged.
+    let def = fully_covered(&SMALL_LATTICE);
+    let model = CoupledModel::new(&def).unwrap();
+    let c = LinearStructure::from_coupled(&model).unwrap();
+    assert_eq!(c.states(), 10 + 24);
+    let rc = flutter_analysis(&c, model.aero(), &opts).unwrap();
+    let m =
+        LinearStructure::from_modes(model.modes(), 0.015, def.simulation.max_time_step).unwrap();
+    let rm = flutter_analysis(&m, model.aero(), &opts).unwrap();
+    let (uc, um) = (rc.flutter_speed_m_s.unwrap(), rm.flutter_speed_m_s.unwrap());
+    println!("fully covered, 10 x 4 lattice: U_f = {uc:.4} m/s with circuits, {um:.4} without");
+    assert!((uc - um).abs() < 0.05, "{uc} vs {um}");
+    assert_eq!(rc.critical_branch, rm.critical_branch);
+}
+
+/// (a) Energy balance of an aeroelastic run (fully covered flag, 24 films on 750 kΩ, all
+/// nonlinear terms on, 10 × 4 lattice, U = 22 m/s, 1.5 s from a 1 cm tip deflection): the
+/// ledger's residual (E − E₀) − (W_aero − D_damping − D_load) is small against the work of the
+/// air, and falls with `simulation.max_time_step` like RK4's h⁴ (at least h³ asserted).
+/// The aerodynamic forces are those the structure actually receives (held over each lattice
+/// step), so the balance checks the coupled marcher, not the lattice's own accuracy.
+/// Measured relative residuals: printed when run with --nocapture.
+#[test]
+fn aeroelastic_energy_balance_converges_with_the_step() {
+    let mut res = Vec::new();
+    for h in ["2e-4", "1e-4", "5e-5"] {
+        let step = format!("simulation.max_time_step={h}");
+        let mut o = SMALL_LATTICE.to_vec();
+        o.extend(["flow.speed=22", step.as_str()]);
+        let mut sim = simulator(&fully_covered(&o));
+        sim.advance_to(1.5).unwrap();
+        let e = sim.energy();
+        // the air did real work and the circuits took some of it
+        assert!(e.aero_work.abs() > 0.1 * e.initial, "{e:?}");
+        assert!(
+            e.load_dissipated > 0.0 && e.damping_dissipated > 0.0,
+            "{e:?}"
+        );
+        let r = e.residual().abs() / e.aero_work.abs();
+        println!(
+            "h = {h}: W_aero = {:.4e} J, ΔE = {:.4e} J, D = {:.4e} J, D_load = {:.4e} J, residual/W_aero = {r:.3e}",
+            e.aero_work,
+            e.stored() - e.initial,
+            e.damping_dissipated,
+            e.load_dissipated
+        );
+        res.push(r);
+    }
+    assert!(res[0] < 1e-5, "{res:?}");
+    assert!(res[1] < res[0] / 8.0 && res[2] < res[1] / 8.0, "{res:?}");
+}
+
+/// Peak times and ln|peak| of |w_tip| over [t0, t1], sampled every `dt`.
+fn log_peaks(sim: &mut Simulator, t0: f64, t1: f64, dt: f64) -> Vec<(f64, f64)> {
+    sim.advance_to(t0).unwrap();
+    let mut w = Vec::new();
+    let mut t = t0;
+    while t < t1 {
+        t += dt;
+        sim.advance_to(t).unwrap();
+        w.push((t, sim.tip().deflection));
+    }
+    let mut peaks = Vec::new();
+    for k in 1..w.len() - 1 {
+        let (a, b, c) = (w[k - 1].1, w[k].1, w[k + 1].1);
+        if b > a && b >= c && b > 0.0 {
+            // parabolic refinement of the peak
+            let den = a - 2.0 * b + c;
+            let d = if den != 0.0 { 0.5 * (a - c) / den } else { 0.0 };
+            let peak = b - 0.25 * (a - c) * d;
+            peaks.push((w[k].0 + d * dt, peak.ln()));
+        }
+    }
+    peaks
+}
+
+fn slope(p: &[(f64, f64)]) -> f64 {
+    let n = p.len() as f64;
+    let (mx, my) = (
+        p.iter().map(|v| v.0).sum::<f64>() / n,
+        p.iter().map(|v| v.1).sum::<f64>() / n,
+    );
+    let sxy: f64 = p.iter().map(|v| (v.0 - mx) * (v.1 - my)).sum();
+    let sxx: f64 = p.iter().map(|v| (v.0 - mx) * (v.0 - mx)).sum();
+    sxy / sxx
+}
+
+/// (b) The full coupled `Simulator` (default 30 × 10 lattice, 24 films on 750 kΩ, all nonlinear
+/// terms off — so the march is linear and the divergence guard is lifted — from a 1 µm tip
+/// deflection) marched at U_f ∓ 0.5 m/s and U_f + 2 m/s: the growth rate of
+/// the tip-deflection peaks after the other branches have decayed (t = 6–14 s; 3–7 s at
+/// U_f + 2 m/s) equals Re s of
+/// the critical eigenvalue of `flutter_analysis` with `from_coupled` within 1 %.
+#[test]
+fn linear_march_grows_at_the_critical_eigenvalue_rate() {
+    let o = [
+        "nonlinear.stiffness=off",
+        "nonlinear.inertia=off",
+        "nonlinear.electric=off",
+        "initial.tip_deflection=1e-6",
+        // the system is linear: let the growing cases grow past the inextensible range
+        "simulation.max_tip_deflection_ratio=1e9",
+    ];
+    let def = fully_covered(&o);
+    let model = CoupledModel::new(&def).unwrap();
+    let ls = LinearStructure::from_coupled(&model).unwrap();
+    let r = flutter_analysis(
+        &ls,
+        model.aero(),
+        &FlutterOptions {
+            u_min: 15.0,
+            u_max: 25.0,
+            u_step: 0.5,
+            tolerance: 0.01,
+        },
+    )
+    .unwrap();
+    let (uf, ff) = (
+        r.flutter_speed_m_s.unwrap(),
+        r.flutter_frequency_hz.unwrap(),
+    );
+    println!("fully covered with circuits: U_f = {uf:.3} m/s, f_f = {ff:.3} Hz");
+    assert!((uf - 20.74).abs() < 0.1 && (ff - 6.25).abs() < 0.05);
+    let model = Arc::new(model);
+    // (speed offset, analysed window): the fast-growing case is measured earlier, before it
+    // leaves the model's range
+    for (du, t0, t1) in [(-0.5, 6.0, 14.0), (0.5, 6.0, 14.0), (2.0, 3.0, 7.0)] {
+        let u = uf + du;
+        let (eig, _) = eigenvalues_at(&ls, model.aero(), u).unwrap();
+        // the critical eigenvalue: the upper-half-plane root nearest the flutter frequency
+        let s = eig
+            .iter()
+            .filter(|s| s.1 > 0.0)
+            .min_by(|a, b| {
+                (a.1 - 2.0 * std::f64::consts::PI * ff)
+                    .abs()
+                    .total_cmp(&(b.1 - 2.0 * std::f64::consts::PI * ff).abs())
+            })
+            .unwrap();
+        let mut sim = Simulator::new(model.clone(), PortMode::Voltage).unwrap();
+        sim.set_flow_speed(u).unwrap();
+        let peaks = log_peaks(&mut sim, t0, t1, 2e-3);
+        let rate = slope(&peaks);
+        let err = (rate - s.0).abs() / s.0.abs();
+        println!(
+            "U = {u:.3} m/s: marched {rate:.5} 1/s, Re s = {:.5} 1/s ({:.3} Hz), relative error {:.1e}",
+            s.0,
+            s.1 / (2.0 * std::f64::consts::PI),
+            err
+        );
+        assert!(rate.signum() == s.0.signum(), "U = {u}: {rate} vs {}", s.0);
+        assert!(err < 0.01, "U = {u}: marched {rate}, Re s = {}", s.0);
+    }
+}
+
+/// (c) The partly covered example (its sheet layout is an assumption, see the example file),
+/// circuits included. The paper's theory says U_f = 18.8 m/s, 6.53 Hz (measured 20.36 m/s,
+/// 6.4 Hz). Our lattice gives U_f ≈ 21.30 m/s, f_f ≈ 6.50 Hz (21.30 mechanical-only; the
+/// patches' circuits move it by ~0.002 m/s): the frequency agrees with the paper within 1 %,
+/// the speed is **13 % above** the paper's theory (5 % above its experiment). The discrepancy
+/// is not understood (layout, the paper's unstated air density, lattice details); nothing was
+/// tuned. Asserted: f within 2 % of 6.53 Hz; U_f within ±0.2 m/s of our 21.30 m/s, and
+/// between 10 % and 16 % above 18.8 m/s, so a change of either kind is noticed.
+#[test]
+fn partly_covered_flutter_against_the_paper() {
+    let def = partly_covered();
+    let model = CoupledModel::new(&def).unwrap();
+    let r = coupled_flutter(
+        &model,
+        &FlutterOptions {
+            u_min: 10.0,
+            u_max: 30.0,
+            u_step: 0.5,
+            tolerance: 0.01,
+        },
+    );
+    let (uf, ff) = (
+        r.flutter_speed_m_s.unwrap(),
+        r.flutter_frequency_hz.unwrap(),
+    );
+    println!(
+        "partly covered with circuits: U_f = {uf:.3} m/s ({:+.1} % vs 18.8), f_f = {ff:.3} Hz ({:+.2} % vs 6.53)",
+        100.0 * (uf / 18.8 - 1.0),
+        100.0 * (ff / 6.53 - 1.0)
+    );
+    assert!(rel(ff, 6.53) < 0.02, "f_f = {ff}");
+    assert!((uf - 21.30).abs() < 0.2, "U_f = {uf}");
+    let over = uf / 18.8 - 1.0;
+    assert!((0.10..0.16).contains(&over), "U_f = {uf}");
+}
+
+/// (d) Sweep continuity (fully covered flag, 10 × 4 lattice with 10 wake rows, linear flutter at
+/// 20.37 m/s; `nonlinear.inertia = off`, stiffness and electric nonlinearity on): 16:26:2 m/s up
+/// and down, 20 s per point at most. At rest (w/L < 1e-4) at 16 and 18 m/s on both legs;
+/// bounded, steady LCOs at 22, 24, 26 m/s whose amplitude grows with U and frequency near the
+/// flutter frequency (6–8 Hz); the downward leg retraces the upward one at 22 and 24 m/s
+/// (relative 1 %: no hysteresis with this variant, as in the paper's theory).
+#[test]
+fn sweep_up_down_gives_growing_bounded_lcos_above_flutter() {
+    let mut o = SMALL_LATTICE.to_vec();
+    o.extend(["nonlinear.inertia=off", "flow.speed=16"]);
+    let mut sim = simulator(&fully_covered(&o));
+    let t = std::time::Instant::now();
+    let r = sweep(
+        &mut sim,
+        &SweepOptions {
+            start: 16.0,
+            stop: 26.0,
+            step: 2.0,
+            up_down: true,
+            duration_per_point: 20.0,
+            window: 2.0,
+            tolerance: 0.01,
+            sample_interval: None,
+        },
+        |_, _, _, _| {},
+    )
+    .unwrap();
+    println!("sweep took {:?}", t.elapsed());
+    for p in &r.points {
+        println!(
+            "{:>4} U = {:>5.1}: w/L = {:.5}, f = {:.3} Hz, a = {:.2} g, steady {}",
+            p.direction.as_str(),
+            p.speed_m_s,
+            p.tip_amplitude_over_length,
+            p.lco_frequency_hz,
+            p.tip_acceleration_amplitude_g,
+            p.steady_state
+        );
+    }
+    assert_eq!(r.points.len(), 11);
+    assert!(r.skipped_speeds_m_s.is_empty());
+    let at = |u: f64, d: Direction| {
+        r.points
+            .iter()
+            .find(|p| p.direction == d && (p.speed_m_s - u).abs() < 1e-9)
+            .unwrap()
+    };
+    for d in [Direction::Up, Direction::Down] {
+        for u in [16.0, 18.0] {
+            assert!(at(u, d).bounded && at(u, d).tip_amplitude_over_length < 1e-4);
+        }
+    }
+    let amps: Vec<f64> = [22.0, 24.0, 26.0]
+        .iter()
+        .map(|&u| {
+            let p = at(u, Direction::Up);
+            assert!(p.bounded && p.steady_state, "U = {u}: {p:?}");
+            assert!((6.0..8.0).contains(&p.lco_frequency_hz), "{p:?}");
+            assert!(p.ports.iter().all(|q| q.voltage_amplitude_v > 0.0));
+            p.tip_amplitude_over_length
+        })
+        .collect();
+    assert!(
+        amps[0] > 0.05 && amps[0] < amps[1] && amps[1] < amps[2],
+        "{amps:?}"
+    );
+    for u in [22.0, 24.0] {
+        let (a, b) = (
+            at(u, Direction::Up).tip_amplitude_over_length,
+            at(u, Direction::Down).tip_amplitude_over_length,
+        );
+        assert!(rel(b, a) < 0.01, "U = {u}: up {a}, down {b}");
+    }
+}
+
+fn piezoflag(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_piezoflag"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+/// (e) `flutter --json` and `sweep --json` keys; `--csv` and `--plot` files; bad input is one
+/// line on stderr naming the option and value, with a non-zero exit.
+#[test]
+fn cli_flutter_and_sweep_contract() {
+    let small = [
+        "--set",
+        "aero.chordwise=10",
+        "--set",
+        "aero.spanwise=4",
+        "--set",
+        "aero.wake_rows=10",
+    ];
+    let dir = std::env::temp_dir();
+    let pid = std::process::id();
+    let (png, locus) = (
+        dir.join(format!("pf-flutter-{pid}.png")),
+        dir.join(format!("pf-locus-{pid}.png")),
+    );
+    let mut args = vec!["flutter", "--u-min", "10", "--u-max", "30", "--json"];
+    args.extend(small);
+    let (p1, p2) = (png.to_str().unwrap(), locus.to_str().unwrap());
+    args.extend(["--plot", p1, "--locus", p2]);
+    let out = piezoflag(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let uf = v["flutter_speed_m_s"].as_f64().unwrap();
+    assert!((uf - 20.37).abs() < 0.1, "{uf}");
+    assert!(v["flutter_frequency_hz"].as_f64().is_some());
+    let b = &v["branches"][0]["points"][0];
+    for key in ["speed_m_s", "real_per_s", "frequency_hz", "damping_ratio"] {
+        assert!(b.get(key).is_some(), "branch point key {key}");
+    }
+    for p in [&png, &locus] {
+        assert_eq!(&std::fs::read(p).unwrap()[..4], b"\x89PNG");
+        std::fs::remove_file(p).ok();
+    }
+    // no flutter in range: nulls
+    let mut args = vec!["flutter", "--u-min", "5", "--u-max", "10", "--json"];
+    args.extend(small);
+    let v: serde_json::Value = serde_json::from_slice(&piezoflag(&args).stdout).unwrap();
+    assert!(v["flutter_speed_m_s"].is_null() && v["flutter_frequency_hz"].is_null());
+
+    let csv = dir.join(format!("pf-sweep-{pid}.csv"));
+    let spng = dir.join(format!("pf-sweep-{pid}.png"));
+    let mut args = vec![
+        "sweep",
+        "--u",
+        "18:24:3",
+        "--up-down",
+        "--duration-per-point",
+        "4",
+        "--json",
+        "--set",
+        "nonlinear.inertia=off",
+    ];
+    args.extend(small);
+    let (c, s) = (csv.to_str().unwrap(), spng.to_str().unwrap());
+    args.extend(["--csv", c, "--plot", s]);
+    let out = piezoflag(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let pts = v["points"].as_array().unwrap();
+    assert_eq!(pts.len(), 5);
+    for key in [
+        "speed_m_s",
+        "direction",
+        "bounded",
+        "steady_state",
+        "tip_amplitude_over_length",
+        "lco_frequency_hz",
+        "tip_acceleration_amplitude_g",
+        "ports",
+        "divergence",
+    ] {
+        assert!(pts[0].get(key).is_some(), "sweep point key {key}");
+    }
+    assert_eq!(pts[3]["direction"], "down");
+    assert!(pts[0]["ports"][0].get("voltage_amplitude_v").is_some());
+    assert!(pts[0]["ports"][0].get("mean_power_w").is_some());
+    let text = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(text.lines().count(), 1 + 5);
+    assert!(text.starts_with("direction,speed_m_s,bounded"));
+    assert_eq!(&std::fs::read(&spng).unwrap()[..4], b"\x89PNG");
+    std::fs::remove_file(&csv).ok();
+    std::fs::remove_file(&spng).ok();
+
+    for (args, needle) in [
+        (vec!["sweep", "--u", "5:3:1"], "5:3:1"),
+        (vec!["sweep", "--u", "abc"], "abc"),
+        (
+            vec!["sweep", "--u", "1:3:1", "--duration-per-point=-2"],
+            "-2",
+        ),
+        (vec!["flutter", "--u-min=-1"], "-1"),
+        (vec!["flutter", "--u-min", "30", "--u-max", "10"], "30"),
+        (
+            vec!["flutter", "--set", "aero.chordwise=0"],
+            "aero.chordwise",
+        ),
+        (vec!["simulate", "--steady", "--window", "0"], "--window"),
+    ] {
+        let out = piezoflag(&args);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+}
