@@ -276,10 +276,8 @@ pub fn sweep(
         top = Some(k);
     }
     if opts.up_down {
-        let below = match top {
-            Some(k) => k,
-            None => 0, // even the first speed diverged: nothing to continue from
-        };
+        // even the first speed diverged (top = None): nothing to continue from
+        let below: usize = top.unwrap_or(0);
         for &u in up[..below].iter().rev() {
             let p = march(sim, u, Direction::Down, index)?;
             index += 1;
