@@ -1607,7 +1607,6 @@ impl Dynamics<'_> {
         }
         dy[..n].copy_from_slice(qd);
         dy[n..2 * n].copy_from_slice(&w.rhs);
-
     }
 
     /// Port equations for any wiring and port mode, then the ledger.
