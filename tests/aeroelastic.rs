@@ -294,6 +294,7 @@ fn sweep_up_down_gives_growing_bounded_lcos_above_flutter() {
             window: 2.0,
             tolerance: 0.01,
             sample_interval: None,
+            seed: 1e-4,
         },
         |_, _, _, _| {},
     )

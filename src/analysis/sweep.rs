@@ -13,6 +13,10 @@
 //! [`SweepOptions::duration_per_point`] seconds have been marched. The point's numbers are the
 //! summary ([`summarise`]) of its last window.
 //!
+//! A point that starts from rest (the previous one decayed below 10⁻⁵ L) is re-seeded with a
+//! small first-mode displacement ([`SweepOptions::seed`], 10⁻⁴ L by default), so that points
+//! just above flutter do not have to grow out of round-off.
+//!
 //! Speeds: the upward leg is START, START + STEP, …, STOP (the last one clipped to STOP); the
 //! downward leg (`up_down`) is the same grid below the top speed reached, descending.
 //!
@@ -53,6 +57,14 @@ pub struct SweepOptions {
     pub tolerance: f64,
     /// Sampling interval of the histories, s (default: as [`super::run::RunOptions`]).
     pub sample_interval: Option<f64>,
+    /// Re-seed after rest: when a point ended at rest (|w_tip|/L < 1e-5 and not growing), the
+    /// next point starts with `seed`·L added to the first modal displacement q₁ (w/L; default
+    /// 1e-4; 0 disables). Without it the motion left over at rest keeps decaying (to 1e-40 L
+    /// and below over a long stretch below flutter) and points just above flutter would need
+    /// far longer than `duration_per_point` to grow out of it. 1e-4 L is deep in the linear
+    /// range, so it cannot kick the flag onto a subcritical limit cycle (hysteresis stays
+    /// visible).
+    pub seed: f64,
 }
 
 impl Default for SweepOptions {
@@ -66,6 +78,7 @@ impl Default for SweepOptions {
             window: 2.0,
             tolerance: 0.01,
             sample_interval: None,
+            seed: 1e-4,
         }
     }
 }
@@ -203,6 +216,14 @@ pub fn sweep(
             });
         }
     }
+    if !(opts.seed.is_finite() && (0.0..=0.1).contains(&opts.seed)) {
+        return Err(SweepError::Invalid {
+            name: "sweep seed",
+            value: opts.seed,
+            expected: "a tip deflection ratio w/L in [0, 0.1]",
+        });
+    }
+    let length = sim.model().definition().substrate.length;
     let steady = SteadyOptions {
         window: opts.window.min(opts.duration_per_point),
         tolerance: opts.tolerance,
@@ -218,6 +239,7 @@ pub fn sweep(
     let mut skipped = Vec::new();
     let mut index = 0;
     let mut top = None; // highest bounded upward speed
+    let mut at_rest = false; // the previous point ended at rest
     let mut march = |sim: &mut Simulator,
                      u: f64,
                      dir: Direction,
@@ -225,6 +247,12 @@ pub fn sweep(
      -> Result<SweepPoint, SweepError> {
         let before = sim.snapshot();
         sim.set_flow_speed(u)?;
+        if at_rest && opts.seed > 0.0 {
+            let mut q = sim.modal_coordinates().to_vec();
+            let qd = sim.modal_velocities().to_vec();
+            q[0] += opts.seed * length;
+            sim.set_modal_state(&q, &qd)?;
+        }
         let t0 = sim.time();
         let (hist, div, outcome) = run_steady(sim, &steady, opts.sample_interval, |f| {
             progress(index, total, u, f)
@@ -261,6 +289,8 @@ pub fn sweep(
         if !point.bounded {
             // back to the end of the last bounded point (U is set again by the next point)
             sim.restore(&before)?;
+        } else {
+            at_rest = outcome.at_rest;
         }
         Ok(point)
     };

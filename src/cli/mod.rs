@@ -160,6 +160,9 @@ piezoflag sweep examples/partly_covered.toml --u 15:25:2 --json --csv sweep.csv 
         /// Sampling interval of histories, s.
         #[arg(long)]
         sample: Option<f64>,
+        /// After a point that ended at rest, add SEED·L to q₁ before the next point (w/L; 0: off).
+        #[arg(long, default_value_t = 1e-4)]
+        seed: f64,
         /// Print one JSON object (keys: points[].speed_m_s, tip_amplitude_over_length, …).
         #[arg(long)]
         json: bool,
@@ -221,6 +224,7 @@ pub fn main_with_args(cli: Cli) -> Result<(), String> {
             window,
             tolerance,
             sample,
+            seed,
             json,
             csv,
             plot,
@@ -232,6 +236,7 @@ pub fn main_with_args(cli: Cli) -> Result<(), String> {
             window,
             tolerance,
             sample,
+            seed,
             json,
             csv,
             plot,
@@ -602,6 +607,7 @@ fn sweep(
     window: f64,
     tolerance: f64,
     sample: Option<f64>,
+    seed: f64,
     json: bool,
     csv: Option<PathBuf>,
     plot: Option<PathBuf>,
@@ -616,6 +622,7 @@ fn sweep(
         window,
         tolerance,
         sample_interval: sample,
+        seed,
     };
     // validate the range before building the model
     crate::analysis::sweep::speed_grid(start, stop, step).map_err(|e| format!("--u {u}: {e}"))?;
