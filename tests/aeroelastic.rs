@@ -471,3 +471,47 @@ fn cli_flutter_and_sweep_contract() {
         assert!(!err.contains("panicked"), "{args:?}: {err}");
     }
 }
+
+/// An unbounded point (consistent inertia, spec §7: no bounded response above flutter) is
+/// reported with its divergence, the upward leg stops there (the higher speeds are listed as
+/// skipped) and the downward leg restarts from the last bounded state at the speeds below it
+/// (10 × 4 lattice, U_f = 20.37 m/s: 18:26:2 gives 18, 20 bounded, 22 unbounded, down 18).
+#[test]
+fn sweep_reports_unbounded_points_and_stops_going_up() {
+    let mut o = SMALL_LATTICE.to_vec();
+    o.extend(["nonlinear.inertia=consistent", "flow.speed=18"]);
+    let mut sim = simulator(&fully_covered(&o));
+    let r = sweep(
+        &mut sim,
+        &SweepOptions {
+            start: 18.0,
+            stop: 26.0,
+            step: 2.0,
+            up_down: true,
+            duration_per_point: 20.0,
+            ..SweepOptions::default()
+        },
+        |_, _, _, _| {},
+    )
+    .unwrap();
+    let legs: Vec<(Direction, f64, bool)> = r
+        .points
+        .iter()
+        .map(|p| (p.direction, p.speed_m_s, p.bounded))
+        .collect();
+    println!("{legs:?}, skipped {:?}", r.skipped_speeds_m_s);
+    assert_eq!(
+        legs,
+        vec![
+            (Direction::Up, 18.0, true),
+            (Direction::Up, 20.0, true),
+            (Direction::Up, 22.0, false),
+            (Direction::Down, 18.0, true)
+        ]
+    );
+    let d = r.points[2].divergence.as_ref().unwrap();
+    assert!(d.tip_ratio > 1.0 && d.time_s > 0.0, "{d:?}");
+    assert_eq!(r.skipped_speeds_m_s, vec![24.0, 26.0]);
+    // the restored state was bounded (the end of 20 m/s, below flutter): 18 m/s is at rest
+    assert!(r.points[3].tip_amplitude_over_length < 1e-3);
+}
