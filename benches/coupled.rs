@@ -167,11 +167,14 @@ fn coupled(c: &mut Criterion) {
         bch.iter(|| dense.step())
     });
 
-    report("simulator (built-in fast lattice)", dt, || {
-        let t = sim.time() + dt;
-        sim.advance_to(t).unwrap();
-    });
-    report("external marcher, AeroModel (fast)", dt, || fast.step());
+    // twice, interleaved, to expose drift of a shared machine
+    for _ in 0..2 {
+        report("simulator (built-in fast lattice)", dt, || {
+            let t = sim.time() + dt;
+            sim.advance_to(t).unwrap();
+        });
+        report("external marcher, AeroModel (fast)", dt, || fast.step());
+    }
     report("external marcher, DenseAero (dense)", dt, || dense.step());
     // One RK4 sub-step per aerodynamic step (simulation.max_time_step ≥ Δt): the structure's
     // cost drops 4×; whether that step is accurate enough is the user's call (see the docs).
