@@ -515,3 +515,42 @@ fn sweep_reports_unbounded_points_and_stops_going_up() {
     // the restored state was bounded (the end of 20 m/s, below flutter): 18 m/s is at rest
     assert!(r.points[3].tip_amplitude_over_length < 1e-3);
 }
+
+/// `run_steady` (the `simulate --steady` march): on a bounded LCO (10 × 4 lattice, inertia off,
+/// 24 m/s) it stops once two 2 s windows agree within 1 %, returns the last two windows as one
+/// uniformly sampled history with every channel aligned, and the amplitude of the last window
+/// agrees with the previous one to the tolerance.
+#[test]
+fn run_steady_detects_the_lco_and_keeps_histories_aligned() {
+    use piezoflag::analysis::run::{SteadyOptions, run_steady};
+    let mut o = SMALL_LATTICE.to_vec();
+    o.extend(["nonlinear.inertia=off", "flow.speed=24"]);
+    let mut sim = simulator(&fully_covered(&o));
+    let opts = SteadyOptions {
+        window: 2.0,
+        ..SteadyOptions::default()
+    };
+    let (h, div, out) = run_steady(&mut sim, &opts, None, |_| {}).unwrap();
+    println!("{out:?} at t = {} s", sim.time());
+    assert!(div.is_none() && out.steady && !out.at_rest && out.windows >= 2);
+    assert!(out.last_change < 0.01 && sim.time() < opts.max_duration);
+    let n = h.time.len();
+    assert!(
+        (n as f64 - 2.0 * opts.window / h.dt).abs() <= 2.0,
+        "{n} samples"
+    );
+    for w in h.time.windows(2) {
+        assert!((w[1] - w[0] - h.dt).abs() < 1e-9, "{w:?}");
+    }
+    let channels = [&h.tip_deflection, &h.tip_velocity, &h.tip_acceleration];
+    assert!(channels.iter().all(|c| c.len() == n));
+    for group in [
+        &h.modal,
+        &h.modal_acceleration,
+        &h.port_voltage,
+        &h.port_power,
+        &h.port_dc_voltage,
+    ] {
+        assert!(!group.is_empty() && group.iter().all(|c| c.len() == n));
+    }
+}

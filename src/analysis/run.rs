@@ -336,6 +336,9 @@ impl History {
         for (a, b) in self.port_power.iter_mut().zip(&other.port_power) {
             cat(a, b, skip);
         }
+        for (a, b) in self.port_dc_voltage.iter_mut().zip(&other.port_dc_voltage) {
+            cat(a, b, skip);
+        }
     }
 
     /// Keep only the samples at and after time `t`.
@@ -352,6 +355,7 @@ impl History {
         self.modal_acceleration.iter_mut().for_each(cut);
         self.port_voltage.iter_mut().for_each(cut);
         self.port_power.iter_mut().for_each(cut);
+        self.port_dc_voltage.iter_mut().for_each(cut);
     }
 }
 

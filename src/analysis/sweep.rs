@@ -113,8 +113,10 @@ pub struct PortPoint {
     pub name: String,
     /// Half peak-to-peak voltage, V.
     pub voltage_amplitude_v: f64,
-    /// Mean power into the built-in load and the host, W.
+    /// Mean power into the built-in load and the host, W (bridge load: V_dc²/R).
     pub mean_power_w: f64,
+    /// Mean DC voltage across C₀ of a bridge load, V (0 without a bridge).
+    pub dc_voltage_v: f64,
 }
 
 /// Leg of the sweep.
@@ -282,6 +284,7 @@ pub fn sweep(
                     name: p.name.clone(),
                     voltage_amplitude_v: p.voltage_amplitude_v,
                     mean_power_w: p.mean_power_w,
+                    dc_voltage_v: p.dc_voltage_v,
                 })
                 .collect(),
             divergence: div,
