@@ -68,6 +68,7 @@ fn energy_balance_closes_with_damping_loads_and_shaker() {
         "shaker.amplitude=2.0",
         "shaker.frequency=9.0",
         "initial.tip_deflection=0.02",
+        "simulation.max_time_step=2e-4",
     ]);
     let mut sim = simulator(&def);
     sim.advance_to(4.0).unwrap();
