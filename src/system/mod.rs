@@ -346,6 +346,11 @@ impl CoupledModel {
     pub fn ports(&self) -> &[PortInfo] {
         &self.ports
     }
+    /// The vortex lattice with its precomputation (built at U = 1 m/s; clone it and
+    /// [`AeroModel::set_speed`] to use it at another speed).
+    pub fn aero(&self) -> &AeroModel {
+        &self.aero
+    }
     /// Identifies the model and the library version (for serialized states).
     pub fn state_hash(&self) -> u64 {
         self.hash
@@ -601,6 +606,8 @@ pub struct Simulator {
     work: Work,
     stages: [Vec<f64>; 5],
     backup: Vec<f64>,
+    /// Scratch for the `&self` output methods (tip, port): no allocation per query.
+    output_scratch: std::cell::RefCell<(Work, Vec<f64>)>,
 }
 
 /// The right-hand side, borrowing what it needs.
@@ -689,6 +696,7 @@ impl Simulator {
             offsets,
             stages: std::array::from_fn(|_| vec![0.0; len]),
             backup: vec![0.0; len],
+            output_scratch: std::cell::RefCell::new((work.clone(), vec![0.0; len])),
             state: SimState {
                 time: 0.0,
                 y,
@@ -898,10 +906,9 @@ impl Simulator {
     pub fn tip(&self) -> TipOutputs {
         let n = self.n;
         let y = &self.state.y;
-        let mut w = self.work.clone();
-        let mut dy = vec![0.0; y.len()];
-        self.dynamics()
-            .derivative(self.state.time, y, &mut dy, &mut w);
+        let mut scratch = self.output_scratch.borrow_mut();
+        let (w, dy) = &mut *scratch;
+        self.dynamics().derivative(self.state.time, y, dy, w);
         TipOutputs {
             deflection: y[..n].iter().sum(),
             velocity: y[n..2 * n].iter().sum(),
@@ -932,8 +939,9 @@ impl Simulator {
 
     /// Outputs of port k.
     pub fn port(&self, k: usize) -> PortOutputs {
-        let mut w = self.work.clone();
-        self.dynamics().port_outputs(&self.state.y, k, &mut w)
+        let mut scratch = self.output_scratch.borrow_mut();
+        self.dynamics()
+            .port_outputs(&self.state.y, k, &mut scratch.0)
     }
 
     fn energy_now(&self) -> (f64, f64, f64, f64) {
