@@ -1,5 +1,5 @@
 //! Cost of one RK4 step of the fully covered model: 5 modes, all nonlinear terms, 24 sheets
-//! (24 ports with resistors).
+//! (24 ports with resistors), driven by the shaker near its second mode.
 use criterion::{Criterion, criterion_group, criterion_main};
 use piezoflag::spec::ModelDefinition;
 use piezoflag::system::{CoupledModel, PortMode, Simulator};
@@ -9,7 +9,12 @@ use std::sync::Arc;
 fn rk4_step(c: &mut Criterion) {
     let def = ModelDefinition::from_toml_with_overrides(
         piezoflag::spec::DEFAULT_MODEL_TOML,
-        &["initial.tip_deflection=0.05".into()],
+        &[
+            "initial.tip_deflection=0.05".into(),
+            // keep the flag moving (a free decay would end in subnormal numbers)
+            "shaker.amplitude=2".into(),
+            "shaker.frequency=9".into(),
+        ],
     )
     .unwrap();
     let h = def.simulation.max_time_step;

@@ -995,6 +995,11 @@ impl Simulator {
         dynamics.derivative(t + h, yt, k4, w);
         for i in 0..len {
             y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            // a response decaying at rest would reach subnormal numbers, whose arithmetic is
+            // ~100× slower: flush them (1e-250 of any unit is physically zero)
+            if y[i].abs() < 1e-250 {
+                y[i] = 0.0;
+            }
         }
         self.state.time = t + h;
     }
@@ -1110,7 +1115,9 @@ impl Simulator {
                 boundary = t_end;
             }
             let span = boundary - t;
-            let steps = ((span / nominal) * (1.0 - 1e-9)).ceil().max(1.0) as usize;
+            // round-off in `span` grows with |t|: allow it before adding a sub-step
+            let slack = 1e-9 * nominal + 8.0 * f64::EPSILON * boundary.abs();
+            let steps = ((span - slack) / nominal).ceil().max(1.0) as usize;
             let h = span / steps as f64;
             for s in 0..steps {
                 self.backup.copy_from_slice(&self.state.y);
