@@ -26,8 +26,19 @@ def main() -> int:
     ports = sorted({v.name.split("]")[0] + "]" for v in md.modelVariables if v.name.startswith("port[")},
                    key=lambda s: int(s[5:-1]))
     outputs = ["tip.deflection", "tip.acceleration", "lift", "P_total"] + [p + ".v" for p in ports]
-    res = simulate_fmu(a.fmu, fmi_type="CoSimulation", stop_time=a.stop, output_interval=a.step,
-                       start_values={"U": a.u, "nonlinear.inertia": {"off": 0, "consistent": 1, "printed": 2}[a.inertia]}, output=outputs)
+    messages = []
+
+    def logger(component, instance, status, category, message):
+        messages.append(message.decode(errors="replace"))
+
+    try:
+        res = simulate_fmu(a.fmu, fmi_type="CoSimulation", stop_time=a.stop, output_interval=a.step,
+                           start_values={"U": a.u, "nonlinear.inertia": {"off": 0, "consistent": 1, "printed": 2}[a.inertia]},
+                           output=outputs, logger=logger, debug_logging=False)
+    except Exception as e:  # the FMU refused a step: report what it logged (e.g. divergence)
+        why = next((m for m in messages if "diverged" in m or "bounded" in m), messages[-1] if messages else str(e))
+        print(f"{md.modelName} at U = {a.u} m/s (nonlinear.inertia = {a.inertia}): the run stopped: {why}")
+        return 0
     t = res["time"]
     tail = t >= t[-1] - 0.4 * (t[-1] - t[0])
     tip = res["tip.deflection"][tail]
