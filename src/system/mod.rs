@@ -204,36 +204,29 @@ impl NonlinearKernels {
                 stiffness.push(perms(t).iter().map(|&[j, k, l]| c.p(i, j, k, l)).sum());
             }
         }
-        // N(q) is symmetric: rows over pairs i ≤ l only
-        let mut mass = Vec::with_capacity(pairs.len() * pairs.len());
-        for &[i, l] in &pairs {
-            {
-                for &[j, k] in &pairs {
-                    mass.push(if j == k {
-                        c.m(i, j, j, l)
+        // Both pair kernels: rows and columns over pairs a ≤ b, off-diagonal columns folding the
+        // two orderings of the summed pair.
+        let pair_matrix = |entry: &dyn Fn([usize; 2], usize, usize) -> f64| -> Vec<f64> {
+            let mut out = Vec::with_capacity(pairs.len() * pairs.len());
+            for &row in &pairs {
+                for &[a, b] in &pairs {
+                    out.push(if a == b {
+                        entry(row, a, a)
                     } else {
-                        c.m(i, j, k, l) + c.m(i, k, j, l)
+                        entry(row, a, b) + entry(row, b, a)
                     });
                 }
             }
-        }
+            out
+        };
+        // N(q) is symmetric: rows over pairs i ≤ l, N_il = Σ_jk M_ijkl q_j q_k
+        let mass = pair_matrix(&|[i, l], j, k| c.m(i, j, k, l));
         // z_(ij) = Σ_(kl) V_(ij)(kl) q̇_k q̇_l is symmetric in (i, j): rows over pairs i ≤ j only
-        let mut velocity = Vec::with_capacity(pairs.len() * pairs.len());
+        let velocity = pair_matrix(&|[i, j], k, l| c.m(i, j, k, l));
         let mut pair_index = vec![0; n * n];
         for (p, &[a, b]) in pairs.iter().enumerate() {
             pair_index[a * n + b] = p;
             pair_index[b * n + a] = p;
-        }
-        for &[i, j] in &pairs {
-            {
-                for &[k, l] in &pairs {
-                    velocity.push(if k == l {
-                        c.m(i, j, k, k)
-                    } else {
-                        c.m(i, j, k, l) + c.m(i, j, l, k)
-                    });
-                }
-            }
         }
         NonlinearKernels {
             triples,
