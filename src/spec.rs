@@ -225,10 +225,45 @@ pub enum Load {
         #[serde(default = "default_forward_drop")]
         forward_drop: f64,
     },
+    /// The same bridge with four identical Shockley diodes
+    /// i = I_s (exp((v − i R_s)/(N V_T)) − 1), V_T = k_B T/q (see [`crate::electric::bridge`]).
+    /// The defaults are a DF04S-like junction (the common 1N4004 fit, SPICE
+    /// `D(IS=14.11n N=1.984 RS=33.89m)`), the diode of the co-simulation example.
+    #[serde(rename = "shockley_bridge")]
+    ShockleyBridge {
+        /// Storage capacitance C₀, F (paper: 22e-6).
+        capacitance: f64,
+        /// Load resistance R across C₀, Ω.
+        resistance: f64,
+        /// Saturation current I_s, A (default 14.11e-9).
+        #[serde(default = "default_saturation_current")]
+        saturation_current: f64,
+        /// Emission coefficient N (default 1.984).
+        #[serde(default = "default_emission_coefficient")]
+        emission_coefficient: f64,
+        /// Series resistance R_s, Ω (default 33.89e-3; 0 allowed).
+        #[serde(default = "default_series_resistance")]
+        series_resistance: f64,
+        /// Junction temperature T, K (default 300.15, SPICE's TNOM = 27 °C).
+        #[serde(default = "default_temperature")]
+        temperature: f64,
+    },
 }
 
 fn default_forward_drop() -> f64 {
     0.5
+}
+fn default_saturation_current() -> f64 {
+    14.11e-9
+}
+fn default_emission_coefficient() -> f64 {
+    1.984
+}
+fn default_series_resistance() -> f64 {
+    33.89e-3
+}
+fn default_temperature() -> f64 {
+    300.15
 }
 
 /// An electrical port: one sheet or a group of sheets wired together.
@@ -462,23 +497,40 @@ impl Default for Load {
     }
 }
 
-impl Load {
-    /// (C₀ in F, R in Ω, V_f in V) of a bridge load.
-    pub fn bridge(&self) -> Option<(f64, f64, f64)> {
+impl fmt::Display for Load {
+    /// One line for tables: "open", "resistor 750000 Ω", "bridge (…)".
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
+            Load::Open {} => write!(f, "open"),
+            Load::Resistor { resistance } => write!(f, "resistor {resistance} Ω"),
             Load::Bridge {
                 capacitance,
                 resistance,
                 forward_drop,
-            } => Some((*capacitance, *resistance, *forward_drop)),
-            _ => None,
+            } => write!(
+                f,
+                "ideal-diode bridge (V_f {forward_drop} V), C₀ {capacitance} F, R {resistance} Ω"
+            ),
+            Load::ShockleyBridge {
+                capacitance,
+                resistance,
+                saturation_current,
+                emission_coefficient,
+                series_resistance,
+                temperature,
+            } => write!(
+                f,
+                "Shockley-diode bridge (I_s {saturation_current} A, N {emission_coefficient}, R_s {series_resistance} Ω, T {temperature} K), C₀ {capacitance} F, R {resistance} Ω"
+            ),
         }
     }
+}
 
+impl Load {
     /// Resistance in Ω of a resistor load, or `None` for an open circuit or a bridge.
     pub fn resistance(&self) -> Option<f64> {
         match self {
-            Load::Open {} | Load::Bridge { .. } => None,
+            Load::Open {} | Load::Bridge { .. } | Load::ShockleyBridge { .. } => None,
             Load::Resistor { resistance } => Some(*resistance),
         }
     }
@@ -854,6 +906,42 @@ fn check_load(key: &str, load: &Load) -> Result<(), SpecError> {
                 format!("{key}.forward_drop"),
                 forward_drop,
                 "a diode forward drop ≥ 0 V",
+            ));
+        }
+    }
+    if let Load::ShockleyBridge {
+        capacitance,
+        resistance,
+        saturation_current,
+        emission_coefficient,
+        series_resistance,
+        temperature,
+    } = load
+    {
+        for (name, v, what) in [
+            ("capacitance", *capacitance, "a capacitance > 0 F"),
+            ("resistance", *resistance, "a resistance > 0 Ω"),
+            (
+                "saturation_current",
+                *saturation_current,
+                "a saturation current > 0 A",
+            ),
+            (
+                "emission_coefficient",
+                *emission_coefficient,
+                "an emission coefficient > 0",
+            ),
+            ("temperature", *temperature, "a temperature > 0 K"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(format!("{key}.{name}"), v, what));
+            }
+        }
+        if !(series_resistance.is_finite() && *series_resistance >= 0.0) {
+            return Err(invalid(
+                format!("{key}.series_resistance"),
+                series_resistance,
+                "a series resistance ≥ 0 Ω",
             ));
         }
     }

@@ -368,3 +368,42 @@ fn bridge_dc_voltage_matches_the_charge_balance() {
         r.energy_balance_residual
     );
 }
+
+#[test]
+fn shockley_bridge_converges_with_the_step_and_balances_energy() {
+    // The same shaken film on a bridge of four DF04S-like Shockley diodes (the spec defaults)
+    // charging 4.7 µF across 4.3 MΩ. The stiff bridge network is split around each RK4 step
+    // (Strang), so V_dc after 20 s must converge at second order in the step; the default
+    // 1 ms step must be within 1e-4 of the converged value; and the energy ledger (RK4 part
+    // plus the network's losses) must balance.
+    let load = "default_load={kind=\"shockley_bridge\",capacitance=4.7e-6,resistance=4.3e6}";
+    let at = |h: f64| {
+        let step = format!("simulation.max_time_step={h}");
+        let mut sim = simulator(&bridge_case(&[load, &step]));
+        sim.advance_to(20.0).unwrap();
+        (
+            sim.port(0).dc_voltage,
+            sim.port(0).voltage,
+            sim.energy().relative_residual(),
+        )
+    };
+    let reference = at(6.25e-5).0;
+    let (v1, _, res1) = at(1e-3);
+    let (v2, _, _) = at(5e-4);
+    let (v3, _, res3) = at(2.5e-4);
+    let (e1, e2, e3) = (v1 - reference, v2 - reference, v3 - reference);
+    println!(
+        "Shockley bridge V_dc(20 s) = {reference:.6} V; errors at h = 1, 0.5, 0.25 ms: {e1:.3e} {e2:.3e} {e3:.3e}; ledger residual {res1:.2e} / {res3:.2e}"
+    );
+    assert!(reference > 0.1, "case too weak: V_dc {reference}");
+    assert!(
+        (e1 / reference).abs() < 1e-4,
+        "1 ms step: {v1} vs {reference}"
+    );
+    let order = (e2 / e3).abs().log2();
+    assert!(
+        order > 1.6,
+        "order {order}: errors {e1:.3e} {e2:.3e} {e3:.3e}"
+    );
+    assert!(res1 < 1e-6 && res3 < 1e-6, "ledger {res1:.2e} {res3:.2e}");
+}

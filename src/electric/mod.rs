@@ -17,6 +17,10 @@
 //! −Σ_m Θ_m V_m ∂g_m/∂q_i, so the mechanical power Σ Θ_m V_m ġ_m leaving the beam is exactly
 //! the electrical power entering the sheets.
 
+pub mod bridge;
+
+pub use bridge::{BridgeCircuit, DiodeLaw, ShockleyBridge, ShockleyDiode};
+
 use crate::spec::{Load, ModelDefinition, Wiring};
 use crate::structure::surface_sign;
 
@@ -55,6 +59,8 @@ pub struct PortInfo {
     pub wiring: Wiring,
     /// Built-in load.
     pub load: Load,
+    /// The diode bridge of a bridge load (from `load`).
+    pub bridge: Option<BridgeCircuit>,
     /// Effective capacitance seen at the terminals, F (Σ C_m parallel, 1/Σ(1/C_m) series).
     pub capacitance: f64,
     /// Σ p_m Θ_m, C/m (for a single sheet: its Θ).
@@ -69,7 +75,7 @@ impl PortInfo {
             Wiring::Parallel => 1,
             Wiring::Series => self.members.len(),
         };
-        own + usize::from(self.load.bridge().is_some())
+        own + usize::from(self.bridge.is_some())
     }
 }
 
@@ -131,6 +137,7 @@ pub fn ports(def: &ModelDefinition, sheets: &[SheetElectric]) -> Vec<PortInfo> {
                 members,
                 wiring: p.wiring,
                 load: p.load.unwrap_or(def.default_load),
+                bridge: BridgeCircuit::from_load(&p.load.unwrap_or(def.default_load)),
                 capacitance,
             }
         })

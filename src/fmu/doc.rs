@@ -72,10 +72,7 @@ pub fn render(
                     format!("{:?}", p.wiring).to_lowercase(),
                     format!("{:.4e}", p.capacitance),
                     format!("{:.4e}", p.coupling),
-                    match p.load.resistance() {
-                        Some(r) => format!("resistor {r} Ω"),
-                        None => "open".into(),
-                    },
+                    p.load.to_string(),
                 ]
             })
             .collect(),

@@ -126,7 +126,7 @@ impl ParallelPorts {
     fn new(ports: &[PortInfo], links: &[SheetLink]) -> Option<Self> {
         if ports
             .iter()
-            .any(|p| p.wiring != Wiring::Parallel || p.load.bridge().is_some())
+            .any(|p| p.wiring != Wiring::Parallel || p.bridge.is_some())
         {
             return None;
         }
@@ -424,9 +424,29 @@ impl CoupledModel {
                     off += p.members.len();
                 }
             }
-            // a bridge is not conducting at rest (|V| < 2V_f): open port, C₀ discharging
-            if let Some((c0, r, _)) = p.load.bridge() {
-                a[(off, off)] = -1.0 / (r * c0);
+            // an ideal bridge is not conducting at rest (|V| < 2V_f): open port, C₀ discharging
+            // through R. A Shockley bridge at rest is the conductance g₀ = f′(0) of one diode
+            // across the port (the balanced bridge decouples the port from C₀, see
+            // electric::bridge) and g₀ across C₀.
+            if let Some(bridge) = &p.bridge {
+                let g0 = bridge
+                    .shockley()
+                    .map_or(0.0, |b| b.diode.zero_bias_conductance());
+                if g0 > 0.0 {
+                    let base = off - p.state_count() + 1;
+                    match p.wiring {
+                        Wiring::Parallel => a[(base, base)] -= g0 / p.capacitance,
+                        Wiring::Series => {
+                            for (j, mm) in p.members.iter().enumerate() {
+                                let c = self.sheets[mm.sheet].capacitance;
+                                for (jj, m2) in p.members.iter().enumerate() {
+                                    a[(base + j, base + jj)] -= mm.polarity * m2.polarity * g0 / c;
+                                }
+                            }
+                        }
+                    }
+                }
+                a[(off, off)] = -(1.0 / bridge.load_resistance + g0) / bridge.storage_capacitance;
                 off += 1;
             }
         }
@@ -599,6 +619,8 @@ pub struct Simulator {
     work: Work,
     stages: [Vec<f64>; 5],
     backup: Vec<f64>,
+    /// Some port has a Shockley-diode bridge (split stiff step needed).
+    has_shockley: bool,
     /// Scratch for the `&self` output methods (tip, port): no allocation per query.
     output_scratch: std::cell::RefCell<(Work, Vec<f64>)>,
 }
@@ -616,7 +638,7 @@ struct Dynamics<'a> {
 impl Simulator {
     /// A simulator at t = 0 with the definition's initial condition and inputs.
     pub fn new(model: Arc<CoupledModel>, mode: PortMode) -> Result<Self, SimError> {
-        if mode == PortMode::Current && model.ports.iter().any(|p| p.load.bridge().is_some()) {
+        if mode == PortMode::Current && model.ports.iter().any(|p| p.bridge.is_some()) {
             return Err(SimError::InvalidInput {
                 name: "port mode".into(),
                 value: f64::NAN,
@@ -681,6 +703,10 @@ impl Simulator {
                 PortMode::Voltage => p.state_count(),
             };
         }
+        let has_shockley = model
+            .ports
+            .iter()
+            .any(|p| p.bridge.is_some_and(|b| b.shockley().is_some()));
         let mut sim = Simulator {
             model,
             mode,
@@ -689,6 +715,7 @@ impl Simulator {
             offsets,
             stages: std::array::from_fn(|_| vec![0.0; len]),
             backup: vec![0.0; len],
+            has_shockley,
             output_scratch: std::cell::RefCell::new((work.clone(), vec![0.0; len])),
             state: SimState {
                 time: 0.0,
@@ -1007,9 +1034,13 @@ impl Simulator {
         let n = self.n;
         for k in 0..self.model.ports.len() {
             let p = &self.model.ports[k];
-            let Some((c0, _, vf)) = p.load.bridge() else {
+            let Some(bridge) = &p.bridge else {
                 continue;
             };
+            let Some(vf) = bridge.forward_drop() else {
+                continue; // Shockley bridges: see relax_bridges
+            };
+            let c0 = bridge.storage_capacitance;
             let base = 2 * n + self.offsets[k];
             let dc = base + p.state_count() - 1;
             let v = self.dynamics().port_voltage(&self.state.y, k);
@@ -1036,6 +1067,64 @@ impl Simulator {
             let lo = 2 * n + self.ne;
             self.state.y[lo + 1] += before - after;
         }
+    }
+
+    /// Advance the network of every Shockley-diode bridge by `tau` seconds with the sheets'
+    /// and host's currents frozen out (they belong to the RK4 part): the stiff half of the
+    /// Strang splitting (see [`crate::electric::bridge`]). The charge the bridge takes from the
+    /// port is spread over series members like a current through all of them; the electric
+    /// energy the network loses (diodes and R) goes to the load's ledger.
+    fn relax_bridges(&mut self, tau: f64) -> Result<(), String> {
+        if self.mode != PortMode::Voltage || !self.has_shockley {
+            return Ok(());
+        }
+        let n = self.n;
+        let lo = 2 * n + self.ne;
+        for k in 0..self.model.ports.len() {
+            let p = &self.model.ports[k];
+            let Some(bridge) = p.bridge.as_ref().and_then(|b| b.shockley()) else {
+                continue;
+            };
+            let base = 2 * n + self.offsets[k];
+            let dc = base + p.state_count() - 1;
+            let c0 = bridge.storage_capacitance;
+            let v = self.dynamics().port_voltage(&self.state.y, k);
+            let vdc = self.state.y[dc];
+            let port_energy = |y: &[f64]| -> f64 {
+                let own = match p.wiring {
+                    Wiring::Parallel => 0.5 * p.capacitance * y[base] * y[base],
+                    Wiring::Series => p
+                        .members
+                        .iter()
+                        .enumerate()
+                        .map(|(j, mm)| {
+                            0.5 * self.model.sheets[mm.sheet].capacitance
+                                * y[base + j]
+                                * y[base + j]
+                        })
+                        .sum(),
+                };
+                own + 0.5 * c0 * y[dc] * y[dc]
+            };
+            let before = port_energy(&self.state.y);
+            let (v_new, vdc_new) = bridge
+                .relax(p.capacitance, v, vdc, tau)
+                .map_err(|e| format!("port {}: {e}", p.name))?;
+            let dq = p.capacitance * (v_new - v); // charge added at the terminals
+            match p.wiring {
+                Wiring::Parallel => self.state.y[base] = v_new,
+                Wiring::Series => {
+                    for (j, mm) in p.members.iter().enumerate() {
+                        let cm = self.model.sheets[mm.sheet].capacitance;
+                        self.state.y[base + j] += mm.polarity * dq / cm;
+                    }
+                }
+            }
+            self.state.y[dc] = vdc_new;
+            let after = port_energy(&self.state.y);
+            self.state.y[lo + 1] += before - after;
+        }
+        Ok(())
     }
 
     fn check(&self) -> Result<(), (f64, String)> {
@@ -1115,12 +1204,25 @@ impl Simulator {
             for s in 0..steps {
                 self.backup.copy_from_slice(&self.state.y);
                 let saved_t = self.state.time;
+                // Strang splitting: stiff bridge networks over h/2, RK4 over h, bridges h/2
+                let mut relaxed = self.relax_bridges(0.5 * h);
                 self.rk4_step(h);
                 self.project_bridges();
+                if relaxed.is_ok() {
+                    relaxed = self.relax_bridges(0.5 * h);
+                }
                 if s + 1 == steps {
                     self.state.time = boundary;
                 }
-                if let Err((ratio, reason)) = self.check() {
+                let status = match relaxed {
+                    Ok(()) => self.check(),
+                    Err(reason) => Err((
+                        self.state.y[..n].iter().sum::<f64>().abs()
+                            / self.model.def.substrate.length,
+                        reason,
+                    )),
+                };
+                if let Err((ratio, reason)) = status {
                     let time = self.state.time;
                     self.state.y.copy_from_slice(&self.backup);
                     self.state.time = saved_t;
@@ -1401,9 +1503,9 @@ impl Dynamics<'_> {
         let p = &self.model.ports[k];
         let v = self.port_voltage(y, k);
         let load_i = self.inputs.conductance[k] * v;
-        let bridge = p.load.bridge().map(|(_, r, _)| {
+        let bridge = p.bridge.as_ref().map(|b| {
             let vdc = y[2 * n + self.offsets[k] + p.state_count() - 1];
-            (vdc, vdc * vdc / r)
+            (vdc, vdc * vdc / b.load_resistance)
         });
         let src: f64 = p
             .members
@@ -1492,9 +1594,9 @@ impl Dynamics<'_> {
                         }
                     }
                 }
-                if let Some((c0, _, _)) = p.load.bridge() {
+                if let Some(b) = &p.bridge {
                     let vdc = y[base + p.state_count() - 1];
-                    el += 0.5 * c0 * vdc * vdc;
+                    el += 0.5 * b.storage_capacitance * vdc * vdc;
                 }
             }
         }
@@ -1705,7 +1807,10 @@ impl Dynamics<'_> {
                 PortMode::Voltage => {
                     let i_host = inp.port_input[k];
                     let base = 2 * n + self.offsets[k];
-                    if let Some((c0, r, vf)) = p.load.bridge() {
+                    if let Some(bridge) = &p.bridge
+                        && let Some(vf) = bridge.forward_drop()
+                    {
+                        let (c0, r) = (bridge.storage_capacitance, bridge.load_resistance);
                         // source current seen at the terminals: Σ p Θ ġ (parallel) or
                         // C_eq Σ p Θ ġ / C_m (series); then the ideal-diode bridge (module doc)
                         let i_s: f64 = match p.wiring {
@@ -1734,6 +1839,13 @@ impl Dynamics<'_> {
                         dy[dc] = dvdc;
                         p_load += vdc * vdc / r + 2.0 * vf * i_b.abs();
                         i_load += i_b;
+                    }
+                    if let Some(bridge) = &p.bridge
+                        && bridge.forward_drop().is_none()
+                    {
+                        // Shockley bridge: its stiff network is advanced by relax_bridges
+                        // around each RK4 step (Strang splitting); C₀ is frozen here
+                        dy[base + p.state_count() - 1] = 0.0;
                     }
                     match p.wiring {
                         Wiring::Parallel => {

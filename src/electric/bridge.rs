@@ -1,0 +1,487 @@
+//! Full-wave diode bridges: four identical diodes rectifying a port's voltage V into the
+//! storage capacitor C₀ across the load resistor R (the paper's harvesting circuit, its Fig. 9).
+//!
+//! Two diode laws:
+//!
+//! - **ideal** with a forward drop V_f: the bridge conducts when |V| reaches V_dc + 2V_f and is
+//!   then a constraint, handled by the coupled system's constrained conduction (see
+//!   [`crate::system`]);
+//! - **Shockley** with series resistance R_s, [`ShockleyDiode`]:
+//!
+//! ```text
+//! i = I_s (exp((v − i R_s)/(N V_T)) − 1),   V_T = k_B T / q
+//! ```
+//!
+//!   solved for i in closed form with the Lambert W function (`i = (N V_T/R_s) W(z) − I_s`,
+//!   `z = (I_s R_s/(N V_T)) exp((v + I_s R_s)/(N V_T))`, evaluated from ln z so that no
+//!   exponential can overflow).
+//!
+//! **Bridge network.** With the DC minus node as reference, port terminals a, b (V = V_a − V_b),
+//! DC plus node at W = V_dc, and diodes D1 a→+, D2 b→+, D3 −→a, D4 −→b, Kirchhoff's current law
+//! at a and b fixes the common mode V_a. For four *identical* diodes V_a = (V + W)/2 solves it
+//! exactly (D1/D4 then carry the same bias u, D2/D3 the same bias s), so
+//!
+//! ```text
+//! u = (V − W)/2,  s = −(V + W)/2,
+//! i_port = f(u) − f(s)        (current the bridge draws from the port, A)
+//! i_dc   = f(u) + f(s)        (current delivered into C₀ ∥ R, A)
+//! ```
+//!
+//! with f the diode law. The network dissipates 2u f(u) + 2s f(s) ≥ 0 in the diodes, and its
+//! admittance matrix ∂(i_port, −i_dc)/∂(V, W) is symmetric positive semidefinite (a passive,
+//! reciprocal network).
+//!
+//! **Stiffness.** A conducting junction has the small-signal resistance N V_T / i (51 kΩ at
+//! 1 µA, 510 Ω at 100 µA), so the port's time constant C_p N V_T/i falls to microseconds: far
+//! below any step explicit RK4 could take. The port network
+//!
+//! ```text
+//! C_p V̇ = −i_port(V, W),    C₀ Ẇ = i_dc(V, W) − W/R
+//! ```
+//!
+//! is therefore advanced by [`ShockleyBridge::relax`] with extrapolated backward Euler,
+//! y = 2·BE(τ/2)∘BE(τ/2) − BE(τ): second order, L-stable (R(z) = 2/(1 − z/2)² − 1/(1 − z) → 0),
+//! each backward-Euler solve by Newton's method. It was chosen over a two-stage SDIRK because
+//! at the onset of conduction (a port a volt above its clamp) every backward-Euler solve lands
+//! on the quasi-static clamp, whereas SDIRK's second stage extrapolates the huge first-stage
+//! slope and overshoots into the opposite diode pair (errors of 0.3 V seen at τ = 20 µs). The
+//! coupled system splits every RK4 step symmetrically around it (Strang splitting, second
+//! order; see [`crate::system`]); the sheets' source current and the host's current stay in
+//! the RK4 part.
+//!
+//! References: E. Hairer and G. Wanner, *Solving Ordinary Differential Equations II*, §IV.9
+//! (extrapolated implicit Euler); the Lambert-W diode: T. C. Banwell and A. Jayakumar,
+//! Electron. Lett. 36 (2000) 291–292.
+
+use crate::spec::Load;
+
+/// Boltzmann constant over the elementary charge, V/K (exact SI values).
+const K_OVER_Q: f64 = 1.380649e-23 / 1.602176634e-19;
+
+/// A diode: ideal with a forward drop, or Shockley.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum DiodeLaw {
+    /// Ideal switch with a constant forward drop, V.
+    Ideal {
+        /// Forward drop of one diode, V.
+        forward_drop: f64,
+    },
+    /// Shockley junction with series resistance.
+    Shockley(ShockleyDiode),
+}
+
+/// A full-wave bridge of four identical diodes charging C₀ across R.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BridgeCircuit {
+    /// Storage capacitance C₀, F.
+    pub storage_capacitance: f64,
+    /// Load resistance R across C₀, Ω.
+    pub load_resistance: f64,
+    /// The diodes.
+    pub diode: DiodeLaw,
+}
+
+impl BridgeCircuit {
+    /// The bridge circuit of a bridge load (ideal or Shockley diodes), `None` otherwise.
+    pub fn from_load(load: &Load) -> Option<Self> {
+        match *load {
+            Load::Bridge {
+                capacitance,
+                resistance,
+                forward_drop,
+            } => Some(BridgeCircuit {
+                storage_capacitance: capacitance,
+                load_resistance: resistance,
+                diode: DiodeLaw::Ideal { forward_drop },
+            }),
+            Load::ShockleyBridge {
+                capacitance,
+                resistance,
+                saturation_current,
+                emission_coefficient,
+                series_resistance,
+                temperature,
+            } => Some(BridgeCircuit {
+                storage_capacitance: capacitance,
+                load_resistance: resistance,
+                diode: DiodeLaw::Shockley(ShockleyDiode::new(
+                    saturation_current,
+                    emission_coefficient,
+                    series_resistance,
+                    temperature,
+                )),
+            }),
+            Load::Open {} | Load::Resistor { .. } => None,
+        }
+    }
+
+    /// The Shockley bridge, if the diodes are Shockley junctions.
+    pub fn shockley(&self) -> Option<ShockleyBridge> {
+        match self.diode {
+            DiodeLaw::Shockley(diode) => Some(ShockleyBridge {
+                diode,
+                storage_capacitance: self.storage_capacitance,
+                load_resistance: self.load_resistance,
+            }),
+            DiodeLaw::Ideal { .. } => None,
+        }
+    }
+    /// Forward drop of ideal diodes, V (`None` for Shockley diodes).
+    pub fn forward_drop(&self) -> Option<f64> {
+        match self.diode {
+            DiodeLaw::Ideal { forward_drop } => Some(forward_drop),
+            DiodeLaw::Shockley(_) => None,
+        }
+    }
+}
+
+/// Shockley diode i = I_s (exp((v − i R_s)/(N V_T)) − 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShockleyDiode {
+    /// Saturation current I_s, A.
+    pub saturation_current: f64,
+    /// Emission coefficient N (ideality factor), dimensionless.
+    pub emission_coefficient: f64,
+    /// Series resistance R_s, Ω (≥ 0).
+    pub series_resistance: f64,
+    /// Thermal voltage V_T = k_B T/q, V.
+    pub thermal_voltage: f64,
+}
+
+impl ShockleyDiode {
+    /// A diode from SPICE-style parameters: I_s (A), N, R_s (Ω), junction temperature T (K).
+    pub fn new(
+        saturation_current: f64,
+        emission_coefficient: f64,
+        series_resistance: f64,
+        temperature: f64,
+    ) -> Self {
+        ShockleyDiode {
+            saturation_current,
+            emission_coefficient,
+            series_resistance,
+            thermal_voltage: K_OVER_Q * temperature,
+        }
+    }
+
+    /// Current i (A) and conductance di/dv (S) at the terminal voltage v (V).
+    pub fn current(&self, v: f64) -> (f64, f64) {
+        let is = self.saturation_current;
+        let a = self.emission_coefficient * self.thermal_voltage;
+        let rs = self.series_resistance;
+        if rs > 0.0 {
+            // (i + I_s) R_s/a = W(z), ln z = ln(I_s R_s/a) + (v + I_s R_s)/a
+            let lz = (is * rs / a).ln() + (v + is * rs) / a;
+            let w = lambert_w_of_exp(lz);
+            let total = w * a / rs; // i + I_s
+            (total - is, total / (a + rs * total))
+        } else {
+            // no series resistance: beyond exp(700) (> 1e290 A) continue linearly
+            let x = v / a;
+            const XMAX: f64 = 700.0;
+            if x <= XMAX {
+                let e = x.exp();
+                (is * (e - 1.0), is * e / a)
+            } else {
+                let e = XMAX.exp();
+                (is * (e * (1.0 + x - XMAX) - 1.0), is * e / a)
+            }
+        }
+    }
+
+    /// Small-signal conductance at zero bias, S.
+    pub fn zero_bias_conductance(&self) -> f64 {
+        self.current(0.0).1
+    }
+}
+
+/// W(e^l): the principal branch of the Lambert W function at z = e^l > 0, from l = ln z, so that
+/// huge z (a strongly forward-biased diode) does not overflow. Newton's method on
+/// w + ln w = l from an initial value below the root converges monotonically (the function is
+/// concave); relative accuracy ~1e-15.
+pub fn lambert_w_of_exp(l: f64) -> f64 {
+    if l < -6.9 {
+        // z < 1e-3 (a diode below ~1 mA): W(z) = z − z² + 3z³/2 − 8z⁴/3 + 125z⁵/24 + O(z⁶)
+        let z = l.exp();
+        return z * (1.0 + z * (-1.0 + z * (1.5 + z * (-8.0 / 3.0 + z * (125.0 / 24.0)))));
+    }
+    let mut w = if l > 1.0 {
+        l - l.ln()
+    } else {
+        let z = l.exp();
+        z / (1.0 + z)
+    };
+    for _ in 0..64 {
+        let next = w * (1.0 + l - w.ln()) / (1.0 + w);
+        let done = (next - w).abs() <= 4.0 * f64::EPSILON * next;
+        w = next;
+        if done {
+            break;
+        }
+    }
+    w
+}
+
+/// Currents of a Shockley bridge at port voltage V and DC voltage W, with their derivatives.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BridgeState {
+    /// Current drawn from the port, A.
+    pub port_current: f64,
+    /// Current into C₀ ∥ R, A.
+    pub dc_current: f64,
+    /// ∂i_port/∂V, ∂i_port/∂W, ∂i_dc/∂V, ∂i_dc/∂W (S).
+    pub jacobian: [f64; 4],
+    /// Power dissipated in the four diodes, W.
+    pub diode_power: f64,
+}
+
+/// A bridge of four identical Shockley diodes with C₀ and R.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShockleyBridge {
+    /// The diode.
+    pub diode: ShockleyDiode,
+    /// C₀, F.
+    pub storage_capacitance: f64,
+    /// R, Ω.
+    pub load_resistance: f64,
+}
+
+/// Newton's method did not converge in an implicit stage of the bridge network.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "diode bridge: Newton's method did not converge in {iterations} iterations (V = {voltage} V, V_dc = {dc_voltage} V, step {step} s)"
+)]
+pub struct BridgeSolveError {
+    /// Port voltage at the start of the step, V.
+    pub voltage: f64,
+    /// DC voltage at the start of the step, V.
+    pub dc_voltage: f64,
+    /// Step length, s.
+    pub step: f64,
+    /// Iterations spent.
+    pub iterations: usize,
+}
+
+impl ShockleyBridge {
+    /// Bridge currents at port voltage `v` and DC voltage `w` (module doc).
+    pub fn state(&self, v: f64, w: f64) -> BridgeState {
+        let u = 0.5 * (v - w);
+        let s = -0.5 * (v + w);
+        let (fu, gu) = self.diode.current(u);
+        let (fs, gs) = self.diode.current(s);
+        BridgeState {
+            port_current: fu - fs,
+            dc_current: fu + fs,
+            jacobian: [
+                0.5 * (gu + gs),
+                0.5 * (gs - gu),
+                0.5 * (gu - gs),
+                -0.5 * (gu + gs),
+            ],
+            diode_power: 2.0 * (u * fu + s * fs),
+        }
+    }
+
+    /// Advance the port network C_p V̇ = −i_port, C₀ Ẇ = i_dc − W/R from (V, W) over `tau`
+    /// seconds (module doc: extrapolated backward Euler, Newton per solve). `cp` is the port's
+    /// capacitance, F. Returns the new (V, W).
+    pub fn relax(&self, cp: f64, v: f64, w: f64, tau: f64) -> Result<(f64, f64), BridgeSolveError> {
+        // extrapolated backward Euler: 2·BE(τ/2)∘BE(τ/2) − BE(τ)
+        let whole = self.stage(cp, [v, w], [v, w], tau, tau)?;
+        let half = self.stage(cp, [v, w], [v, w], 0.5 * tau, tau)?;
+        let half = self.stage(cp, half, half, 0.5 * tau, tau)?;
+        Ok((2.0 * half[0] - whole[0], 2.0 * half[1] - whole[1]))
+    }
+
+    /// Backward Euler over κ: solve diag(C_p, C₀)(Y − b) = κ F̃(Y), F̃ = (−i_port, i_dc − W/R), by Newton's method
+    /// from `guess`, with steps limited to a few thermal voltages (like SPICE's junction
+    /// limiting) and halved while they do not reduce the residual.
+    fn stage(
+        &self,
+        cp: f64,
+        b: [f64; 2],
+        guess: [f64; 2],
+        kappa: f64,
+        tau: f64,
+    ) -> Result<[f64; 2], BridgeSolveError> {
+        let c0 = self.storage_capacitance;
+        let g = 1.0 / self.load_resistance;
+        let residual = |y: [f64; 2]| {
+            let st = self.state(y[0], y[1]);
+            let r = [
+                cp * (y[0] - b[0]) + kappa * st.port_current,
+                c0 * (y[1] - b[1]) - kappa * (st.dc_current - g * y[1]),
+            ];
+            (r, st)
+        };
+        // residual scale: the charge a volt moves through either capacitor
+        let norm = |r: [f64; 2]| (r[0] / cp).abs().max((r[1] / c0).abs());
+        let limit = 4.0 * self.diode.emission_coefficient * self.diode.thermal_voltage;
+        let mut y = guess;
+        let (mut r, mut st) = residual(y);
+        const MAX_ITERATIONS: usize = 100;
+        for it in 0..MAX_ITERATIONS {
+            let [d_v, d_w, dc_v, dc_w] = st.jacobian;
+            let j = [
+                [cp + kappa * d_v, kappa * d_w],
+                [-kappa * dc_v, c0 + kappa * (g - dc_w)],
+            ];
+            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+            let mut step = [
+                -(j[1][1] * r[0] - j[0][1] * r[1]) / det,
+                -(-j[1][0] * r[0] + j[0][0] * r[1]) / det,
+            ];
+            let size = y[0].abs() + y[1].abs();
+            if step[0].abs().max(step[1].abs()) <= 1e-12 * (1.0 + size) {
+                // quadratic convergence: what is left after this step is far below round-off
+                return Ok([y[0] + step[0], y[1] + step[1]]);
+            }
+            let big = step[0].abs().max(step[1].abs());
+            let cap = limit.max(0.1 * size);
+            if big > cap {
+                step = [step[0] * cap / big, step[1] * cap / big];
+            }
+            let before = norm(r);
+            let mut accepted = false;
+            for _ in 0..40 {
+                let trial = [y[0] + step[0], y[1] + step[1]];
+                let (rt, stt) = residual(trial);
+                if norm(rt) < before {
+                    y = trial;
+                    r = rt;
+                    st = stt;
+                    accepted = true;
+                    break;
+                }
+                step = [0.5 * step[0], 0.5 * step[1]];
+            }
+            if !accepted {
+                // no decrease along the Newton direction: converged if at round-off
+                if before <= 1e-11 * (1.0 + size) {
+                    return Ok(y);
+                }
+                return Err(BridgeSolveError {
+                    voltage: b[0],
+                    dc_voltage: b[1],
+                    step: tau,
+                    iterations: it + 1,
+                });
+            }
+        }
+        Err(BridgeSolveError {
+            voltage: b[0],
+            dc_voltage: b[1],
+            step: tau,
+            iterations: MAX_ITERATIONS,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn df04s() -> ShockleyDiode {
+        ShockleyDiode::new(14.11e-9, 1.984, 33.89e-3, 300.15)
+    }
+
+    #[test]
+    fn lambert_w_satisfies_its_definition() {
+        for l in [
+            -50.0, -30.0, -5.0, -1.0, 0.0, 0.5, 1.0, 2.0, 10.0, 100.0, 1e3, 1e5,
+        ] {
+            let w: f64 = lambert_w_of_exp(l);
+            // w + ln w = l  ⇔  w e^w = e^l
+            let err = if l < -40.0 {
+                (w / l.exp() - 1.0).abs()
+            } else {
+                ((w + w.ln()) - l).abs() / l.abs().max(1.0)
+            };
+            assert!(err < 1e-14, "l = {l}: w = {w}, err {err}");
+        }
+    }
+
+    #[test]
+    fn diode_current_solves_the_implicit_law() {
+        let d = df04s();
+        let a = d.emission_coefficient * d.thermal_voltage;
+        for v in [-5.0, -0.3, -1e-3, 0.0, 1e-3, 0.2, 0.4, 0.6, 1.0, 3.0, 40.0] {
+            let (i, g) = d.current(v);
+            let law = d.saturation_current * (((v - i * d.series_resistance) / a).exp() - 1.0);
+            assert!(
+                (i - law).abs() <= 1e-12 * i.abs().max(d.saturation_current),
+                "v = {v}: {i} vs {law}"
+            );
+            let hstep = 1e-6 * (1.0 + v.abs());
+            let num = (d.current(v + hstep).0 - d.current(v - hstep).0) / (2.0 * hstep);
+            assert!(
+                (g - num).abs() <= 1e-5 * g + 1e-30,
+                "v = {v}: di/dv {g} vs {num}"
+            );
+        }
+        assert!(d.current(0.0).0.abs() < 1e-12 * d.saturation_current);
+        assert!((d.current(-5.0).0 + d.saturation_current).abs() < 1e-20);
+    }
+
+    #[test]
+    fn bridge_common_mode_satisfies_kirchhoff_and_power_balance() {
+        let b = ShockleyBridge {
+            diode: df04s(),
+            storage_capacitance: 22e-6,
+            load_resistance: 430e3,
+        };
+        let f = |v: f64| b.diode.current(v).0;
+        for (v, w) in [(1.5, 0.4), (-1.2, 0.7), (0.3, 0.0), (0.0, 0.2)] {
+            let st = b.state(v, w);
+            // node potentials (reference: DC minus) with V_a = (V + W)/2
+            let va = 0.5 * (v + w);
+            let vb = va - v;
+            let (i1, i2, i3, i4) = (f(va - w), f(vb - w), f(-va), f(-vb));
+            let scale = 1e-12 * (i1.abs() + i2.abs() + i3.abs() + i4.abs());
+            assert!((i1 - i3 + i2 - i4).abs() <= scale, "KCL at a and b");
+            assert!((st.port_current - (i1 - i3)).abs() <= scale);
+            assert!((st.dc_current - (i1 + i2)).abs() <= scale);
+            // power in at the port = diode losses + power into the DC node
+            let p_in = v * st.port_current;
+            assert!((p_in - st.diode_power - w * st.dc_current).abs() < 1e-15 * (1.0 + p_in.abs()));
+            assert!(st.diode_power >= 0.0);
+        }
+    }
+
+    #[test]
+    fn relax_converges_at_second_order_and_handles_the_conduction_onset() {
+        // a charged 10 nF port discharging into an empty 100 nF C₀ across 1 MΩ over 2 ms,
+        // against 50 000 steps
+        let b = ShockleyBridge {
+            diode: df04s(),
+            storage_capacitance: 100e-9,
+            load_resistance: 1e6,
+        };
+        let cp = 10e-9;
+        let run = |v0: f64, steps: usize| {
+            let (mut v, mut w) = (v0, 0.0);
+            let tau = 2e-3 / steps as f64;
+            for _ in 0..steps {
+                (v, w) = b.relax(cp, v, w, tau).unwrap();
+            }
+            (v, w)
+        };
+        // smooth case (0.9 V: moderate currents): second order
+        let reference = run(0.9, 50_000);
+        let e1 = run(0.9, 800).0 - reference.0;
+        let e2 = run(0.9, 1600).0 - reference.0;
+        let order = (e1 / e2).abs().log2();
+        assert!((1.7..2.3).contains(&order), "order {order} ({e1}, {e2})");
+        // stiff onset (2 V: amperes through R_s, time constant 0.3 µs): 10 steps of 0.2 ms
+        // stay within 1 % of the converged port voltage (SDIRK2 was 150 % off here)
+        let reference = run(2.0, 50_000);
+        let coarse = run(2.0, 10);
+        assert!(
+            (coarse.0 / reference.0 - 1.0).abs() < 0.01,
+            "{coarse:?} vs {reference:?}"
+        );
+        assert!((coarse.1 / reference.1 - 1.0).abs() < 0.01);
+        // the port ends above the diode drops' clamp and C₀ has charged but stays below V
+        assert!(reference.0 > 0.3 && reference.1 > 0.0 && reference.1 < reference.0);
+    }
+}
