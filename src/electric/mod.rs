@@ -13,7 +13,10 @@
 //! - parallel: one voltage V across all, `Σ C_m V̇ + V/R + i = Σ p_m Θ_m ġ_m`;
 //! - series: one current I = V/R + i through all, `C_m V̇_m = Θ_m ġ_m − p_m I`, V = Σ p_m V_m;
 //!
-//! with p_m = ±1 the sheet's polarity in the group. The force on the beam is
+//! with p_m = ±1 the sheet's polarity in the group. Seen from the terminals a port is a Norton
+//! source in parallel with [`PortInfo::capacitance`]: Σ p_m Θ_m ġ_m with Σ C_m (parallel),
+//! C_eq Σ p_m Θ_m ġ_m / C_m with 1/C_eq = Σ 1/C_m (series) — what the host holds in
+//! current-port mode (see [`crate::system`]). The force on the beam is
 //! −Σ_m Θ_m V_m ∂g_m/∂q_i, so the mechanical power Σ Θ_m V_m ġ_m leaving the beam is exactly
 //! the electrical power entering the sheets.
 

@@ -14,15 +14,58 @@
 //! see the tests). The state-dependent mass matrix is factorised (Cholesky) at every RK4 stage.
 //!
 //! Energy: E = ½ q̇ᵀ(M + N(q))q̇ + ½ Σ M_i ω_i² q_i² + ¼ q·F^BN(q) + ½ Σ C_m V_m² obeys
-//! dE/dt = F ẇ(x_f) + Q·q̇ − Σ 2ζω_i M_i q̇_i² − Σ V²/R − Σ V i. The [`EnergyLedger`] integrates
-//! each power with the same RK4 steps, so its residual measures the integrator's error.
+//! dE/dt = F ẇ(x_f) + Q·q̇ − Σ 2ζω_i M_i q̇_i² − Σ V²/R − Σ V i (voltage-port mode; current-port
+//! mode below). The [`EnergyLedger`] integrates each power with the same RK4 steps, so its
+//! residual measures the integrator's error.
+//!
+//! # Port modes
+//!
+//! In voltage-port mode ([`PortMode::Voltage`]) the sheet voltages are states (one per parallel
+//! port, one per sheet of a series port). In current-port mode ([`PortMode::Current`]) the host
+//! imposes the terminal voltage V of each port and holds the port capacitance; the FMU has no
+//! electric states and returns the port's Norton source current. A parallel port has V_m = p_m V
+//! and the source Σ p_m Θ_m ġ_m.
+//!
+//! **Series ports in current-port mode.** The sheets of a string carry one current I (leaving
+//! the terminals), `C_m V̇_m = Θ_m ġ_m − p_m I`, V = Σ p_m V_m, so every
+//! u_m = p_m (Θ_m g_m − C_m V_m) obeys u̇_m = I: the u_m differ only by constants, the charges
+//! left on the string's internal nodes. With 1/C_eq = Σ 1/C_m, the C_eq-weighted mean
+//! ū = C_eq Σ u_m / C_m and the offsets d_m = u_m − ū (Σ d_m / C_m = 0, constant), and
+//! S = Σ_j p_j Θ_j g_j / C_j (the open-circuit voltage), one finds V = S − ū / C_eq, hence
+//!
+//! ```text
+//! ū = C_eq (S − V),   V_m = (Θ_m g_m − p_m (C_eq (S − V) + d_m)) / C_m,
+//! I = C_eq Ṡ − C_eq V̇ = C_eq Σ_j p_j Θ_j ġ_j / C_j − C_eq V̇:
+//! ```
+//!
+//! the host sees a Norton source C_eq Σ p_j Θ_j ġ_j / C_j in parallel with C_eq
+//! ([`PortInfo::capacitance`], the FMU's `port[k].C`), and the sheet voltages the structure
+//! feels are algebraic in V and g — no extra states. Here g_m = G(s_aft) − G(s_fore) at the sheet's edge slopes s, G(s) = s + s³/6 with
+//! `nonlinear.electric = on` (G(s) = s otherwise), whose rate is the (1 + s²/2) ṡ of
+//! [`crate::electric`]. The offsets d_m are fixed by the initial state: V_m = 0 at t = 0 (as in
+//! voltage mode), so d_m = p_m Θ_m g_m(q₀) − C_eq S(q₀), zero for a string starting at rest or
+//! of identical sheets bent alike (a patch pair); [`Simulator::set_modal_state`] recomputes them
+//! so that the sheet voltages stay what they were, as the voltage-mode states do.
+//!
+//! Energy in current-port mode: the host holds ½ C_eq V² (and the Norton current's power
+//! V·i_src reaches it); the FMU keeps the energy of the internal distribution
+//!
+//! ```text
+//! E_int = ½ Σ C_m V_m² − ½ C_eq V² = ½ Σ_m (C_m V_m − p_m C_eq V)² / C_m
+//!       = ½ Σ_m (Θ_m g_m − p_m (C_eq S + d_m))² / C_m,
+//! ```
+//!
+//! a function of q alone (so a jump of the host's V at a communication point changes nothing
+//! in it), with dE_int/dt = Σ Θ_m V_m ġ_m − V C_eq Ṡ. It is the ledger's electric energy in
+//! current mode (zero for parallel ports), and with host power V·(C_eq Ṡ − V/R) and load
+//! power V²/R the ledger closes to the integrator's precision.
 //!
 //! Time marching: classical RK4 with steps no longer than `simulation.max_time_step`, landing
 //! exactly on every requested time.
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
 
 use crate::aero::{AeroError, AeroModel};
-use crate::electric::{self, PortInfo, SheetElectric};
+use crate::electric::{self, PortInfo, PortMember, SheetElectric};
 use crate::spec::{InertiaVariant, ModelDefinition, Switch, Wiring};
 use crate::structure::{ModeSet, NonlinearCoefficients, StructureError};
 use sha2::Digest;
@@ -72,7 +115,9 @@ pub enum PortMode {
     /// The FMU integrates the sheet capacitance: input host current i (A), output voltage V.
     #[default]
     Voltage,
-    /// The host holds the capacitance: input voltage V (V), output source current Θġ − V/R (A).
+    /// The host holds the port capacitance: input voltage V (V), output the Norton source
+    /// current minus the built-in load's V/R (A): Σ p_m Θ_m ġ_m (parallel) or
+    /// C_eq Σ p_m Θ_m ġ_m / C_m (series; see the module doc).
     Current,
 }
 
@@ -458,7 +503,9 @@ pub struct TipOutputs {
 pub struct PortOutputs {
     /// Terminal voltage, V.
     pub voltage: f64,
-    /// Source current Σ p Θ ġ − V/R, A (the current the host receives in current-port mode).
+    /// Norton source current minus the built-in load's, A: Σ p Θ ġ − V/R for a parallel port,
+    /// C_eq Σ p Θ ġ / C_m − V/R for a series port (the current the host receives in current-port
+    /// mode, into its own copy of the port capacitance).
     pub source_current: f64,
     /// Power delivered to the host's network V·i, W.
     pub host_power: f64,
@@ -476,13 +523,16 @@ pub struct EnergyLedger {
     pub kinetic: f64,
     /// ½ Σ K_i q_i² + ¼ q·F^BN(q).
     pub strain: f64,
-    /// ½ Σ C_m V_m².
+    /// ½ Σ C_m V_m² (and ½ C₀ V_dc² of bridge loads) in voltage-port mode; in current-port mode
+    /// only what stays inside the FMU, ½ Σ C_m V_m² − ½ C_eq V² of each series port (0 for
+    /// parallel ports: the host holds ½ C V²).
     pub electric: f64,
     /// ∫ Σ 2ζω_i M_i q̇_i² dt.
     pub damping_dissipated: f64,
     /// ∫ Σ V²/R dt in the built-in loads.
     pub load_dissipated: f64,
-    /// ∫ Σ V i dt delivered to the host.
+    /// ∫ Σ V i dt delivered to the host (in current-port mode i is the source current, which
+    /// also charges the host's copy of the port capacitance).
     pub host_delivered: f64,
     /// ∫ F ẇ(x_f) dt by the shaker and external force.
     pub force_work: f64,
@@ -535,6 +585,9 @@ pub struct SimState {
     y: Vec<f64>,
     inputs: Inputs,
     initial_energy: f64,
+    /// Per sheet: the internal-node charge offset d_m of a series string in current-port mode
+    /// (module doc; 0 otherwise).
+    charge_offsets: Vec<f64>,
     aero: Option<AeroClock>,
 }
 
@@ -611,6 +664,7 @@ struct Dynamics<'a> {
     ne: usize,
     offsets: &'a [usize],
     inputs: &'a Inputs,
+    charge_offsets: &'a [f64],
 }
 
 impl Simulator {
@@ -621,18 +675,6 @@ impl Simulator {
                 name: "port mode".into(),
                 value: f64::NAN,
                 expected: "voltage ports when a port has a built-in bridge load (in current-port mode the host holds the network)".into(),
-            });
-        }
-        if mode == PortMode::Current
-            && model
-                .ports
-                .iter()
-                .any(|p| p.wiring == Wiring::Series && p.members.len() > 1)
-        {
-            return Err(SimError::InvalidInput {
-                name: "port mode".into(),
-                value: f64::NAN,
-                expected: "voltage ports when a port wires several sheets in series".into(),
             });
         }
         let n = model.mode_count();
@@ -695,10 +737,13 @@ impl Simulator {
                 y,
                 inputs,
                 initial_energy: 0.0,
+                charge_offsets: vec![0.0; nsheets],
                 aero: None,
             },
             work,
         };
+        // the sheets start uncharged (V_m = 0), as in voltage mode
+        sim.state.charge_offsets = sim.dynamics().charge_offsets(&sim.state.y, None);
         sim.state.initial_energy = sim.energy_now().0;
         let u = sim.state.inputs.flow_speed;
         sim.state.inputs.flow_speed = 0.0;
@@ -714,6 +759,7 @@ impl Simulator {
             ne: self.ne,
             offsets: &self.offsets,
             inputs: &self.state.inputs,
+            charge_offsets: &self.state.charge_offsets,
         }
     }
 
@@ -882,8 +928,21 @@ impl Simulator {
                 expected: format!("{n} finite displacements and {n} finite velocities"),
             });
         }
+        // current ports: keep the sheet voltages (as voltage mode keeps its electric states),
+        // i.e. new internal-node charges for the new bending
+        let sheet_v = (self.mode == PortMode::Current).then(|| {
+            let mut scratch = self.output_scratch.borrow_mut();
+            let w = &mut scratch.0;
+            let dynamics = self.dynamics();
+            dynamics.sheet_rates(&self.state.y, w);
+            dynamics.sheet_voltages(&self.state.y, w);
+            w.sheet_v.clone()
+        });
         self.state.y[..n].copy_from_slice(q);
         self.state.y[n..2 * n].copy_from_slice(qdot);
+        if let Some(v) = sheet_v {
+            self.state.charge_offsets = self.dynamics().charge_offsets(&self.state.y, Some(&v));
+        }
         let lo = 2 * n + self.ne;
         self.state.y[lo..].iter_mut().for_each(|v| *v = 0.0);
         self.state.initial_energy = self.energy_now().0;
@@ -924,6 +983,7 @@ impl Simulator {
             ne: self.ne,
             offsets: &self.offsets,
             inputs: &self.state.inputs,
+            charge_offsets: &self.state.charge_offsets,
         };
         let [k1, ..] = &mut self.stages;
         dynamics.derivative(self.state.time, &self.state.y, k1, &mut self.work);
@@ -968,6 +1028,7 @@ impl Simulator {
             ne: self.ne,
             offsets: &self.offsets,
             inputs: &self.state.inputs,
+            charge_offsets: &self.state.charge_offsets,
         };
         let y = &mut self.state.y;
         let w = &mut self.work;
@@ -1141,7 +1202,10 @@ impl Simulator {
 
     /// Restore a state taken from a simulator of the same model and port mode.
     pub fn restore(&mut self, s: &SimState) -> Result<(), SimError> {
-        if s.y.len() != self.state.y.len() || s.inputs.port_input.len() != self.model.ports.len() {
+        if s.y.len() != self.state.y.len()
+            || s.inputs.port_input.len() != self.model.ports.len()
+            || s.charge_offsets.len() != self.state.charge_offsets.len()
+        {
             return Err(SimError::BadState {
                 reason: format!(
                     "state has {} values, this model needs {}",
@@ -1154,7 +1218,8 @@ impl Simulator {
         Ok(())
     }
 
-    /// Serialize the state to bytes: magic, format version, model hash, port mode, values.
+    /// Serialize the state to bytes: magic, format version, model hash, port mode, values
+    /// (time, initial energy, y, inputs, aerodynamic forces, charge offsets, lattice).
     pub fn serialize_state(&self) -> Vec<u8> {
         let s = &self.state;
         let mut out = Vec::new();
@@ -1175,6 +1240,7 @@ impl Simulator {
         vals.push(i.shaker_amplitude);
         vals.push(i.shaker_frequency);
         vals.extend_from_slice(&i.aero_force);
+        vals.extend_from_slice(&s.charge_offsets);
         match &s.aero {
             None => vals.push(0.0),
             Some(c) => {
@@ -1226,7 +1292,8 @@ impl Simulator {
         let np = self.model.ports.len();
         let n = self.n;
         let ylen = self.state.y.len();
-        let base = 2 + ylen + 1 + 2 * np + 3 + n;
+        let ns = self.state.charge_offsets.len();
+        let base = 2 + ylen + 1 + 2 * np + 3 + n + ns;
         let aero_len = self.model.aero.state_len();
         let expect_still = base + 1;
         let expect_flow = base + 3 + aero_len;
@@ -1261,6 +1328,7 @@ impl Simulator {
             .collect();
         let rest = take(3);
         let aero_force = take(n);
+        let charge_offsets = take(ns);
         let flag = take(1)[0];
         let aero = match (flag == 1.0, count == expect_flow) {
             (false, false) if flag == 0.0 => None,
@@ -1278,13 +1346,14 @@ impl Simulator {
             }
             _ => return Err(bad(format!("inconsistent aerodynamic flag {flag}"))),
         };
-        if !(y.iter().all(|v| v.is_finite()) && u.is_finite() && u >= 0.0) {
+        if !(y.iter().chain(&charge_offsets).all(|v| v.is_finite()) && u.is_finite() && u >= 0.0) {
             return Err(bad("state holds non-finite values".into()));
         }
         self.state = SimState {
             aero,
             time: tv[0],
             initial_energy: tv[1],
+            charge_offsets,
             y,
             inputs: Inputs {
                 flow_speed: u,
@@ -1302,7 +1371,8 @@ impl Simulator {
 }
 
 const STATE_MAGIC: &[u8; 4] = b"PZFS";
-const STATE_VERSION: u32 = 1;
+/// 2: the series strings' charge offsets (current-port mode) after the aerodynamic forces.
+const STATE_VERSION: u32 = 2;
 
 /// Ideal full-wave bridge with forward drop V_f per diode charging C₀ across R, fed from a
 /// port of capacitance C_p at voltage v whose net source current (before the bridge) is i_net.
@@ -1405,11 +1475,7 @@ impl Dynamics<'_> {
             let vdc = y[2 * n + self.offsets[k] + p.state_count() - 1];
             (vdc, vdc * vdc / r)
         });
-        let src: f64 = p
-            .members
-            .iter()
-            .map(|m| m.polarity * self.model.links[m.sheet].coupling * w.dg[m.sheet])
-            .sum();
+        let src = self.norton_current(p, w);
         let host_i = match self.mode {
             PortMode::Voltage => self.inputs.port_input[k],
             PortMode::Current => src - load_i,
@@ -1421,6 +1487,100 @@ impl Dynamics<'_> {
             load_power: bridge.map_or(v * load_i, |b| b.1),
             dc_voltage: bridge.map_or(0.0, |b| b.0),
         }
+    }
+
+    /// Norton source current of port p from the sheets' ġ_m in `w.dg`: Σ p_m Θ_m ġ_m
+    /// (parallel) or C_eq Σ p_m Θ_m ġ_m / C_m (series; module doc).
+    fn norton_current(&self, p: &PortInfo, w: &Work) -> f64 {
+        let m = self.model;
+        let source = |mm: &PortMember| mm.polarity * m.links[mm.sheet].coupling * w.dg[mm.sheet];
+        match p.wiring {
+            Wiring::Parallel => p.members.iter().map(source).sum(),
+            Wiring::Series => {
+                p.capacitance
+                    * p.members
+                        .iter()
+                        .map(|mm| source(mm) / m.sheets[mm.sheet].capacitance)
+                        .sum::<f64>()
+            }
+        }
+    }
+
+    /// Bending measure g = G(s_aft) − G(s_fore) of a sheet from its edge slopes, G(s) = s + s³/6
+    /// with `nonlinear.electric = on`, G(s) = s otherwise (the rate is [`Self::sheet_rates`]'s).
+    fn bending(&self, s_fore: f64, s_aft: f64) -> f64 {
+        if self.model.def.nonlinear.electric == Switch::On {
+            (s_aft + s_aft * s_aft * s_aft / 6.0) - (s_fore + s_fore * s_fore * s_fore / 6.0)
+        } else {
+            s_aft - s_fore
+        }
+    }
+
+    /// g of sheet j at modal displacements q.
+    fn bending_at(&self, q: &[f64], j: usize) -> f64 {
+        let m = self.model;
+        let l = &m.links[j];
+        self.bending(
+            dot(&m.edges[l.fore].slope, q),
+            dot(&m.edges[l.aft].slope, q),
+        )
+    }
+
+    /// Sheet voltages of series port p in current-port mode at terminal voltage v (module doc):
+    /// V_m = (Θ_m g_m − p_m (C_eq (S − v) + d_m)) / C_m with S = Σ p_j Θ_j g_j / C_j and
+    /// `g(j)` the bending measure of sheet j; calls `out(j, V_j)` for each member.
+    fn series_voltages(
+        &self,
+        p: &PortInfo,
+        v: f64,
+        g: impl Fn(usize) -> f64,
+        mut out: impl FnMut(usize, f64),
+    ) {
+        let m = self.model;
+        let open: f64 = p
+            .members
+            .iter()
+            .map(|mm| {
+                mm.polarity * m.links[mm.sheet].coupling * g(mm.sheet)
+                    / m.sheets[mm.sheet].capacitance
+            })
+            .sum();
+        let common = p.capacitance * (open - v);
+        for mm in &p.members {
+            let j = mm.sheet;
+            let charge =
+                m.links[j].coupling * g(j) - mm.polarity * (common + self.charge_offsets[j]);
+            out(j, charge / m.sheets[j].capacitance);
+        }
+    }
+
+    /// Internal-node charge offsets d_m (per sheet) of the series strings in current-port mode
+    /// for the modal state of y and sheet voltages `sheet_v` (`None`: uncharged sheets), with
+    /// u_m = p_m (Θ_m g_m − C_m V_m) and d_m = u_m − C_eq Σ_j u_j / C_j; 0 for other sheets.
+    fn charge_offsets(&self, y: &[f64], sheet_v: Option<&[f64]>) -> Vec<f64> {
+        let m = self.model;
+        let mut d = vec![0.0; m.sheets.len()];
+        if self.mode != PortMode::Current {
+            return d;
+        }
+        let q = &y[..self.n];
+        for p in m.ports.iter().filter(|p| p.wiring == Wiring::Series) {
+            let u = |mm: &PortMember| {
+                let v = sheet_v.map_or(0.0, |v| v[mm.sheet]);
+                mm.polarity
+                    * (m.links[mm.sheet].coupling * self.bending_at(q, mm.sheet)
+                        - m.sheets[mm.sheet].capacitance * v)
+            };
+            let mean = p.capacitance
+                * p.members
+                    .iter()
+                    .map(|mm| u(mm) / m.sheets[mm.sheet].capacitance)
+                    .sum::<f64>();
+            for mm in &p.members {
+                d[mm.sheet] = u(mm) - mean;
+            }
+        }
+        d
     }
 
     /// Terminal voltage of port k from a state vector.
@@ -1481,7 +1641,16 @@ impl Dynamics<'_> {
             strain += 0.25 * contract4(&c.stiffness, n, [q, q, q, q]);
         }
         let mut el = 0.0;
-        if self.mode == PortMode::Voltage {
+        if self.mode == PortMode::Current {
+            // what the FMU holds of the series strings: E_int = ½ Σ C_m V_m² − ½ C_eq V², the
+            // string's energy with its terminals shorted (module doc)
+            for p in m.ports.iter().filter(|p| p.wiring == Wiring::Series) {
+                let g = |j: usize| self.bending_at(q, j);
+                self.series_voltages(p, 0.0, g, |j, vm| {
+                    el += 0.5 * m.sheets[j].capacitance * vm * vm;
+                });
+            }
+        } else {
             for (k, p) in m.ports.iter().enumerate() {
                 let base = 2 * n + self.offsets[k];
                 match p.wiring {
@@ -1566,6 +1735,13 @@ impl Dynamics<'_> {
                     for mm in &p.members {
                         w.sheet_v[mm.sheet] = mm.polarity * v;
                     }
+                }
+                Wiring::Series if self.mode == PortMode::Current => {
+                    let g = |j: usize| {
+                        let l = &m.links[j];
+                        self.bending(w.slopes[l.fore], w.slopes[l.aft])
+                    };
+                    self.series_voltages(p, v, g, |j, vm| w.sheet_v[j] = vm);
                 }
                 Wiring::Series => {
                     let base = 2 * n + self.offsets[k];
@@ -1756,14 +1932,7 @@ impl Dynamics<'_> {
                     }
                     p_host += v * i_host;
                 }
-                PortMode::Current => {
-                    let src: f64 = p
-                        .members
-                        .iter()
-                        .map(|mm| mm.polarity * m.links[mm.sheet].coupling * w.dg[mm.sheet])
-                        .sum();
-                    p_host += v * (src - i_load);
-                }
+                PortMode::Current => p_host += v * (self.norton_current(p, w) - i_load),
             }
         }
         self.ledger(y, dy, f, p_load, p_host);
