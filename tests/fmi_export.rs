@@ -140,7 +140,7 @@ fn bad_experiment_settings_are_refused() {
 }
 
 #[test]
-fn partly_covered_model_exports_and_current_ports_on_series_groups_are_refused() {
+fn partly_covered_model_exports_with_series_current_ports() {
     let dir = common::scratch("export_partly");
     let text = std::fs::read_to_string(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -156,24 +156,88 @@ fn partly_covered_model_exports_and_current_ports_on_series_groups_are_refused()
     )
     .unwrap();
     assert_eq!(rep.ports, def.effective_ports().len());
-    let series = def
-        .effective_ports()
-        .iter()
-        .any(|p| p.wiring == piezoflag::spec::Wiring::Series && p.sheets.len() > 1);
-    let cur = export(
-        &def,
-        &dir.join("c.fmu"),
-        PortMode::Current,
-        &ExportOptions::default(),
+    assert!(
+        def.effective_ports()
+            .iter()
+            .any(|p| p.wiring == piezoflag::spec::Wiring::Series && p.sheets.len() > 1),
+        "the partly covered model wires its patch pairs in series"
     );
-    if series {
-        let err = cur.unwrap_err();
-        assert!(
-            err.to_string().contains("cannot run with Current ports"),
-            "{err}"
-        );
-    } else {
-        cur.unwrap();
+    // current ports on the series patch pairs: the FMU co-simulated with the host's C_eq ∥ R
+    // through the C ABI gives the engine's numbers bit for bit
+    let f = common::export_unpacked(&def, PortMode::Current, &dir.join("current"));
+    let model = piezoflag::system::CoupledModel::new(&def).unwrap();
+    let np = model.ports().len();
+    let patch1 = &model.ports()[0];
+    assert_eq!(patch1.name, "patch1");
+    let c_sheet = model.sheets()[patch1.members[0].sheet].capacitance;
+    assert!((patch1.capacitance - 0.5 * c_sheet).abs() < 1e-15 * c_sheet);
+    let api = common::Api::load(&f.lib);
+    let log = Box::<common::Log>::default();
+    let cb = Box::new(common::callbacks(&log));
+    let c = api.instantiate_with("series", &f.guid, &f.resource_uri(), &cb, false);
+    assert!(!c.is_null(), "instantiate failed: {}", log.text());
+    let port = |name: &str| -> Vec<u32> {
+        (1..=np)
+            .map(|k| f.vr(&format!("port[{k}].{name}")))
+            .collect()
+    };
+    let (v_in, i_out, r_par, c_par) = (port("v"), port("i"), port("R"), port("C"));
+    unsafe {
+        assert_eq!((api.setup)(c, 0, 0.0, 0.0, 0, 0.0), common::OK);
+        assert_eq!((api.enter)(c), common::OK);
+    }
+    assert_eq!(api.set(c, f.vr("shaker.amplitude"), 4.0), common::OK);
+    for &vr in &r_par {
+        assert_eq!(api.set(c, vr, 0.0), common::OK); // the host holds R
+    }
+    unsafe { assert_eq!((api.exit)(c), common::OK) };
+    let cap = api.get(c, &c_par);
+    assert_eq!(
+        cap[0].to_bits(),
+        patch1.capacitance.to_bits(),
+        "port[1].C = C_eq"
+    );
+    let r: Vec<f64> = model
+        .ports()
+        .iter()
+        .map(|p| p.load.resistance().unwrap())
+        .collect();
+    // the engine as the FMU holds it: the exported model, the shaker set as a parameter
+    let mut sim =
+        piezoflag::system::Simulator::new(std::sync::Arc::new(model.clone()), PortMode::Current)
+            .unwrap();
+    sim.set_shaker(4.0, def.shaker.frequency).unwrap();
+    for k in 0..np {
+        sim.set_port_resistance(k, None).unwrap();
+    }
+    let h = 1e-4;
+    let mut v = vec![0.0; np];
+    let mut t = 0.0;
+    let mut peak = 0.0_f64;
+    for _ in 0..1000 {
+        let i_src = api.get(c, &i_out);
+        for k in 0..np {
+            assert_eq!(
+                i_src[k].to_bits(),
+                sim.port(k).source_current.to_bits(),
+                "t = {t}"
+            );
+            // explicit Euler of C dV/dt = i − V/R, the input held over the step
+            v[k] += h * (i_src[k] - v[k] / r[k]) / cap[k];
+            assert_eq!(api.set(c, v_in[k], v[k]), common::OK);
+            sim.set_port_input(k, v[k]).unwrap();
+        }
+        unsafe { assert_eq!((api.do_step)(c, t, h, 1), common::OK) };
+        t += h;
+        sim.advance_to(t).unwrap();
+        peak = peak.max(v[0].abs());
+    }
+    let tip = api.get(c, &[f.vr("tip.acceleration")])[0];
+    assert_eq!(tip.to_bits(), sim.tip().acceleration.to_bits());
+    assert!(peak > 0.0, "patch #1 produces a voltage");
+    unsafe {
+        assert_eq!((api.terminate)(c), common::OK);
+        (api.free)(c);
     }
     if let Ok(out) = std::env::var("PIEZOFLAG_FMU_OUT") {
         std::fs::create_dir_all(&out).unwrap();

@@ -34,7 +34,7 @@ impl Exported {
             message: format!("cannot build model \"{}\": {e}", def.name),
         })?;
         let model = Arc::new(model);
-        // The simulator must accept the port mode (e.g. no current ports on series groups).
+        // The simulator must accept the port mode (e.g. no current ports with a bridge load).
         Simulator::new(model.clone(), settings.port_mode).map_err(|e| SlaveError::Failed {
             message: format!(
                 "model \"{}\" cannot run with {:?} ports: {e}",

@@ -153,7 +153,7 @@ pub fn render(
             "Voltage ports (Norton source seen through the sheet capacitance): the host sets the current port[k].i it draws; the FMU integrates the sheet voltage and outputs port[k].v. The voltage is a state, so there is no direct feedthrough and no algebraic loop."
         }
         PortMode::Current => {
-            "Current ports: the host imposes port[k].v across the sheets and holds their capacitance in its own network; the FMU outputs the source current port[k].i (piezo current minus the built-in load's current)."
+            "Current ports: the host imposes port[k].v across the port and holds its capacitance port[k].C in its own network; the FMU outputs the source current port[k].i (piezo current minus the built-in load's current). A series string is a Norton source C_eq Σ p_m Θ_m ġ_m / C_m in parallel with C_eq = 1/Σ(1/C_m) = port[k].C; the FMU keeps the sheets' individual voltages, which the structure feels."
         }
     };
     TEMPLATE

@@ -37,7 +37,8 @@
 //! ```
 //! A host network on port k reads `port[k].v` and sets the current `port[k].i` it draws
 //! (voltage ports), or sets `port[k].v` and reads the source current `port[k].i` (current ports,
-//! for stiff networks such as rectifiers; the host then holds the capacitance `port[k].C`).
+//! for stiff networks such as rectifiers; the host then holds the capacitance `port[k].C`, for a
+//! series string C_eq = 1/Σ(1/C_m) in parallel with the FMU's Norton source current).
 
 pub mod bridge;
 pub mod doc;

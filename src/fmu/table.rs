@@ -296,9 +296,10 @@ impl VariableTable {
                     format!("port[{}].v", k + 1),
                     "V",
                     format!(
-                        "Voltage imposed by the host across port {} ({}); the sheet capacitance belongs to the host's network",
+                        "Voltage imposed by the host across port {} ({}); the port capacitance port[{}].C (for a series string 1/sum(1/C_m)) belongs to the host's network",
                         k + 1,
-                        p.name
+                        p.name,
+                        k + 1
                     ),
                 ),
             };
@@ -327,7 +328,7 @@ impl VariableTable {
                     Binding::PortOutput(k),
                     "A",
                     format!(
-                        "Source current of port {} ({}): piezo current minus the built-in load's current, flowing into the host's network",
+                        "Source current of port {} ({}): piezo current (a Norton source; for a series string C_eq sum(p_m Theta_m dg_m/dt / C_m)) minus the built-in load's current, flowing into the host's network",
                         k + 1,
                         p.name
                     ),
@@ -542,7 +543,7 @@ impl VariableTable {
                 Binding::PortCapacitance(k),
                 "F",
                 format!(
-                    "Capacitance of port {} ({}) seen at its terminals",
+                    "Capacitance of port {} ({}) seen at its terminals (sum of C_m in parallel, 1/sum(1/C_m) in series)",
                     k + 1,
                     p.name
                 ),
