@@ -15,7 +15,8 @@ AC voltage amplitude, the DC voltage across C0 and the DC power V_DC^2/R, and wr
 Design choices
 --------------
 * Port mode: **current ports** (the FMU outputs the piezo source current, input is the port
-  voltage; the sheet capacitance C is in the netlist). The bridge with C0 is a stiff, switching
+  voltage; the port capacitance C = port[k].C is in the netlist — a film's own C, or for a
+  series-wired patch pair C_eq = C_sheet/2). The bridge with C0 is a stiff, switching
   network; with current ports every node voltage, the sheet's included, is an unknown that
   ngspice solves implicitly, and the FMU is a smooth current source. With voltage ports ngspice
   would need a voltage source straight across the diodes whose value lags by one step: an
@@ -69,16 +70,13 @@ VT = 1.380649e-23 * 300.15 / 1.602176634e-19  # thermal voltage at TNOM = 27 C
 # LCO in the wind tunnel (750 kOhm). The energy-consistent inertia term has no bounded LCO at
 # 23 m/s for this model (the CLI reports divergence at t = 1.86 s), so the LCO run uses
 # nonlinear.inertia=off, as spec section 7 suggests.
-# The FMU's current-port mode refuses series-wired ports (the sheet capacitances of a series
-# string are not one capacitor on the host's side), and the partly covered model wires each
-# patch pair in series. The co-simulation FMUs therefore wire the patch pairs in parallel (the
-# bottom sheet still reversed, so the two add: C doubles, and so does the coupling) — a
-# legitimate alternative wiring, but not the model file's: patch numbers here differ from
-# `piezoflag simulate` on the unmodified model.
-PARALLEL_PATCHES = [f"ports.patch{k}.wiring=parallel" for k in (1, 2, 3)]
+# The patch pairs keep the model file's wiring: top and bottom in series, the bottom reversed so
+# the two add. In current-port mode such a string is, seen from its terminals, a Norton source in
+# parallel with C_eq = 1/sum(1/C_m) (C/2 for a pair), which is the port[k].C read below and put
+# in the netlist; the FMU keeps each sheet's own voltage for the force on the structure.
 CASES = {
-    "forced": dict(sets=PARALLEL_PATCHES, ports={"film4": 430e3}, force=14.4, u=0.0, tip0=0.0),
-    "lco": dict(sets=PARALLEL_PATCHES + ["nonlinear.inertia=off"],
+    "forced": dict(sets=[], ports={"film4": 430e3}, force=14.4, u=0.0, tip0=0.0),
+    "lco": dict(sets=["nonlinear.inertia=off"],
                 ports={"film8": 750e3, "patch1": 750e3}, force=0.0, u=23.0, tip0=0.01),
 }
 
@@ -258,7 +256,7 @@ def netlist(ports, caps, resistances, stop, tmax):
     save = []
     for p, c, r in zip(ports, caps, resistances):
         lines += [
-            f"* port {p}: FMU source current into node {p}a, sheet capacitance {c:.6e} F",
+            f"* port {p}: FMU source current into node {p}a, port capacitance {c:.6e} F",
             f"I{p} {p}b {p}a external",
             f"C{p} {p}a {p}b {c:.9e}",
             f"D1{p} {p}a {p}p DF04S",
