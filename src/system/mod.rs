@@ -1987,27 +1987,9 @@ impl Dynamics<'_> {
                         && let Some(vf) = bridge.forward_drop()
                     {
                         let (c0, r) = (bridge.storage_capacitance, bridge.load_resistance);
-                        // source current seen at the terminals: Σ p Θ ġ (parallel) or
-                        // C_eq Σ p Θ ġ / C_m (series); then the ideal-diode bridge (module doc)
-                        let i_s: f64 = match p.wiring {
-                            Wiring::Parallel => p
-                                .members
-                                .iter()
-                                .map(|mm| mm.polarity * m.links[mm.sheet].coupling * w.dg[mm.sheet])
-                                .sum(),
-                            Wiring::Series => {
-                                p.capacitance
-                                    * p.members
-                                        .iter()
-                                        .map(|mm| {
-                                            mm.polarity
-                                                * m.links[mm.sheet].coupling
-                                                * w.dg[mm.sheet]
-                                                / m.sheets[mm.sheet].capacitance
-                                        })
-                                        .sum::<f64>()
-                            }
-                        };
+                        // source current seen at the terminals (Norton: Σ p Θ ġ parallel,
+                        // C_eq Σ p Θ ġ / C_m series); then the ideal-diode bridge (module doc)
+                        let i_s = self.norton_current(p, w);
                         let dc = base + p.state_count() - 1;
                         let vdc = y[dc];
                         let (i_b, dvdc) =
