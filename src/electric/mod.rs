@@ -66,7 +66,9 @@ pub struct PortInfo {
     pub bridge: Option<BridgeCircuit>,
     /// Effective capacitance seen at the terminals, F (Σ C_m parallel, 1/Σ(1/C_m) series).
     pub capacitance: f64,
-    /// Σ p_m Θ_m, C/m (for a single sheet: its Θ).
+    /// Norton coupling of the port, C/m: its short-circuit current is Σ p_m Θ_m ġ_m (parallel)
+    /// or C_eq Σ p_m Θ_m ġ_m / C_m (series), so this is Σ p_m Θ_m or C_eq Σ p_m Θ_m / C_m (for
+    /// a single sheet: its Θ; for a series pair of equal sheets: one sheet's Θ).
     pub coupling: f64,
 }
 
@@ -122,7 +124,7 @@ pub fn ports(def: &ModelDefinition, sheets: &[SheetElectric]) -> Vec<PortInfo> {
                     }
                 })
                 .collect();
-            let capacitance = match p.wiring {
+            let capacitance: f64 = match p.wiring {
                 Wiring::Parallel => members.iter().map(|m| sheets[m.sheet].capacitance).sum(),
                 Wiring::Series => {
                     1.0 / members
@@ -131,11 +133,16 @@ pub fn ports(def: &ModelDefinition, sheets: &[SheetElectric]) -> Vec<PortInfo> {
                         .sum::<f64>()
                 }
             };
+            // the short-circuit current of a series string is C_eq Σ p Θ ġ / C_m
+            let norton_weight = |m: &PortMember| match p.wiring {
+                Wiring::Parallel => 1.0,
+                Wiring::Series => capacitance / sheets[m.sheet].capacitance,
+            };
             PortInfo {
                 name: p.name.clone(),
                 coupling: members
                     .iter()
-                    .map(|m| m.polarity * sheets[m.sheet].coupling)
+                    .map(|m| m.polarity * sheets[m.sheet].coupling * norton_weight(m))
                     .sum(),
                 members,
                 wiring: p.wiring,

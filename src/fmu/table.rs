@@ -557,7 +557,7 @@ impl VariableTable {
                 Binding::PortCoupling(k),
                 "C",
                 format!(
-                    "Electromechanical coupling Theta of port {} ({}): sum of polarity x e31 b (t_s + t)/2 over its sheets",
+                    "Electromechanical coupling Theta of port {} ({}), the Norton coupling paired with port[k].C: sum of polarity x e31 b (t_s + t)/2 over its sheets (parallel), C_eq sum(polarity x Theta_m / C_m) (series)",
                     k + 1,
                     p.name
                 ),

@@ -398,14 +398,24 @@ impl CoupledModel {
         self.modes.count()
     }
 
-    /// Linear modal coupling of port k to mode i, Σ_m p_m Θ_m G1_im (N/V for tip-normalised q).
+    /// Linear modal coupling χ_i of port k to mode i (C/m = N/V for tip-normalised q): the
+    /// port's linear short-circuit current is Σ_i χ_i q̇_i, χ_i = Σ_m w_m p_m Θ_m G1_im with the
+    /// Norton weight w_m = 1 (parallel; χ is then also the modal force per port volt) or
+    /// C_eq/C_m (series).
     pub fn port_modal_coupling(&self, k: usize) -> Vec<f64> {
         let n = self.mode_count();
         let mut out = vec![0.0; n];
-        for m in &self.ports[k].members {
+        let p = &self.ports[k];
+        for m in &p.members {
             let link = &self.links[m.sheet];
+            // Norton weight: the series string's short-circuit current is C_eq Σ p Θ ġ / C_m
+            let weight = match p.wiring {
+                Wiring::Parallel => 1.0,
+                Wiring::Series => p.capacitance / self.sheets[m.sheet].capacitance,
+            };
             for (i, o) in out.iter_mut().enumerate() {
-                *o += m.polarity
+                *o += weight
+                    * m.polarity
                     * link.coupling
                     * (self.edges[link.aft].slope[i] - self.edges[link.fore].slope[i]);
             }
