@@ -430,6 +430,34 @@ def run_python_bridge(flag, resistances, stop, h=2e-5):
     return dict(t=np.array(ts), vac=np.array(vac), vdc=np.array(vdc))
 
 
+# ------------------------------------------------------- built-in Shockley bridge (stand-alone)
+def shockley_load(resistance):
+    """The model-file load for the same circuit (the same diode; spec defaults are the
+    DF04S-like junction above, RS included): `kind = "shockley_bridge"`."""
+    return ("{kind=\"shockley_bridge\",capacitance=%r,resistance=%r,saturation_current=%r,"
+            "emission_coefficient=%r,series_resistance=%r}"
+            % (C0, resistance, DIODE["IS"], DIODE["N"], DIODE["RS"]))
+
+
+def run_builtin(sets, ports, resistances, force, u, tip0, stop, csv, model=MODEL):
+    """`piezoflag simulate` with the built-in Shockley bridge on the chosen ports (voltage-port
+    engine, no host): the stand-alone cross-check of the co-simulations. Returns the final DC
+    voltages and the histories of the port and DC voltages."""
+    cmd = ["cargo", "run", "--release", "--quiet", "--", "simulate", model, "--duration", str(stop),
+           "--sample", "1e-3", "--csv", csv, "--json",
+           "--set", f"shaker.amplitude={force}", "--set", f"initial.tip_deflection={tip0}",
+           "--u", str(u)]
+    for s in sets:
+        cmd += ["--set", s]
+    for p, r in zip(ports, resistances):
+        cmd += ["--set", f"ports.{p}.load={shockley_load(r)}"]
+    subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
+    data = np.genfromtxt(csv, delimiter=",", names=True)
+    return dict(t=data["time_s"],
+                vac=np.column_stack([data[f"{p}_voltage_v"] for p in ports]),
+                vdc=np.column_stack([data[f"{p}_dc_voltage_v"] for p in ports]))
+
+
 # ------------------------------------------------------------------------------- reporting
 def summary(res, ports, resistances, tail=1.0):
     t = res["t"]
@@ -495,12 +523,21 @@ def run_case(name, stop, out, force=None, u=None, compare=False, ports=None, tma
           f"{res['fmu_steps']} FMU steps, {res['rollbacks']} rollbacks, {res['wall_s']:.1f} s wall")
     rows = summary(res, ports, res_ohm)
     ref_rows = summary(ref, ports, res_ohm) if ref else None
+    builtin_rows = None
+    if compare:
+        bi = run_builtin(case["sets"], ports, res_ohm, force, u, case["tip0"], stop,
+                         os.path.join(out, f"builtin_{name}.csv"))
+        builtin_rows = summary(bi, ports, res_ohm)
     for k, r in enumerate(rows):
         line = (f"{r['port']:>8}  R = {r['R_ohm'] / 1e3:.0f} kOhm  V_AC ampl {r['vac_amplitude_V']:.4f} V"
                 f"  V_DC {r['vdc_V']:.5f} V  P_DC {r['pdc_W'] * 1e6:.5f} uW")
         if ref_rows:
             q = ref_rows[k]
             line += (f" | Python bridge V_DC {q['vdc_V']:.5f} V  P_DC {q['pdc_W'] * 1e6:.5f} uW"
+                     f"  (diff {100 * (r['vdc_V'] / q['vdc_V'] - 1):+.3f} %)")
+        if builtin_rows:
+            q = builtin_rows[k]
+            line += (f" | built-in Shockley bridge V_DC {q['vdc_V']:.5f} V"
                      f"  (diff {100 * (r['vdc_V'] / q['vdc_V'] - 1):+.3f} %)")
         print(line)
     print(f"wrote {png}")

@@ -526,10 +526,12 @@ pub fn summarise(
     }
 }
 
-/// Write histories as CSV: time, tip deflection/velocity/acceleration, q_i, port voltages.
+/// Write histories as CSV: time, tip deflection/velocity/acceleration, q_i, port voltages, and
+/// the DC voltage across C₀ of each port with `bridged[k]` (a diode-bridge load).
 pub fn write_csv(
     h: &History,
     port_names: &[String],
+    bridged: &[bool],
     out: &mut impl std::io::Write,
 ) -> std::io::Result<()> {
     let mut head = vec![
@@ -540,6 +542,13 @@ pub fn write_csv(
     ];
     head.extend((1..=h.modal.len()).map(|i| format!("q{i}_m")));
     head.extend(port_names.iter().map(|n| format!("{n}_voltage_v")));
+    let dc: Vec<usize> = (0..port_names.len())
+        .filter(|&k| bridged.get(k) == Some(&true))
+        .collect();
+    head.extend(
+        dc.iter()
+            .map(|&k| format!("{}_dc_voltage_v", port_names[k])),
+    );
     writeln!(out, "{}", head.join(","))?;
     for s in 0..h.time.len() {
         let mut row = vec![
@@ -550,6 +559,7 @@ pub fn write_csv(
         ];
         row.extend(h.modal.iter().map(|q| q[s]));
         row.extend(h.port_voltage.iter().map(|v| v[s]));
+        row.extend(dc.iter().map(|&k| h.port_dc_voltage[k][s]));
         let txt: Vec<String> = row.iter().map(|v| format!("{v:.9e}")).collect();
         writeln!(out, "{}", txt.join(","))?;
     }

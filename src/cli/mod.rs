@@ -426,10 +426,12 @@ fn simulate(
     }
     if let Some(path) = &csv {
         let names: Vec<String> = model.ports().iter().map(|p| p.name.clone()).collect();
+        let bridged: Vec<bool> = model.ports().iter().map(|p| p.bridge.is_some()).collect();
         let file =
             std::fs::File::create(path).map_err(|e| format!("--csv {}: {e}", path.display()))?;
         let mut w = std::io::BufWriter::new(file);
-        write_csv(&hist, &names, &mut w).map_err(|e| format!("--csv {}: {e}", path.display()))?;
+        write_csv(&hist, &names, &bridged, &mut w)
+            .map_err(|e| format!("--csv {}: {e}", path.display()))?;
     }
     let mut r = summarise(&sim, &hist, div, window);
     if let Some(o) = outcome {

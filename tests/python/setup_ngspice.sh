@@ -3,7 +3,7 @@
 # does nothing (no network) when libngspice.so.0 is already known to the dynamic linker.
 # Needs root (CI runs as root) or passwordless sudo for the apt step.
 set -euo pipefail
-if ldconfig -p 2>/dev/null | grep -q 'libngspice\.so\.0 '; then
+if ldconfig -p 2>/dev/null | grep 'libngspice\.so\.0 ' >/dev/null; then
   echo "libngspice0: present"
   exit 0
 fi
@@ -17,5 +17,5 @@ fi
 export DEBIAN_FRONTEND=noninteractive
 $sudo apt-get update -qq
 $sudo apt-get install -y -qq libngspice0 >/dev/null
-ldconfig -p | grep -q 'libngspice\.so\.0 ' || { echo "setup_ngspice.sh: libngspice0 installed but libngspice.so.0 not found" >&2; exit 1; }
+ldconfig -p | grep 'libngspice\.so\.0 ' >/dev/null || { echo "setup_ngspice.sh: libngspice0 installed but libngspice.so.0 not found" >&2; exit 1; }
 echo "libngspice0: installed"

@@ -1,6 +1,7 @@
 """Short ngspice co-simulation checks (issue 5): the FMU (current ports) with the paper's
 harvesting circuit in ngspice against the fmpy + pure-Python diode-bridge co-simulation of the
-same FMU and the same diode equations.
+same FMU and the same diode equations, and both against the model's built-in Shockley-diode
+bridge run stand-alone (`piezoflag simulate`, same circuit: V_DC within 0.5 %).
 
 Usage: python tests/python/test_ngspice.py OUTDIR   (run by tests/python/run_ngspice.sh)
 Prints one PASS/FAIL line per check with the numbers, and 'N passed, N failed'.
@@ -56,23 +57,40 @@ def both(case, ports, stop, tmax, force=None, u=None):
     flag = nb.Flag(fmu(case), ports, force, u, c["tip0"], "py")
     py = nb.run_python_bridge(flag, res, stop)
     flag.close()
+    # the same circuit as the model's built-in Shockley-diode bridge, stand-alone
+    # (`piezoflag simulate`, voltage-port engine, no co-simulation)
+    bi = nb.run_builtin(c["sets"], ports, res, force, u, c["tip0"], stop,
+                        os.path.join(OUT, f"builtin_{case}_{len(_builtin)}.csv"))
+    _builtin.append(bi)
     return sp, py, res
 
 
+_builtin = []
+BUILTIN_TOL = 0.005  # built-in vs both co-simulations: same diode law (RS, gmin, shunts ~1e-4)
+
+
 def compare(sp, py, ports, res):
+    bi = _builtin[-1]
     out = {}
     for k, p in enumerate(ports):
-        vs, vp = float(sp["vdc"][-1, k]), float(py["vdc"][-1, k])
+        vs, vp, vb = float(sp["vdc"][-1, k]), float(py["vdc"][-1, k]), float(bi["vdc"][-1, k])
         assert np.isfinite(vs) and vs > 0.0 and vp > 0.0, (vs, vp)
+        assert abs(bi["t"][-1] - sp["t"][-1]) < 1e-6, (bi["t"][-1], sp["t"][-1])
         rel = abs(vs / vp - 1.0)
         assert rel < TOL, f"{p}: ngspice V_DC {vs} V vs Python bridge {vp} V: {100 * rel:.3f} % > 2 %"
+        for other, v in (("ngspice", vs), ("Python bridge", vp)):
+            rb = abs(vb / v - 1.0)
+            assert rb < BUILTIN_TOL, (f"{p}: built-in Shockley bridge V_DC {vb} V vs {other} {v} V: "
+                                      f"{100 * rb:.3f} % > {100 * BUILTIN_TOL} %")
         out[p] = dict(vdc_ngspice_V=round(vs, 6), vdc_python_V=round(vp, 6),
+                      vdc_builtin_V=round(vb, 6),
                       pdc_ngspice_W=float(f"{vs ** 2 / res[k]:.4e}"),
-                      pdc_python_W=float(f"{vp ** 2 / res[k]:.4e}"), rel_diff=float(f"{rel:.2e}"))
+                      pdc_python_W=float(f"{vp ** 2 / res[k]:.4e}"), rel_diff=float(f"{rel:.2e}"),
+                      builtin_rel_diff=float(f"{abs(vb / vs - 1.0):.2e}"))
     return out
 
 
-@check("forced 14.4 N, film4 430 kOhm, 1.5 s: ngspice (tmax 50 us) vs Python bridge, V_DC within 2 %")
+@check("forced 14.4 N, film4 430 kOhm, 1.5 s: ngspice (tmax 50 us) vs Python bridge, V_DC within 2 %; built-in bridge within 0.5 %")
 def _():
     sp, py, res = both("forced", ["film4"], 1.5, 5e-5)
     info = compare(sp, py, ["film4"], res)
@@ -98,7 +116,7 @@ def _():
     return info
 
 
-@check("LCO U = 23 m/s (inertia off), patch1 (series pair) and film8 on 750 kOhm, 1.5 s: V_DC within 2 %")
+@check("LCO U = 23 m/s (inertia off), patch1 (series pair) and film8 on 750 kOhm, 1.5 s: V_DC within 2 %; built-in within 0.5 %")
 def _():
     sp, py, res = both("lco", ["patch1", "film8"], 1.5, 5e-5)
     return compare(sp, py, ["patch1", "film8"], res)
