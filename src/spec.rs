@@ -527,6 +527,18 @@ impl fmt::Display for Load {
 }
 
 impl Load {
+    /// A bridge of four default (DF04S-like) Shockley diodes charging C₀ (F) across R (Ω).
+    pub fn shockley_bridge(capacitance: f64, resistance: f64) -> Load {
+        Load::ShockleyBridge {
+            capacitance,
+            resistance,
+            saturation_current: default_saturation_current(),
+            emission_coefficient: default_emission_coefficient(),
+            series_resistance: default_series_resistance(),
+            temperature: default_temperature(),
+        }
+    }
+
     /// Resistance in Ω of a resistor load, or `None` for an open circuit or a bridge.
     pub fn resistance(&self) -> Option<f64> {
         match self {

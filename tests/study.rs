@@ -2,7 +2,7 @@
 //!
 //! Partly covered model (examples/partly_covered.toml). Tolerances are stated per assertion.
 use piezoflag::analysis::study::{
-    ForcedOptions, StudyError, Timing, forced_sweep, load_sweep, power_vs_speed, spaced,
+    DcOptions, ForcedOptions, StudyError, Timing, forced_sweep, load_sweep, power_vs_speed, spaced,
 };
 use piezoflag::spec::{Load, ModelDefinition};
 use std::path::Path;
@@ -29,6 +29,7 @@ fn forced_amplitude_and_voltage_grow_with_force_and_power_is_v2_over_r() {
         port: "film4".into(),
         uncoupled: true,
         timing: timing(6.0),
+        dc: None,
     };
     let rows = forced_sweep(&def, &opts).unwrap();
     assert_eq!(rows.len(), 8);
@@ -73,6 +74,49 @@ fn forced_amplitude_and_voltage_grow_with_force_and_power_is_v2_over_r() {
     for (a, b) in c.iter().zip(rows.iter().filter(|r| !r.coupled)) {
         let d = (a.tip_amplitude_over_length / b.tip_amplitude_over_length - 1.0).abs();
         assert!(d < 0.01, "coupled vs uncoupled at {} N: {d}", a.force_n);
+    }
+}
+
+#[test]
+fn forced_dc_through_the_shockley_bridge_grows_and_keeps_its_books() {
+    // film #4 through the built-in bridge of four DF04S-like diodes; C₀ = 1 µF (instead of the
+    // paper's 22 µF) so that 6 R·C₀ = 2.6 s charges it in a short test
+    let def = partly(&[]);
+    let opts = ForcedOptions {
+        forces: vec![2.0, 6.0, 14.4],
+        port: "film4".into(),
+        uncoupled: false,
+        timing: timing(3.0),
+        dc: Some(DcOptions {
+            capacitance: 1e-6,
+            settle: 6.0,
+            window: 0.5,
+        }),
+    };
+    let rows = forced_sweep(&def, &opts).unwrap();
+    let dc: Vec<_> = rows.iter().map(|r| r.dc.unwrap()).collect();
+    for w in dc.windows(2) {
+        // the paper's trend (Fig. 10): DC voltage and power grow with F0
+        assert!(w[1].dc_voltage_v > w[0].dc_voltage_v, "{w:?}");
+        assert!(w[1].dc_power_w > w[0].dc_power_w, "{w:?}");
+    }
+    for (r, d) in rows.iter().zip(&dc) {
+        // power bookkeeping: ⟨V_dc²⟩/R = V̄_dc²/R up to the ripple's variance (ripple
+        // T/(2RC₀) ≈ 13 %, so the variance term is ~1e-3)
+        let p = d.dc_voltage_v.powi(2) / r.resistance_ohm;
+        assert!((d.dc_power_w / p - 1.0).abs() < 5e-3, "{d:?}");
+        // the bridge passes only what exceeds two diode drops: the port's AC amplitude sits
+        // above V_dc by 2 V_d, with V_d of a junction at µA (0.1–0.5 V here)
+        let drops = d.port_voltage_amplitude_v - d.dc_voltage_v;
+        assert!(
+            (0.2..1.0).contains(&drops),
+            "F0 {}: V_AC {} V, V_DC {} V",
+            r.force_n,
+            d.port_voltage_amplitude_v,
+            d.dc_voltage_v
+        );
+        // the harvested DC power is below the lossless-converter reference V_AC²/R
+        assert!(d.dc_power_w < r.reference_power_w, "{r:?}");
     }
 }
 
@@ -123,8 +167,28 @@ fn resistance_optimum_is_one_over_omega_c_for_a_weakly_coupled_film() {
 #[test]
 fn power_versus_speed_totals_and_shares() {
     let def = partly(&["nonlinear.inertia=off"]);
-    let rows = power_vs_speed(&def, &[22.0, 26.0], &timing(8.0)).unwrap();
+    // each port also on its own Shockley bridge (C₀ = 1 µF: 6 R·C₀ = 4.5 s)
+    let dc = DcOptions {
+        capacitance: 1e-6,
+        settle: 6.0,
+        window: 0.5,
+    };
+    let rows = power_vs_speed(&def, &[22.0, 26.0], &timing(8.0), Some(&dc)).unwrap();
     for r in &rows {
+        let d = r.dc.as_ref().unwrap();
+        assert!(d.bounded);
+        let sum: f64 = r.ports.iter().map(|p| p.dc.unwrap().dc_power_w).sum();
+        assert!((d.total_dc_power_w - sum).abs() <= 1e-12 * sum);
+        let best = r.ports.iter().find(|p| p.name == d.best_port).unwrap();
+        assert!((best.dc.unwrap().dc_power_w / sum - d.best_share).abs() < 1e-12);
+        assert!(d.best_share > 1.0 / r.ports.len() as f64 && d.best_share <= 1.0);
+        for p in &r.ports {
+            let pd = p.dc.unwrap();
+            let rr = p.resistance_ohm.unwrap();
+            // P_DC = ⟨V_dc²⟩/R ≈ V̄_dc²/R (ripple variance), and below the reference V_AC²/R
+            assert!((pd.dc_power_w * rr / pd.dc_voltage_v.powi(2) - 1.0).abs() < 1e-2);
+            assert!(pd.dc_power_w < p.reference_power_w, "{p:?}");
+        }
         assert!(r.bounded, "U = {}", r.speed_m_s);
         let sum: f64 = r.ports.iter().map(|p| p.power_w).sum();
         assert!((r.total_power_w - sum).abs() <= 1e-12 * sum);
@@ -140,8 +204,10 @@ fn power_versus_speed_totals_and_shares() {
     // the LCO grows with U above flutter: amplitude and total power
     assert!(rows[1].tip_amplitude_over_length > rows[0].tip_amplitude_over_length);
     assert!(rows[1].total_power_w > rows[0].total_power_w);
+    let total_dc = |k: usize| rows[k].dc.as_ref().unwrap().total_dc_power_w;
+    assert!(total_dc(1) > total_dc(0));
     // the energy-consistent model has no bounded LCO there: reported, not an error
-    let r = power_vs_speed(&partly(&[]), &[23.0], &timing(4.0)).unwrap();
+    let r = power_vs_speed(&partly(&[]), &[23.0], &timing(4.0), None).unwrap();
     assert!(!r[0].bounded);
 }
 
@@ -159,7 +225,7 @@ fn bad_study_input_names_the_field_and_value() {
         e.to_string(),
         "resistance = -1: expected a resistance > 0 Ω"
     );
-    let e = power_vs_speed(&def, &[f64::NAN], &t).unwrap_err();
+    let e = power_vs_speed(&def, &[f64::NAN], &t, None).unwrap_err();
     assert!(matches!(e, StudyError::Invalid { .. }), "{e}");
     let mut open = def.clone();
     open.default_load = Load::Open {}; // film5 has no load of its own: now open circuit
@@ -168,10 +234,11 @@ fn bad_study_input_names_the_field_and_value() {
         port: "film5".into(),
         uncoupled: false,
         timing: t.clone(),
+        dc: None,
     };
     let e = forced_sweep(&open, &opts).unwrap_err();
     assert!(e.to_string().contains("resistor load"), "{e}");
-    let e = power_vs_speed(&def, &[20.0], &timing(-1.0)).unwrap_err();
+    let e = power_vs_speed(&def, &[20.0], &timing(-1.0), None).unwrap_err();
     assert_eq!(e.to_string(), "duration = -1: expected a time > 0 s");
 }
 
@@ -183,7 +250,16 @@ fn cli_study_writes_table_json_and_png_and_errors_are_one_line() {
     let out = Command::new(env!("CARGO_BIN_EXE_piezoflag"))
         .args(["study", "forced"])
         .arg(&model)
-        .args(["--forces", "1,4", "--duration", "2", "--coupled-only", "-o"])
+        .args([
+            "--forces",
+            "1,4",
+            "--duration",
+            "2",
+            "--coupled-only",
+            "--c0",
+            "1e-6",
+            "-o",
+        ])
         .arg(&prefix)
         .output()
         .unwrap();
@@ -195,6 +271,13 @@ fn cli_study_writes_table_json_and_png_and_errors_are_one_line() {
     let csv = std::fs::read_to_string(dir.join("forced.csv")).unwrap();
     assert_eq!(csv.lines().count(), 3, "{csv}");
     assert!(csv.starts_with("force_n,coupled,"));
+    // the DC columns are filled (the bridge runs are on by default)
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = head.iter().position(|h| *h == "dc_voltage_v").unwrap();
+    for line in csv.lines().skip(1) {
+        let v: f64 = line.split(',').nth(col).unwrap().parse().unwrap();
+        assert!(v > 0.0, "{line}");
+    }
     let png = std::fs::read(dir.join("forced.png")).unwrap();
     assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"));
     let json: serde_json::Value =

@@ -5,8 +5,16 @@
 //! loads, summarised over its steady-state window by [`summarise`]. Powers are *mean* powers
 //! over the window, P = ⟨V²⟩/R (what the built-in resistor dissipates); beside them the paper's
 //! "reference power" P_ref = V_AC,amplitude²/R (its lossless-converter figure, twice the mean
-//! power of a sinusoid). DC numbers through a diode bridge come from the co-simulation
-//! (`examples/ngspice_bridge.py`), not from these runs.
+//! power of a sinusoid).
+//!
+//! **DC numbers** (the paper's harvesting circuit, its Fig. 9): with [`DcOptions`] every point
+//! is run a second time with the port's resistor R replaced by the built-in bridge of four
+//! Shockley diodes (DF04S-like defaults of `kind = "shockley_bridge"`) charging C₀ across the
+//! same R, for `settle` time constants R·C₀ so that C₀ has charged (6 τ: 99.75 %); the DC
+//! voltage is the mean over the last `window` seconds and the DC power is ⟨V_dc²⟩/R. This is
+//! the same circuit as the ngspice co-simulation (`examples/ngspice_bridge.py`; the test suite
+//! checks that the two agree). DC runs are two-way coupled only (the diodes are nonlinear, so
+//! the ε-scaling of the uncoupled runs does not apply to them).
 //!
 //! **Without electric coupling** means one-way coupling: the structure does not feel the
 //! piezoelectric back-force, but the voltages are still computed. It is obtained without a
@@ -87,6 +95,107 @@ fn port_index(def: &ModelDefinition, name: &str) -> Result<usize, StudyError> {
     })
 }
 
+/// The diode-bridge (DC) runs of a study.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DcOptions {
+    /// Storage capacitance C₀, F (paper: 22e-6).
+    pub capacitance: f64,
+    /// Simulated time in time constants R·C₀ of the largest R (default 6).
+    pub settle: f64,
+    /// Averaging window at the end, s (default 1).
+    pub window: f64,
+}
+
+impl Default for DcOptions {
+    fn default() -> Self {
+        DcOptions {
+            capacitance: 22e-6,
+            settle: 6.0,
+            window: 1.0,
+        }
+    }
+}
+
+impl DcOptions {
+    fn check(&self) -> Result<(), StudyError> {
+        if !(self.capacitance.is_finite() && self.capacitance > 0.0) {
+            return Err(invalid(
+                "C0",
+                self.capacitance,
+                "expected a capacitance > 0 F",
+            ));
+        }
+        if !(self.settle.is_finite() && self.settle > 0.0) {
+            return Err(invalid(
+                "dc-settle",
+                self.settle,
+                "expected a number of time constants > 0",
+            ));
+        }
+        if !(self.window.is_finite() && self.window > 0.0) {
+            return Err(invalid("dc-window", self.window, "expected a time > 0 s"));
+        }
+        Ok(())
+    }
+}
+
+/// DC result of one port through the bridge.
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct DcPort {
+    /// Mean DC voltage across C₀ over the window, V.
+    pub dc_voltage_v: f64,
+    /// Mean DC power ⟨V_dc²⟩/R, W.
+    pub dc_power_w: f64,
+    /// AC voltage amplitude at the port with the bridge connected, V.
+    pub port_voltage_amplitude_v: f64,
+}
+
+/// Run `def` with the resistor loads of `ports` (indices; each must have a resistor) replaced
+/// by Shockley bridges with C₀ across the same R (module doc). Returns the DC results of those
+/// ports and whether the run stayed bounded.
+fn run_dc(
+    def: &ModelDefinition,
+    ports: &[usize],
+    dc: &DcOptions,
+) -> Result<(Vec<DcPort>, bool), StudyError> {
+    dc.check()?;
+    let rs = resistances(def);
+    let mut d = def.clone();
+    if d.ports.is_empty() {
+        d.ports = d.effective_ports();
+    }
+    let mut rmax = 0.0_f64;
+    for &k in ports {
+        let r = rs[k].ok_or_else(|| {
+            invalid(
+                "port",
+                &d.ports[k].name,
+                "expected a port with a resistor load for the DC bridge run",
+            )
+        })?;
+        rmax = rmax.max(r);
+        d.ports[k].load = Some(Load::shockley_bridge(dc.capacitance, r));
+    }
+    let duration = (dc.settle * rmax * dc.capacitance).max(dc.window);
+    let timing = Timing {
+        duration,
+        window: Some(dc.window),
+    };
+    let rep = run_point(&d, &timing, true)?;
+    let out = ports
+        .iter()
+        .map(|&k| {
+            let p = &rep.ports[k];
+            DcPort {
+                dc_voltage_v: p.dc_voltage_v,
+                dc_power_w: p.mean_power_w,
+                port_voltage_amplitude_v: p.voltage_amplitude_v,
+            }
+        })
+        .collect();
+    Ok((out, rep.bounded))
+}
+
 /// The built-in resistance of each port (Ω), `None` when open.
 fn resistances(def: &ModelDefinition) -> Vec<Option<f64>> {
     def.effective_ports()
@@ -157,6 +266,8 @@ pub struct ForcedRow {
     pub reference_power_w: f64,
     /// The port's load resistance, Ω.
     pub resistance_ohm: f64,
+    /// Through the diode bridge (coupled rows with [`ForcedOptions::dc`]; module doc).
+    pub dc: Option<DcPort>,
 }
 
 /// Forced-vibration study options.
@@ -170,6 +281,8 @@ pub struct ForcedOptions {
     pub uncoupled: bool,
     /// Time controls.
     pub timing: Timing,
+    /// Also run the port through the diode bridge (DC voltage and power).
+    pub dc: Option<DcOptions>,
 }
 
 /// Tip amplitude, acceleration, port voltage and power versus shaker force, in still air from
@@ -209,7 +322,12 @@ pub fn forced_sweep(
             d.shaker.amplitude = f;
             let rep = run_point(&d, &opts.timing, coupled)?;
             let p = &rep.ports[k];
+            let dc = match (&opts.dc, coupled) {
+                (Some(dc), true) => Some(run_dc(&d, &[k], dc)?.0[0]),
+                _ => None,
+            };
             rows.push(ForcedRow {
+                dc,
                 force_n: f,
                 coupled,
                 bounded: rep.bounded,
@@ -240,6 +358,8 @@ pub struct PortPower {
     pub power_w: f64,
     /// Reference power V_AC,amplitude²/R, W.
     pub reference_power_w: f64,
+    /// Through its own diode bridge (with [`DcOptions`]; ports with a resistor only).
+    pub dc: Option<DcPort>,
 }
 
 /// One flow speed of the power study.
@@ -263,13 +383,31 @@ pub struct PowerRow {
     pub best_port: String,
     /// Its share of the total mean power.
     pub best_share: f64,
+    /// DC run (every resistor port on its own bridge): bounded, total DC power (W), the port
+    /// with the largest DC power and its share.
+    pub dc: Option<DcTotals>,
 }
 
-/// Power versus flow speed per port and in total (the model's loads; U from `speeds`).
+/// Totals of the DC run of one flow speed.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct DcTotals {
+    /// The bridge run stayed bounded.
+    pub bounded: bool,
+    /// Sum of the DC powers, W.
+    pub total_dc_power_w: f64,
+    /// The port with the largest DC power.
+    pub best_port: String,
+    /// Its share of the total DC power.
+    pub best_share: f64,
+}
+
+/// Power versus flow speed per port and in total (the model's loads; U from `speeds`), and
+/// with `dc` each resistor port through its own diode bridge.
 pub fn power_vs_speed(
     def: &ModelDefinition,
     speeds: &[f64],
     timing: &Timing,
+    dc: Option<&DcOptions>,
 ) -> Result<Vec<PowerRow>, StudyError> {
     if speeds.is_empty() {
         return Err(invalid("speeds", "[]", "expected at least one flow speed"));
@@ -285,18 +423,41 @@ pub fn power_vs_speed(
         let mut d = def.clone();
         d.flow.speed = u;
         let rep = run_point(&d, timing, true)?;
+        let resistive: Vec<usize> = (0..rs.len()).filter(|&k| rs[k].is_some()).collect();
+        let dc_run = match dc {
+            Some(dc) if !resistive.is_empty() => Some(run_dc(&d, &resistive, dc)?),
+            _ => None,
+        };
         let ports: Vec<PortPower> = rep
             .ports
             .iter()
             .zip(&rs)
-            .map(|(p, r)| PortPower {
+            .enumerate()
+            .map(|(k, (p, r))| PortPower {
                 name: p.name.clone(),
                 resistance_ohm: *r,
                 voltage_amplitude_v: p.voltage_amplitude_v,
                 power_w: if r.is_some() { p.mean_power_w } else { 0.0 },
                 reference_power_w: r.map_or(0.0, |r| p.voltage_amplitude_v.powi(2) / r),
+                dc: dc_run
+                    .as_ref()
+                    .and_then(|(v, _)| resistive.iter().position(|&j| j == k).map(|i| v[i])),
             })
             .collect();
+        let dc_totals = dc_run.as_ref().map(|(_, bounded)| {
+            let p = |q: &PortPower| q.dc.map_or(0.0, |d| d.dc_power_w);
+            let total: f64 = ports.iter().map(p).sum();
+            let best = ports
+                .iter()
+                .max_by(|a, b| p(a).total_cmp(&p(b)))
+                .expect("a model has at least one port");
+            DcTotals {
+                bounded: *bounded,
+                total_dc_power_w: total,
+                best_port: best.name.clone(),
+                best_share: if total > 0.0 { p(best) / total } else { 0.0 },
+            }
+        });
         let total: f64 = ports.iter().map(|p| p.power_w).sum();
         let total_ref: f64 = ports.iter().map(|p| p.reference_power_w).sum();
         let best = ports
@@ -317,6 +478,7 @@ pub fn power_vs_speed(
             total_power_w: total,
             total_reference_power_w: total_ref,
             ports,
+            dc: dc_totals,
         });
     }
     Ok(rows)

@@ -1,13 +1,14 @@
 //! `piezoflag study …`: the harvesting study of the paper, each study one command writing a
-//! CSV table, a JSON file and a PNG (see [`crate::analysis::study`]). DC numbers through the
-//! diode bridge come from the circuit co-simulation `examples/ngspice_bridge.py`.
+//! CSV table, a JSON file and a PNG (see [`crate::analysis::study`]). DC numbers come from the
+//! built-in Shockley-diode bridge (the circuit of the ngspice co-simulation
+//! `examples/ngspice_bridge.py`), unless `--no-dc`.
 //!
 //! Flutter damping/frequency versus U and LCO versus U (up and down) are the `flutter` and
 //! `sweep` commands, not repeated here.
 
 use super::ModelArgs;
 use crate::analysis::study::{
-    ForcedOptions, ForcedRow, LoadSweep, PowerRow, Timing, forced_sweep, load_sweep,
+    DcOptions, ForcedOptions, ForcedRow, LoadSweep, PowerRow, Timing, forced_sweep, load_sweep,
     power_vs_speed, spaced,
 };
 use crate::plot::{Legend, Panel, Series, figure};
@@ -36,6 +37,8 @@ pub enum StudyCommand {
         #[arg(long)]
         coupled_only: bool,
         #[command(flatten)]
+        dc: DcArgs,
+        #[command(flatten)]
         out: OutArgs,
     },
     /// Power versus flow speed U per port and in total, share of the best port, reference
@@ -49,6 +52,8 @@ pub enum StudyCommand {
         /// Flow speeds in m/s: LO:HI:N or a comma list.
         #[arg(long, default_value = "22:30:9")]
         speeds: String,
+        #[command(flatten)]
+        dc: DcArgs,
         #[command(flatten)]
         out: OutArgs,
     },
@@ -72,6 +77,34 @@ pub enum StudyCommand {
         #[command(flatten)]
         out: OutArgs,
     },
+}
+
+/// The diode-bridge (DC) runs: each point again with the port's resistor R replaced by the
+/// built-in bridge of four DF04S-like Shockley diodes charging C₀ across the same R.
+#[derive(Debug, Args)]
+pub struct DcArgs {
+    /// Skip the DC runs through the diode bridge.
+    #[arg(long)]
+    no_dc: bool,
+    /// Storage capacitance C₀ of the bridge, F.
+    #[arg(long, default_value_t = 22e-6)]
+    c0: f64,
+    /// Length of a DC run in time constants R·C₀ (C₀ charges to 1 − e^−N of its final value).
+    #[arg(long, default_value_t = 6.0)]
+    dc_settle: f64,
+    /// Averaging window of the DC voltage at the end of a DC run, s.
+    #[arg(long, default_value_t = 1.0)]
+    dc_window: f64,
+}
+
+impl DcArgs {
+    fn options(&self) -> Option<DcOptions> {
+        (!self.no_dc).then_some(DcOptions {
+            capacitance: self.c0,
+            settle: self.dc_settle,
+            window: self.dc_window,
+        })
+    }
 }
 
 /// Output and timing options of a study.
@@ -143,6 +176,7 @@ pub fn main(cmd: StudyCommand) -> Result<(), String> {
             forces,
             port,
             coupled_only,
+            dc,
             out,
         } => {
             let def = model.load()?;
@@ -151,14 +185,21 @@ pub fn main(cmd: StudyCommand) -> Result<(), String> {
                 port,
                 uncoupled: !coupled_only,
                 timing: out.timing(),
+                dc: dc.options(),
             };
             let rows = forced_sweep(&def, &opts).map_err(|e| e.to_string())?;
             write_forced(&rows, &opts.port, &out)
         }
-        StudyCommand::Power { model, speeds, out } => {
+        StudyCommand::Power {
+            model,
+            speeds,
+            dc,
+            out,
+        } => {
             let def = model.load()?;
             let u = parse_values("speeds", &speeds, false)?;
-            let rows = power_vs_speed(&def, &u, &out.timing()).map_err(|e| e.to_string())?;
+            let rows = power_vs_speed(&def, &u, &out.timing(), dc.options().as_ref())
+                .map_err(|e| e.to_string())?;
             write_power(&rows, &out)
         }
         StudyCommand::Load {
@@ -210,12 +251,13 @@ fn panel(title: &str, x: &str, y: &str, s: Vec<Series>) -> Panel {
 fn write_forced(rows: &[ForcedRow], port: &str, out: &OutArgs) -> Result<(), String> {
     let mut csv = String::from(
         "force_n,coupled,bounded,tip_amplitude_over_length,tip_acceleration_g,frequency_hz,\
-port_voltage_amplitude_v,port_voltage_rms_v,port_power_w,reference_power_w,resistance_ohm\n",
+port_voltage_amplitude_v,port_voltage_rms_v,port_power_w,reference_power_w,resistance_ohm,\
+dc_voltage_v,dc_power_w,dc_port_voltage_amplitude_v\n",
     );
     for r in rows {
         let _ = writeln!(
             csv,
-            "{},{},{},{:.6e},{:.6e},{:.6},{:.6e},{:.6e},{:.6e},{:.6e},{}",
+            "{},{},{},{:.6e},{:.6e},{:.6},{:.6e},{:.6e},{:.6e},{:.6e},{},{}",
             r.force_n,
             r.coupled,
             r.bounded,
@@ -226,7 +268,8 @@ port_voltage_amplitude_v,port_voltage_rms_v,port_power_w,reference_power_w,resis
             r.port_voltage_rms_v,
             r.port_power_w,
             r.reference_power_w,
-            r.resistance_ohm
+            r.resistance_ohm,
+            dc_cells(r.dc.as_ref())
         );
     }
     write_file(&out.path("csv"), &csv)?;
@@ -241,10 +284,10 @@ port_voltage_amplitude_v,port_voltage_rms_v,port_power_w,reference_power_w,resis
             .collect::<Vec<_>>()
     };
     let both = |f: &dyn Fn(&ForcedRow) -> f64| {
-        let mut v = vec![series("coupled", set(true, f).into_iter())];
+        let mut v = vec![series("coupled (resistor load)", set(true, f).into_iter())];
         let u = set(false, f);
         if !u.is_empty() {
-            v.push(series("without coupling", u.into_iter()));
+            v.push(series("without coupling (resistor load)", u.into_iter()));
         }
         v
     };
@@ -254,6 +297,23 @@ port_voltage_amplitude_v,port_voltage_rms_v,port_power_w,reference_power_w,resis
         "reference V_AC^2/R (coupled)",
         set(true, &|r| r.reference_power_w * 1e6).into_iter(),
     ));
+    let dc = |f: &dyn Fn(&crate::analysis::study::DcPort) -> f64| {
+        rows.iter()
+            .filter_map(|r| r.dc.as_ref().map(|d| (r.force_n, f(d))))
+            .collect::<Vec<_>>()
+    };
+    let mut voltage = both(&|r| r.port_voltage_amplitude_v);
+    if rows.iter().any(|r| r.dc.is_some()) {
+        power.push(series(
+            "DC V_DC^2/R through the bridge",
+            dc(&|d| d.dc_power_w * 1e6).into_iter(),
+        ));
+        voltage.push(series(
+            "AC with the bridge",
+            dc(&|d| d.port_voltage_amplitude_v).into_iter(),
+        ));
+        voltage.push(series("DC across C0", dc(&|d| d.dc_voltage_v).into_iter()));
+    }
     let panels = [
         panel(
             "tip amplitude",
@@ -268,10 +328,10 @@ port_voltage_amplitude_v,port_voltage_rms_v,port_power_w,reference_power_w,resis
             both(&|r| r.tip_acceleration_g),
         ),
         panel(
-            &format!("{port} AC voltage"),
+            &format!("{port} AC and DC voltage"),
             x,
-            "amplitude (V)",
-            both(&|r| r.port_voltage_amplitude_v),
+            "voltage (V)",
+            voltage,
         ),
         panel(&format!("{port} power"), x, "power (µW)", power),
     ];
@@ -283,23 +343,49 @@ port_voltage_amplitude_v,port_voltage_rms_v,port_power_w,reference_power_w,resis
     )
     .map_err(|e| e.to_string())?;
     println!(
-        "{:>8} {:>8} {:>10} {:>10} {:>12} {:>12} {:>12}",
-        "F0 (N)", "coupled", "w/L", "acc (g)", "V ampl (V)", "P (µW)", "Pref (µW)"
+        "{:>8} {:>8} {:>10} {:>10} {:>12} {:>12} {:>12} {:>10} {:>12}",
+        "F0 (N)",
+        "coupled",
+        "w/L",
+        "acc (g)",
+        "V ampl (V)",
+        "P (µW)",
+        "Pref (µW)",
+        "V_DC (V)",
+        "P_DC (µW)"
     );
     for r in rows {
+        let (vdc, pdc) = r.dc.as_ref().map_or(("-".into(), "-".into()), |d| {
+            (
+                format!("{:.5}", d.dc_voltage_v),
+                format!("{:.6}", d.dc_power_w * 1e6),
+            )
+        });
         println!(
-            "{:>8.3} {:>8} {:>10.5} {:>10.3} {:>12.5} {:>12.5} {:>12.5}",
+            "{:>8.3} {:>8} {:>10.5} {:>10.3} {:>12.5} {:>12.5} {:>12.5} {:>10} {:>12}",
             r.force_n,
             r.coupled,
             r.tip_amplitude_over_length,
             r.tip_acceleration_g,
             r.port_voltage_amplitude_v,
             r.port_power_w * 1e6,
-            r.reference_power_w * 1e6
+            r.reference_power_w * 1e6,
+            vdc,
+            pdc
         );
     }
     wrote(out);
     Ok(())
+}
+
+/// CSV cells of a DC result: V_DC, P_DC, AC amplitude with the bridge (empty when not run).
+fn dc_cells(dc: Option<&crate::analysis::study::DcPort>) -> String {
+    dc.map_or(",,".into(), |d| {
+        format!(
+            "{:.6e},{:.6e},{:.6e}",
+            d.dc_voltage_v, d.dc_power_w, d.port_voltage_amplitude_v
+        )
+    })
 }
 
 fn wrote(out: &OutArgs) {
@@ -317,10 +403,14 @@ fn write_power(rows: &[PowerRow], out: &OutArgs) -> Result<(), String> {
     for n in &names {
         let _ = write!(
             csv,
-            ",{n}_voltage_amplitude_v,{n}_power_w,{n}_reference_power_w"
+            ",{n}_voltage_amplitude_v,{n}_power_w,{n}_reference_power_w,\
+{n}_dc_voltage_v,{n}_dc_power_w,{n}_dc_port_voltage_amplitude_v"
         );
     }
-    csv.push_str(",total_power_w,total_reference_power_w,best_port,best_share\n");
+    csv.push_str(
+        ",total_power_w,total_reference_power_w,best_port,best_share,\
+dc_bounded,total_dc_power_w,best_dc_port,best_dc_share\n",
+    );
     for r in rows {
         let _ = write!(
             csv,
@@ -330,13 +420,22 @@ fn write_power(rows: &[PowerRow], out: &OutArgs) -> Result<(), String> {
         for p in &r.ports {
             let _ = write!(
                 csv,
-                ",{:.6e},{:.6e},{:.6e}",
-                p.voltage_amplitude_v, p.power_w, p.reference_power_w
+                ",{:.6e},{:.6e},{:.6e},{}",
+                p.voltage_amplitude_v,
+                p.power_w,
+                p.reference_power_w,
+                dc_cells(p.dc.as_ref())
             );
         }
+        let dc = r.dc.as_ref().map_or(",,,".into(), |d| {
+            format!(
+                "{},{:.6e},{},{:.5}",
+                d.bounded, d.total_dc_power_w, d.best_port, d.best_share
+            )
+        });
         let _ = writeln!(
             csv,
-            ",{:.6e},{:.6e},{},{:.5}",
+            ",{:.6e},{:.6e},{},{:.5},{dc}",
             r.total_power_w, r.total_reference_power_w, r.best_port, r.best_share
         );
     }
@@ -370,61 +469,123 @@ has no bounded LCO, try --set nonlinear.inertia=off (tables written, no plot)",
         "total",
         bounded.iter().map(|r| (r.speed_m_s, r.total_power_w * 1e6)),
     ));
-    let panels = [
-        panel(
-            "mean power per port and total (bounded runs)",
-            x,
-            "power (µW)",
-            per,
+    let mut totals = vec![
+        series(
+            "mean power (resistors)",
+            bounded.iter().map(|r| (r.speed_m_s, r.total_power_w * 1e6)),
         ),
-        panel(
-            "total: mean power vs reference power V_AC^2/R",
-            x,
-            "power (µW)",
-            vec![
-                series(
-                    "mean power",
-                    bounded.iter().map(|r| (r.speed_m_s, r.total_power_w * 1e6)),
-                ),
-                series(
-                    "reference V_AC^2/R",
-                    bounded
-                        .iter()
-                        .map(|r| (r.speed_m_s, r.total_reference_power_w * 1e6)),
-                ),
-            ],
-        ),
-        panel(
-            "share of the best port",
-            x,
-            "share",
-            vec![series(
-                "best port / total",
-                bounded.iter().map(|r| (r.speed_m_s, r.best_share)),
-            )],
+        series(
+            "reference V_AC^2/R",
+            bounded
+                .iter()
+                .map(|r| (r.speed_m_s, r.total_reference_power_w * 1e6)),
         ),
     ];
+    let mut shares = vec![series(
+        "best port / total (resistors)",
+        bounded.iter().map(|r| (r.speed_m_s, r.best_share)),
+    )];
+    // DC runs: only speeds whose resistor and bridge runs both stayed bounded
+    let dc_rows: Vec<&PowerRow> = bounded
+        .iter()
+        .copied()
+        .filter(|r| r.dc.as_ref().is_some_and(|d| d.bounded))
+        .collect();
+    let mut panels = vec![panel(
+        "mean power per port and total (resistor loads, bounded runs)",
+        x,
+        "power (µW)",
+        per,
+    )];
+    if !dc_rows.is_empty() {
+        let mut per_dc: Vec<Series> = names
+            .iter()
+            .enumerate()
+            .filter(|&(k, _)| dc_rows[0].ports[k].dc.is_some())
+            .map(|(k, n)| {
+                series(
+                    n,
+                    dc_rows.iter().map(|r| {
+                        (
+                            r.speed_m_s,
+                            r.ports[k].dc.map_or(0.0, |d| d.dc_power_w) * 1e6,
+                        )
+                    }),
+                )
+            })
+            .collect();
+        let total_dc = |r: &&PowerRow| r.dc.as_ref().map_or(0.0, |d| d.total_dc_power_w) * 1e6;
+        per_dc.push(series(
+            "total",
+            dc_rows.iter().map(|r| (r.speed_m_s, total_dc(r))),
+        ));
+        panels.push(panel(
+            "DC power V_DC^2/R per port and total (each port on its own diode bridge)",
+            x,
+            "power (µW)",
+            per_dc,
+        ));
+        totals.push(series(
+            "DC through the bridges",
+            dc_rows.iter().map(|r| (r.speed_m_s, total_dc(r))),
+        ));
+        shares.push(series(
+            "best port / total (DC)",
+            dc_rows
+                .iter()
+                .map(|r| (r.speed_m_s, r.dc.as_ref().map_or(0.0, |d| d.best_share))),
+        ));
+    }
+    panels.push(panel(
+        "total: mean, reference V_AC^2/R and DC power",
+        x,
+        "power (µW)",
+        totals,
+    ));
+    panels.push(panel("share of the best port", x, "share", shares));
+    let height = 300 * panels.len() as u32 + 100;
     figure(
         &out.path("png"),
         Some("power versus flow speed"),
         &panels,
-        (900, 1200),
+        (900, height),
     )
     .map_err(|e| e.to_string())?;
     println!(
-        "{:>8} {:>8} {:>10} {:>12} {:>12} {:>10} {:>7}",
-        "U (m/s)", "bounded", "w/L", "P tot (µW)", "Pref (µW)", "best", "share"
+        "{:>8} {:>8} {:>10} {:>12} {:>12} {:>10} {:>7} {:>12} {:>10} {:>7}",
+        "U (m/s)",
+        "bounded",
+        "w/L",
+        "P tot (µW)",
+        "Pref (µW)",
+        "best",
+        "share",
+        "P_DC (µW)",
+        "best DC",
+        "share"
     );
     for r in rows {
+        let (pdc, best, share) =
+            r.dc.as_ref()
+                .map_or(("-".into(), "-".into(), "-".into()), |d| {
+                    (
+                        format!("{:.5}", d.total_dc_power_w * 1e6),
+                        d.best_port.clone(),
+                        format!("{:.3}", d.best_share),
+                    )
+                });
         println!(
-            "{:>8.2} {:>8} {:>10.5} {:>12.5} {:>12.5} {:>10} {:>7.3}",
+            "{:>8.2} {:>8} {:>10.5} {:>12.5} {:>12.5} {:>10} {:>7.3} {:>12} {:>10} {:>7}",
             r.speed_m_s,
             r.bounded,
             r.tip_amplitude_over_length,
             r.total_power_w * 1e6,
             r.total_reference_power_w * 1e6,
             r.best_port,
-            r.best_share
+            r.best_share,
+            pdc,
+            best,
+            share
         );
     }
     wrote(out);
