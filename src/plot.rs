@@ -78,7 +78,7 @@ fn ensure_font() {
     let _ = plotters::style::register_font(FAMILY, FontStyle::Normal, FONT);
 }
 
-const COLORS: [RGBColor; 8] = [
+const COLORS: [RGBColor; 12] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -87,6 +87,10 @@ const COLORS: [RGBColor; 8] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
     RGBColor(23, 190, 207),
+    RGBColor(127, 127, 127),
+    RGBColor(188, 189, 34),
+    RGBColor(0, 0, 0),
+    RGBColor(128, 0, 64),
 ];
 
 fn range(v: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
