@@ -248,3 +248,59 @@ fn partly_covered_model_exports_with_series_current_ports() {
         .unwrap();
     }
 }
+
+#[test]
+fn a_shockley_bridge_port_exports_its_dc_voltage() {
+    // partly covered model, film #4 on the built-in Shockley-diode bridge (voltage ports):
+    // the FMU publishes port[k].Vdc for that port only, and through the C ABI it and the port
+    // voltage equal the engine's after 0.5 s of forced vibration
+    let dir = common::scratch("export_shockley");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/partly_covered.toml"
+    ))
+    .unwrap();
+    let def = ModelDefinition::from_toml_with_overrides(
+        &text,
+        &[
+            "ports.film4.load={kind=\"shockley_bridge\",capacitance=1e-6,resistance=430e3}"
+                .to_string(),
+            "shaker.amplitude=14.4".to_string(),
+        ],
+    )
+    .unwrap();
+    let f = common::export_unpacked(&def, PortMode::Voltage, &dir);
+    let model = piezoflag::system::CoupledModel::new(&def).unwrap();
+    let k = model
+        .ports()
+        .iter()
+        .position(|p| p.name == "film4")
+        .unwrap();
+    assert_eq!(f.xml.matches(".Vdc\"").count(), 1, "one bridge port");
+    assert!(f.xml.contains(&format!("name=\"port[{}].Vdc\"", k + 1)));
+    let api = common::Api::load(&f.lib);
+    let log = Box::<common::Log>::default();
+    let cb = Box::new(common::callbacks(&log));
+    let c = api.instantiate_with("bridge", &f.guid, &f.resource_uri(), &cb, false);
+    assert!(!c.is_null(), "instantiate failed: {}", log.text());
+    api.init(c);
+    let vrs = [
+        f.vr(&format!("port[{}].Vdc", k + 1)),
+        f.vr(&format!("port[{}].v", k + 1)),
+    ];
+    let (_, out) = api.run(c, 0.0, &[1e-3; 500], &vrs);
+    let mut sim =
+        piezoflag::system::Simulator::new(std::sync::Arc::new(model), PortMode::Voltage).unwrap();
+    for s in 1..=500 {
+        sim.advance_to(s as f64 * 1e-3).unwrap();
+    }
+    let last = out.last().unwrap();
+    let p = sim.port(k);
+    assert!(p.dc_voltage > 1e-3, "C₀ charges: {}", p.dc_voltage);
+    assert!((last[0] - p.dc_voltage).abs() <= 1e-12 * p.dc_voltage.abs());
+    assert!((last[1] - p.voltage).abs() <= 1e-12 * p.voltage.abs().max(1e-3));
+    unsafe {
+        assert_eq!((api.terminate)(c), common::OK);
+        (api.free)(c);
+    }
+}

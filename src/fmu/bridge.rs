@@ -475,6 +475,7 @@ impl Slave for FlagSlave {
             }
             Binding::PortHostPower(k) => self.port(k)?.host_power,
             Binding::PortLoadPower(k) => self.port(k)?.load_power,
+            Binding::PortDcVoltage(k) => self.port(k)?.dc_voltage,
             Binding::TotalPower => {
                 let mut sum = 0.0;
                 for k in 0..self.exported.table.ports {

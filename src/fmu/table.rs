@@ -22,6 +22,8 @@ pub enum Binding {
     PortHostPower(usize),
     /// Output: power dissipated in the built-in load of port k.
     PortLoadPower(usize),
+    /// Output: DC voltage across C₀ of the diode-bridge load of port k (bridge ports only).
+    PortDcVoltage(usize),
     /// Output: Σ over ports of host and built-in load power.
     TotalPower,
     /// Output: tip deflection.
@@ -354,6 +356,18 @@ impl VariableTable {
                     p.name
                 ),
             );
+            if p.bridge.is_some() {
+                b.output(
+                    format!("port[{}].Vdc", k + 1),
+                    Binding::PortDcVoltage(k),
+                    "V",
+                    format!(
+                        "DC voltage across the storage capacitor C0 of the diode-bridge load of port {} ({}), a state of the FMU",
+                        k + 1,
+                        p.name
+                    ),
+                );
+            }
         }
         b.output(
             "P_total",
