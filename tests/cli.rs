@@ -126,3 +126,61 @@ fn divergence_is_reported_not_crashed() {
             .contains("max_tip_deflection_ratio")
     );
 }
+
+#[test]
+fn flutter_csv_table_matches_the_json_report() {
+    // a coarse lattice (fast); the CSV rows are the JSON branches, with damping ζ = −Re s/|s|
+    let dir = std::env::temp_dir().join(format!("piezoflag-flutter-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("f.csv");
+    let common = [
+        "flutter",
+        "--set",
+        "aero.chordwise=8",
+        "--set",
+        "aero.spanwise=4",
+        "--set",
+        "aero.wake_rows=16",
+        "--u-min",
+        "16",
+        "--u-max",
+        "24",
+        "--u-step",
+        "1",
+    ];
+    let mut args = common.to_vec();
+    let path = csv.to_str().unwrap();
+    args.extend(["--csv", path, "--json"]);
+    let out = piezoflag(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "branch,mode,speed_m_s,real_per_s,frequency_hz,damping_ratio"
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    let branches = v["branches"].as_array().unwrap();
+    let n: usize = branches
+        .iter()
+        .map(|b| b["points"].as_array().unwrap().len())
+        .sum();
+    assert_eq!(rows.len(), n);
+    let first = &branches[0]["points"][0];
+    assert_eq!(rows[0][2], first["speed_m_s"].as_f64().unwrap());
+    assert!((rows[0][3] / first["real_per_s"].as_f64().unwrap() - 1.0).abs() < 1e-8);
+    for r in &rows {
+        let (re, f, zeta) = (r[3], r[4], r[5]);
+        let w = 2.0 * std::f64::consts::PI * f;
+        let expect = -re / (re * re + w * w).sqrt();
+        assert!((zeta - expect).abs() < 1e-6, "{r:?}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

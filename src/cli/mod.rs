@@ -113,7 +113,7 @@ examples/partly_covered.toml -o partly_covered.fmu --stop-time 20\n  piezoflag e
         after_help = "The structure includes the piezo circuits with their built-in loads \
 (voltage ports); --mechanical drops them.\n\nExamples:\n  piezoflag flutter\n  \
 piezoflag flutter examples/partly_covered.toml --u-min 10 --u-max 30 --json\n  \
-piezoflag flutter --plot flutter.png --locus locus.png"
+piezoflag flutter --plot flutter.png --locus locus.png --csv flutter.csv"
     )]
     Flutter {
         #[command(flatten)]
@@ -142,6 +142,10 @@ piezoflag flutter --plot flutter.png --locus locus.png"
         /// Draw the root locus (frequency vs Re s) to this PNG.
         #[arg(long, value_name = "FILE.png")]
         locus: Option<PathBuf>,
+        /// Write the branches as a table to this CSV: one row per branch and speed (mode,
+        /// speed_m_s, real_per_s, frequency_hz, damping_ratio).
+        #[arg(long, value_name = "FILE.csv")]
+        csv: Option<PathBuf>,
     },
     /// Sweep the flow speed with continuation: LCO amplitude, frequency, voltages and power vs U.
     #[command(
@@ -218,6 +222,7 @@ pub fn main_with_args(cli: Cli) -> Result<(), String> {
             json,
             plot,
             locus,
+            csv,
         } => flutter(
             &model,
             FlutterOptions {
@@ -228,8 +233,7 @@ pub fn main_with_args(cli: Cli) -> Result<(), String> {
             },
             mechanical,
             json,
-            plot,
-            locus,
+            [plot, locus, csv],
         ),
         Command::Sweep {
             model,
@@ -510,8 +514,7 @@ fn flutter(
     opts: FlutterOptions,
     mechanical: bool,
     json: bool,
-    plot: Option<PathBuf>,
-    locus: Option<PathBuf>,
+    [plot, locus, csv]: [Option<PathBuf>; 3],
 ) -> Result<(), String> {
     let def = args.load()?;
     let model = build(&def)?;
@@ -531,6 +534,24 @@ fn flutter(
     }
     if let Some(p) = &locus {
         plot_root_locus(&r, p, (900, 700)).map_err(|e| format!("--locus {}: {e}", p.display()))?;
+    }
+    if let Some(p) = &csv {
+        let mut text =
+            String::from("branch,mode,speed_m_s,real_per_s,frequency_hz,damping_ratio\n");
+        for (k, b) in r.branches.iter().enumerate() {
+            for pt in &b.points {
+                text.push_str(&format!(
+                    "{},{},{},{:.9e},{:.9e},{:.9e}\n",
+                    k + 1,
+                    b.mode + 1,
+                    pt.speed_m_s,
+                    pt.real_per_s,
+                    pt.frequency_hz,
+                    pt.damping_ratio
+                ));
+            }
+        }
+        std::fs::write(p, text).map_err(|e| format!("--csv {}: {e}", p.display()))?;
     }
     if json {
         let mut v = serde_json::to_value(&r).unwrap();
