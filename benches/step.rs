@@ -39,5 +39,10 @@ fn bench(c: &mut Criterion, name: &str, def: &ModelDefinition) {
     });
 }
 
-criterion_group!(benches, rk4_step);
+criterion_group! {
+    name = benches;
+    // no plots: the plotters backend needs system fonts a fresh machine may not have
+    config = Criterion::default().without_plots();
+    targets = rk4_step
+}
 criterion_main!(benches);
