@@ -9,6 +9,7 @@
 //! - [`aero`]: the discrete-time 3-D vortex lattice (spec §4);
 //! - [`analysis`]: time-domain runs, summaries, spectra, linear flutter;
 //! - [`plot`]: PNG line plots with an embedded font;
+//! - [`simd`]: the vector-register reset after faer's kernels (a measured 10× effect);
 //! - [`cli`]: the `piezoflag` command line.
 
 pub mod aero;
@@ -18,6 +19,7 @@ pub mod electric;
 pub mod fmi2;
 pub mod fmu;
 pub mod plot;
+pub mod simd;
 pub mod spec;
 pub mod structure;
 pub mod system;

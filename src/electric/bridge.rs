@@ -283,9 +283,26 @@ impl ShockleyBridge {
     }
 
     /// Advance the port network C_p V̇ = −i_port, C₀ Ẇ = i_dc − W/R from (V, W) over `tau`
-    /// seconds (module doc: extrapolated backward Euler, Newton per solve). `cp` is the port's
+    /// seconds (module doc: extrapolated backward Euler, Newton per solve; Heun's explicit step
+    /// while the diodes block and the network is not stiff over τ). `cp` is the port's
     /// capacitance, F. Returns the new (V, W).
     pub fn relax(&self, cp: f64, v: f64, w: f64, tau: f64) -> Result<(f64, f64), BridgeSolveError> {
+        let c0 = self.storage_capacitance;
+        let g = 1.0 / self.load_resistance;
+        let rate = |st: &BridgeState, w: f64| [-st.port_current / cp, (st.dc_current - g * w) / c0];
+        let s0 = self.state(v, w);
+        // blocking diodes (both pairs reverse-biased or barely on): the network is not stiff
+        // over τ (its fastest rate τ·λ < 0.01) and Heun's explicit second-order step is enough
+        let [d_v, _, _, dc_w] = s0.jacobian;
+        if tau * (d_v / cp).max((g - dc_w) / c0) < 0.01 {
+            let k1 = rate(&s0, w);
+            let (v1, w1) = (v + tau * k1[0], w + tau * k1[1]);
+            let k2 = rate(&self.state(v1, w1), w1);
+            return Ok((
+                v + 0.5 * tau * (k1[0] + k2[0]),
+                w + 0.5 * tau * (k1[1] + k2[1]),
+            ));
+        }
         // extrapolated backward Euler: 2·BE(τ/2)∘BE(τ/2) − BE(τ)
         let whole = self.stage(cp, [v, w], [v, w], tau, tau)?;
         let half = self.stage(cp, [v, w], [v, w], 0.5 * tau, tau)?;

@@ -7,7 +7,8 @@
 //! - [`slave`]: the [`Slave`] trait a model implements;
 //! - [`instance`]: the safe [`Instance`] wrapping a slave;
 //! - [`uri`]: `fmuResourceLocation` URIs;
-//! - [`ffi`]: the `extern "C"` functions (the crate's only `unsafe` code).
+//! - [`ffi`]: the `extern "C"` functions (all of the FMI layer's `unsafe` code; the crate's only
+//!   other `unsafe` is the one-instruction `vzeroupper` of [`crate::simd`]).
 
 pub mod ffi;
 pub mod instance;

@@ -1227,6 +1227,9 @@ impl Simulator {
                 expected: format!("a finite time ≥ the current time {t0} s"),
             });
         }
+        // scalar code ahead: drop any dirty vector-register state left by the host or by
+        // linear algebra (crate::simd; costs a nanosecond)
+        crate::simd::clear_upper_vector_state();
         let hmax = self.model.def.simulation.max_time_step;
         let scale = t_end.abs().max(1.0);
         let n = self.n;
