@@ -320,3 +320,55 @@ fn partly_covered_example_flutter() {
     assert!((uf / 20.36 - 1.0).abs() < 0.10, "U_f = {uf}");
     assert!((ff / 6.53 - 1.0).abs() < 0.10, "f_f = {ff}");
 }
+
+/// The circuits at rest: an open port conserves its charge (an exact zero root of the linear
+/// system, Re s pure round-off of either sign), an ideal bridge at rest is an open port, and a
+/// Shockley bridge is the tiny zero-bias conductance of one diode. None of them may fake a
+/// crossing or capture a branch: the flutter onset is the resistor case's within 0.1 %, the
+/// same crossings (2–40 m/s), none at zero frequency, every branch frequency positive (coarse
+/// 10 × 4 + 20 lattice). Before the real roots were skipped the open ports gave 11.5 m/s.
+#[test]
+fn open_ports_and_bridges_do_not_fake_crossings() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/partly_covered.toml");
+    let onset = |load: &str| {
+        let sets: Vec<String> = [
+            "aero.chordwise=10",
+            "aero.spanwise=4",
+            "aero.wake_rows=20",
+            &format!("default_load={load}"),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let def = ModelDefinition::load(Some(std::path::Path::new(path)), &sets).unwrap();
+        let model = piezoflag::system::CoupledModel::new(&def).unwrap();
+        let ls = LinearStructure::from_coupled(&model).unwrap();
+        let r = flutter_analysis(&ls, model.aero(), &FlutterOptions::default()).unwrap();
+        assert!(
+            r.crossings.iter().all(|c| c.frequency_hz > 1.0),
+            "{load}: a zero-frequency crossing {:?}",
+            r.crossings
+        );
+        assert!(
+            r.branches
+                .iter()
+                .all(|b| b.points.iter().all(|p| p.frequency_hz > 0.0)),
+            "{load}: a branch left the upper half plane"
+        );
+        (r.flutter_speed_m_s.unwrap(), r.crossings.len())
+    };
+    let (resistor, count) = onset("{kind=\"resistor\",resistance=750e3}");
+    for load in [
+        "{kind=\"open\"}",
+        "{kind=\"bridge\",capacitance=22e-6,resistance=750e3}",
+        "{kind=\"shockley_bridge\",capacitance=22e-6,resistance=750e3}",
+    ] {
+        let (u, n) = onset(load);
+        println!("{load}: U_f = {u:.4} m/s (resistor {resistor:.4}), {n} crossings");
+        assert_eq!(n, count, "{load}: crossings");
+        assert!(
+            (u / resistor - 1.0).abs() < 1e-3,
+            "{load}: {u} vs {resistor}"
+        );
+    }
+}

@@ -28,7 +28,8 @@
 //!
 //! Branch i starts at U_min from the structural eigenvalue −ζω_i + iω_i√(1−ζ²) (or, in general,
 //! the upper-half-plane eigenvalues of A sorted by frequency, one per mode) and is followed in U by
-//! matching each branch to the nearest unused eigenvalue of positive frequency, predicted by linear
+//! matching each branch to the nearest unused complex eigenvalue (real roots — circuit poles and
+//! the zero root of an open port's conserved charge — are skipped), predicted by linear
 //! extrapolation of its last two points. Flutter is the lowest U where a branch's Re s crosses
 //! from negative to positive; the crossing is refined by bisection until the bracket is narrower
 //! than [`FlutterOptions::tolerance`] (0.01 m/s by default) and the frequency Im s/2π is reported
@@ -388,7 +389,18 @@ fn match_branches(pred: &[(f64, f64)], eig: &[(f64, f64)], dt: f64) -> Vec<(f64,
     let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
     for (b, &p) in pred.iter().enumerate() {
         for (c, &s) in eig.iter().enumerate() {
+            // real roots are no branch of an oscillating mode: circuit poles −1/RC, and the
+            // exact zero root of an open port's conserved charge, whose Re s is round-off of
+            // either sign and would fake crossings (z on the positive real axis; the negative
+            // real axis is the Nyquist frequency and stays a candidate)
+            // (|s| < 1e-6 1/s is such a neutral root, its both parts round-off)
+            if s.1.abs() <= 1e-9 * s.0.hypot(s.1) || s.0.hypot(s.1) < 1e-6 {
+                continue;
+            }
             let t = image(p, s);
+            if t.1 <= 0.0 {
+                continue; // the conjugate: branches live in the upper half plane
+            }
             pairs.push(((t.0 - p.0).hypot(t.1 - p.1), b, c));
         }
     }
@@ -444,7 +456,8 @@ pub fn flutter_analysis(
         .into_iter()
         // oscillatory: a clearly nonzero imaginary part (real circuit poles, e.g. −1/RC, come
         // out of the solver with round-off imaginary parts of either sign)
-        .filter(|z| z.im > 1e-9 * z.re.hypot(z.im))
+        // (and not the zero root of an open port's conserved charge, both parts round-off)
+        .filter(|z| z.im > 1e-9 * z.re.hypot(z.im) && z.re.hypot(z.im) > 1e-6)
         .map(|z| (z.re, z.im))
         .collect();
     s0.sort_by(|a, b| a.1.total_cmp(&b.1));
