@@ -327,19 +327,57 @@ pub mod generic {
         }
     }
 
+    /// `fmi2Get{Real,Integer}`: value arrays whose C type is the instance's own.
+    ///
+    /// # Safety
+    /// Standard arguments.
+    unsafe fn get_values<S: Slave, T>(
+        c: Component,
+        call: Call,
+        vr: *const u32,
+        n: usize,
+        v: *mut T,
+        get: impl FnOnce(&mut Instance<S>, &[u32], &mut [T]) -> Status,
+    ) -> c_int {
+        // SAFETY: standard arguments.
+        unsafe {
+            with::<S>(c, call, |b| {
+                let vrs = slice(vr, n, call, "vr")?;
+                let out = slice_mut(v, n, call, "value")?;
+                Ok(get(&mut b.inst, vrs, out))
+            })
+        }
+    }
+
+    /// `fmi2Set{Real,Integer}`: value arrays whose C type is the instance's own.
+    ///
+    /// # Safety
+    /// Standard arguments.
+    unsafe fn set_values<S: Slave, T>(
+        c: Component,
+        call: Call,
+        vr: *const u32,
+        n: usize,
+        v: *const T,
+        set: impl FnOnce(&mut Instance<S>, &[u32], &[T]) -> Status,
+    ) -> c_int {
+        // SAFETY: standard arguments.
+        unsafe {
+            with::<S>(c, call, |b| {
+                let vrs = slice(vr, n, call, "vr")?;
+                let vals = slice(v, n, call, "value")?;
+                Ok(set(&mut b.inst, vrs, vals))
+            })
+        }
+    }
+
     /// `fmi2GetReal`.
     ///
     /// # Safety
     /// Standard arguments.
     pub unsafe fn get_real<S: Slave>(c: Component, vr: *const u32, n: usize, v: *mut f64) -> c_int {
         // SAFETY: standard arguments.
-        unsafe {
-            with::<S>(c, Call::GetReal, |b| {
-                let vrs = slice(vr, n, Call::GetReal, "vr")?;
-                let out = slice_mut(v, n, Call::GetReal, "value")?;
-                Ok(b.inst.get_real(vrs, out))
-            })
-        }
+        unsafe { get_values::<S, f64>(c, Call::GetReal, vr, n, v, |i, r, o| i.get_real(r, o)) }
     }
 
     /// `fmi2GetInteger`.
@@ -354,11 +392,7 @@ pub mod generic {
     ) -> c_int {
         // SAFETY: standard arguments.
         unsafe {
-            with::<S>(c, Call::GetInteger, |b| {
-                let vrs = slice(vr, n, Call::GetInteger, "vr")?;
-                let out = slice_mut(v, n, Call::GetInteger, "value")?;
-                Ok(b.inst.get_integer(vrs, out))
-            })
+            get_values::<S, c_int>(c, Call::GetInteger, vr, n, v, |i, r, o| i.get_integer(r, o))
         }
     }
 
@@ -424,13 +458,7 @@ pub mod generic {
         v: *const f64,
     ) -> c_int {
         // SAFETY: standard arguments.
-        unsafe {
-            with::<S>(c, Call::SetReal, |b| {
-                let vrs = slice(vr, n, Call::SetReal, "vr")?;
-                let vals = slice(v, n, Call::SetReal, "value")?;
-                Ok(b.inst.set_real(vrs, vals))
-            })
-        }
+        unsafe { set_values::<S, f64>(c, Call::SetReal, vr, n, v, |i, r, x| i.set_real(r, x)) }
     }
 
     /// `fmi2SetInteger`.
@@ -445,11 +473,7 @@ pub mod generic {
     ) -> c_int {
         // SAFETY: standard arguments.
         unsafe {
-            with::<S>(c, Call::SetInteger, |b| {
-                let vrs = slice(vr, n, Call::SetInteger, "vr")?;
-                let vals = slice(v, n, Call::SetInteger, "value")?;
-                Ok(b.inst.set_integer(vrs, vals))
-            })
+            set_values::<S, c_int>(c, Call::SetInteger, vr, n, v, |i, r, x| i.set_integer(r, x))
         }
     }
 
