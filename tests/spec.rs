@@ -48,6 +48,22 @@ fn bad_values_name_key_value_and_expectation() {
         ),
         (&["sheets.top1a.material=\"steel\""], &["material", "steel"]),
         (&["mesh.elements=0"], &["mesh.elements", "0"]),
+        (
+            &[
+                "default_load={kind=\"shockley_bridge\",capacitance=22e-6,resistance=4e5,saturation_current=-1e-9}",
+            ],
+            &["default_load.saturation_current", "-0.000000001", "> 0 A"],
+        ),
+        (
+            &[
+                "default_load={kind=\"shockley_bridge\",capacitance=22e-6,resistance=4e5,series_resistance=-0.1}",
+            ],
+            &["default_load.series_resistance", "-0.1", "≥ 0 Ω"],
+        ),
+        (
+            &["default_load={kind=\"shockley_bridge\",capacitance=0,resistance=4e5}"],
+            &["default_load.capacitance", "0"],
+        ),
     ];
     for (ov, needles) in cases {
         let msg = error_text(ov);
@@ -69,6 +85,11 @@ fn unknown_keys_and_bad_overrides_are_rejected() {
     // a stray key on the open-circuit load is not silently ignored
     let msg = error_text(&["default_load={kind=\"open\", resistance=5}"]);
     assert!(msg.contains("resistance"), "{msg}");
+    // the ideal bridge's forward drop is not a Shockley-diode parameter
+    let msg = error_text(&[
+        "default_load={kind=\"shockley_bridge\",capacitance=1e-6,resistance=1e5,forward_drop=0.3}",
+    ]);
+    assert!(msg.contains("forward_drop"), "{msg}");
     let msg = error_text(&["shaker.amplitude"]);
     assert!(msg.contains("KEY=VALUE"), "{msg}");
     let msg = ModelDefinition::from_toml("name = \"x\"\n[substrate]\nlength = 1.0\n")
