@@ -449,6 +449,14 @@ pub fn flutter_analysis(
     }
     let n = structure.n_modes;
     // Starting points: the structure's own oscillatory eigenvalues, lowest n frequencies.
+    // round-off of an eigenvalue scales with ‖A‖ (stiff circuits make it large)
+    let mut a_max = 0.0_f64;
+    for j in 0..structure.a.ncols() {
+        for i in 0..structure.a.nrows() {
+            a_max = a_max.max(structure.a[(i, j)].abs());
+        }
+    }
+    let zero_floor = 1e-6_f64.max(1e-12 * a_max);
     let mut s0: Vec<(f64, f64)> = structure
         .a
         .eigenvalues()
@@ -457,7 +465,7 @@ pub fn flutter_analysis(
         // oscillatory: a clearly nonzero imaginary part (real circuit poles, e.g. −1/RC, come
         // out of the solver with round-off imaginary parts of either sign)
         // (and not the zero root of an open port's conserved charge, both parts round-off)
-        .filter(|z| z.im > 1e-9 * z.re.hypot(z.im) && z.re.hypot(z.im) > 1e-6)
+        .filter(|z| z.im > 1e-9 * z.re.hypot(z.im) && z.re.hypot(z.im) > zero_floor)
         .map(|z| (z.re, z.im))
         .collect();
     s0.sort_by(|a, b| a.1.total_cmp(&b.1));

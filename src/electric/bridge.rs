@@ -171,7 +171,7 @@ impl ShockleyDiode {
         let rs = self.series_resistance;
         if rs > 0.0 {
             // (i + I_s) R_s/a = W(z), ln z = ln(I_s R_s/a) + (v + I_s R_s)/a
-            let lz = (is * rs / a).ln() + (v + is * rs) / a;
+            let lz = is.ln() + rs.ln() - a.ln() + (v + is * rs) / a; // no underflow of I_s R_s
             let w = lambert_w_of_exp(lz);
             let total = w * a / rs; // i + I_s
             (total - is, total / (a + rs * total))
@@ -189,6 +189,13 @@ impl ShockleyDiode {
         }
     }
 
+    /// Terminal voltage at the current i > −I_s (A): the inverse law
+    /// v = i R_s + N V_T ln(1 + i/I_s), V.
+    pub fn voltage(&self, i: f64) -> f64 {
+        let a = self.emission_coefficient * self.thermal_voltage;
+        i * self.series_resistance + a * (i / self.saturation_current).ln_1p()
+    }
+
     /// Small-signal conductance at zero bias, S.
     pub fn zero_bias_conductance(&self) -> f64 {
         self.current(0.0).1
@@ -200,8 +207,9 @@ impl ShockleyDiode {
 /// w + ln w = l from an initial value below the root converges monotonically (the function is
 /// concave); relative accuracy ~1e-15.
 pub fn lambert_w_of_exp(l: f64) -> f64 {
-    if l < -6.9 {
-        // z < 1e-3 (a diode below ~1 mA): W(z) = z − z² + 3z³/2 − 8z⁴/3 + 125z⁵/24 + O(z⁶)
+    if l < -9.0 {
+        // z < 1.2e-4 (a diode below ~0.2 mA): W(z) = z − z² + 3z³/2 − 8z⁴/3 + 125z⁵/24 + O(z⁶),
+        // truncation < 1e-19 relative
         let z = l.exp();
         return z * (1.0 + z * (-1.0 + z * (1.5 + z * (-8.0 / 3.0 + z * (125.0 / 24.0)))));
     }
@@ -286,7 +294,37 @@ impl ShockleyBridge {
     /// seconds (module doc: extrapolated backward Euler, Newton per solve; Heun's explicit step
     /// while the diodes block and the network is not stiff over τ). `cp` is the port's
     /// capacitance, F. Returns the new (V, W).
+    ///
+    /// Should Newton's method fail, the step is retried in halves (down to τ/64) before the
+    /// error is returned.
     pub fn relax(&self, cp: f64, v: f64, w: f64, tau: f64) -> Result<(f64, f64), BridgeSolveError> {
+        self.relax_split(cp, v, w, tau, 0)
+    }
+
+    fn relax_split(
+        &self,
+        cp: f64,
+        v: f64,
+        w: f64,
+        tau: f64,
+        depth: u32,
+    ) -> Result<(f64, f64), BridgeSolveError> {
+        match self.relax_once(cp, v, w, tau) {
+            Err(_) if depth < 6 => {
+                let (v1, w1) = self.relax_split(cp, v, w, 0.5 * tau, depth + 1)?;
+                self.relax_split(cp, v1, w1, 0.5 * tau, depth + 1)
+            }
+            r => r,
+        }
+    }
+
+    fn relax_once(
+        &self,
+        cp: f64,
+        v: f64,
+        w: f64,
+        tau: f64,
+    ) -> Result<(f64, f64), BridgeSolveError> {
         let c0 = self.storage_capacitance;
         let g = 1.0 / self.load_resistance;
         let rate = |st: &BridgeState, w: f64| [-st.port_current / cp, (st.dc_current - g * w) / c0];
@@ -307,11 +345,23 @@ impl ShockleyBridge {
         let whole = self.stage(cp, [v, w], [v, w], tau, tau)?;
         let half = self.stage(cp, [v, w], [v, w], 0.5 * tau, tau)?;
         let half = self.stage(cp, half, half, 0.5 * tau, tau)?;
-        Ok((2.0 * half[0] - whole[0], 2.0 * half[1] - whole[1]))
+        let extrapolated = (2.0 * half[0] - whole[0], 2.0 * half[1] - whole[1]);
+        // After a jump far beyond the clamp (tens of volts in one step) the extrapolation can
+        // flip the port's polarity, which a discharge through the diodes never does: keep the
+        // (first-order, sign-preserving) half-step solution there.
+        if extrapolated.0 * half[0] < 0.0 || extrapolated.1 * half[1] < 0.0 {
+            return Ok((half[0], half[1]));
+        }
+        Ok(extrapolated)
     }
 
-    /// Backward Euler over κ: solve diag(C_p, C₀)(Y − b) = κ F̃(Y), F̃ = (−i_port, i_dc − W/R), by Newton's method
-    /// from `guess`, with steps limited to a few thermal voltages (like SPICE's junction
+    /// Backward Euler over κ: solve diag(C_p, C₀)(Y − b) = κ F̃(Y), F̃ = (−i_port, i_dc − W/R), by
+    /// Newton's method from `guess`. The unknowns are the pair biases u = (V − W)/2 and
+    /// s = −(V + W)/2 and the equations E_u = r_V − r_W, E_s = −(r_V + r_W), each of which holds
+    /// one pair's current: the Jacobian [[A + 2κf′(u), B], [B, A + 2κf′(s)]] (A = C_p + C₀ + κ/R,
+    /// B = C₀ − C_p + κ/R) has the cancellation-free determinant
+    /// 4C_p(C₀ + κ/R) + 2κA(f′(u) + f′(s)) + 4κ²f′(u)f′(s), well conditioned however hard one
+    /// pair conducts. Steps are limited to a few thermal voltages (like SPICE's junction
     /// limiting) and halved while they do not reduce the residual.
     fn stage(
         &self,
@@ -323,50 +373,68 @@ impl ShockleyBridge {
     ) -> Result<[f64; 2], BridgeSolveError> {
         let c0 = self.storage_capacitance;
         let g = 1.0 / self.load_resistance;
+        // (u, s) → residuals E_u, E_s, the scaled norm of (r_V/C_p, r_W/C₀), f′(u), f′(s)
         let residual = |y: [f64; 2]| {
-            let st = self.state(y[0], y[1]);
-            let r = [
-                cp * (y[0] - b[0]) + kappa * st.port_current,
-                c0 * (y[1] - b[1]) - kappa * (st.dc_current - g * y[1]),
+            let (v, w) = (y[0] - y[1], -y[0] - y[1]);
+            let (fu, gu) = self.diode.current(y[0]);
+            let (fs, gs) = self.diode.current(y[1]);
+            let (dv, dw) = (cp * (v - b[0]), c0 * (w - b[1]));
+            let e = [
+                dv - dw + 2.0 * kappa * fu - kappa * g * w,
+                -dv - dw + 2.0 * kappa * fs - kappa * g * w,
             ];
-            (r, st)
+            let r_v = dv + kappa * (fu - fs);
+            let r_w = dw - kappa * (fu + fs - g * w);
+            (e, (r_v / cp).abs().max((r_w / c0).abs()), gu, gs)
         };
-        // residual scale: the charge a volt moves through either capacitor
-        let norm = |r: [f64; 2]| (r[0] / cp).abs().max((r[1] / c0).abs());
+        let a = cp + c0 + kappa * g;
+        let bb = c0 - cp + kappa * g;
         let limit = 4.0 * self.diode.emission_coefficient * self.diode.thermal_voltage;
-        let mut y = guess;
-        let (mut r, mut st) = residual(y);
-        const MAX_ITERATIONS: usize = 100;
+        let mut y = [0.5 * (guess[0] - guess[1]), -0.5 * (guess[0] + guess[1])];
+        // No pair can carry more than the charge of both capacitors (and R's) over κ: start a
+        // pair far up the exponential (a port volts above its clamp) at the bias of that
+        // current instead, still above the solution, where Newton descends monotonically.
+        let reach = b[0].abs() + b[1].abs() + guess[0].abs() + guess[1].abs();
+        let bias_max = self.diode.voltage(4.0 * ((cp + c0) / kappa + g) * reach);
+        y = [y[0].min(bias_max), y[1].min(bias_max)];
+        let (mut e, mut norm, mut gu, mut gs) = residual(y);
+        let fail = |iterations| BridgeSolveError {
+            voltage: b[0],
+            dc_voltage: b[1],
+            step: tau,
+            iterations,
+        };
+        // far up the exponential (R_s = 0, volts above the clamp) Newton descends one thermal
+        // voltage per iteration: allow for it
+        const MAX_ITERATIONS: usize = 400;
         for it in 0..MAX_ITERATIONS {
-            let [d_v, d_w, dc_v, dc_w] = st.jacobian;
-            let j = [
-                [cp + kappa * d_v, kappa * d_w],
-                [-kappa * dc_v, c0 + kappa * (g - dc_w)],
-            ];
-            let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+            let det = 4.0 * cp * (c0 + kappa * g)
+                + 2.0 * kappa * a * (gu + gs)
+                + 4.0 * kappa * kappa * gu * gs;
             let mut step = [
-                -(j[1][1] * r[0] - j[0][1] * r[1]) / det,
-                -(-j[1][0] * r[0] + j[0][0] * r[1]) / det,
+                -((a + 2.0 * kappa * gs) * e[0] - bb * e[1]) / det,
+                -((a + 2.0 * kappa * gu) * e[1] - bb * e[0]) / det,
             ];
+            if !(step[0].is_finite() && step[1].is_finite()) {
+                return Err(fail(it + 1));
+            }
             let size = y[0].abs() + y[1].abs();
             if step[0].abs().max(step[1].abs()) <= 1e-12 * (1.0 + size) {
                 // quadratic convergence: what is left after this step is far below round-off
-                return Ok([y[0] + step[0], y[1] + step[1]]);
+                let (u, s) = (y[0] + step[0], y[1] + step[1]);
+                return Ok([u - s, -u - s]);
             }
             let big = step[0].abs().max(step[1].abs());
             let cap = limit.max(0.1 * size);
             if big > cap {
                 step = [step[0] * cap / big, step[1] * cap / big];
             }
-            let before = norm(r);
             let mut accepted = false;
             for _ in 0..40 {
                 let trial = [y[0] + step[0], y[1] + step[1]];
-                let (rt, stt) = residual(trial);
-                if norm(rt) < before {
-                    y = trial;
-                    r = rt;
-                    st = stt;
+                let (et, nt, gut, gst) = residual(trial);
+                if nt < norm {
+                    (y, e, norm, gu, gs) = (trial, et, nt, gut, gst);
                     accepted = true;
                     break;
                 }
@@ -374,23 +442,13 @@ impl ShockleyBridge {
             }
             if !accepted {
                 // no decrease along the Newton direction: converged if at round-off
-                if before <= 1e-11 * (1.0 + size) {
-                    return Ok(y);
+                if norm <= 1e-11 * (1.0 + size) {
+                    return Ok([y[0] - y[1], -y[0] - y[1]]);
                 }
-                return Err(BridgeSolveError {
-                    voltage: b[0],
-                    dc_voltage: b[1],
-                    step: tau,
-                    iterations: it + 1,
-                });
+                return Err(fail(it + 1));
             }
         }
-        Err(BridgeSolveError {
-            voltage: b[0],
-            dc_voltage: b[1],
-            step: tau,
-            iterations: MAX_ITERATIONS,
-        })
+        Err(fail(MAX_ITERATIONS))
     }
 }
 
@@ -405,16 +463,13 @@ mod tests {
     #[test]
     fn lambert_w_satisfies_its_definition() {
         for l in [
-            -50.0, -30.0, -5.0, -1.0, 0.0, 0.5, 1.0, 2.0, 10.0, 100.0, 1e3, 1e5,
+            -50.0, -30.0, -9.01, -8.99, -6.9, -5.0, -1.0, 0.0, 0.5, 1.0, 2.0, 10.0, 100.0, 1e3, 1e5,
         ] {
             let w: f64 = lambert_w_of_exp(l);
             // w + ln w = l  ⇔  w e^w = e^l
-            let err = if l < -40.0 {
-                (w / l.exp() - 1.0).abs()
-            } else {
-                ((w + w.ln()) - l).abs() / l.abs().max(1.0)
-            };
-            assert!(err < 1e-14, "l = {l}: w = {w}, err {err}");
+            // w + ln w = l  ⇔  w e^w = e^l (for tiny w, ln w ≈ l carries the information)
+            let err = ((w + w.ln()) - l).abs() / l.abs().max(1.0);
+            assert!(err < 2e-15, "l = {l}: w = {w}, err {err}");
         }
     }
 
@@ -500,5 +555,50 @@ mod tests {
         assert!((coarse.1 / reference.1 - 1.0).abs() < 0.01);
         // the port ends above the diode drops' clamp and C₀ has charged but stays below V
         assert!(reference.0 > 0.3 && reference.1 > 0.0 && reference.1 < reference.0);
+    }
+
+    #[test]
+    fn hard_conduction_without_series_resistance_and_huge_jumps_stay_physical() {
+        // R_s = 0: one pair conducting amperes used to make the 2×2 Newton determinant pure
+        // round-off (V − W above ~5.5 V); in the pair variables it is well conditioned
+        let ideal = ShockleyBridge {
+            diode: ShockleyDiode::new(14.11e-9, 1.984, 0.0, 300.15),
+            storage_capacitance: 22e-6,
+            load_resistance: 430e3,
+        };
+        let dflt = ShockleyBridge {
+            diode: df04s(),
+            ..ideal
+        };
+        for b in [ideal, dflt] {
+            for (cp, v0, w0, tau) in [
+                (10e-9, 6.0, 0.0, 1e-5),
+                (10e-9, 20.0, 5.0, 1e-4),
+                (50e-9, 10.0, 0.0, 1e-6),
+                // a 200 V jump in 50 ns: the extrapolation alone flipped the port to −4.3 V
+                (50e-9, 200.0, 0.0, 50e-9),
+            ] {
+                let (v, w) = b
+                    .relax(cp, v0, w0, tau)
+                    .unwrap_or_else(|e| panic!("R_s {}: {e}", b.diode.series_resistance));
+                assert!(v.is_finite() && w.is_finite());
+                // the port discharged towards its clamp, keeping its polarity, and C₀ charged
+                assert!(
+                    v > 0.0 && v < v0,
+                    "{v0} V -> {v} V (R_s {})",
+                    b.diode.series_resistance
+                );
+                assert!(w >= w0 && w < v0, "W {w0} -> {w}");
+                // charge: what left C_p arrived in C₀ or went on through R (trapezoidal
+                // estimate; leakage negligible)
+                let dq_port = cp * (v0 - v);
+                let dq_dc =
+                    b.storage_capacitance * (w - w0) + tau * 0.5 * (w0 + w) / b.load_resistance;
+                assert!(
+                    (dq_port - dq_dc).abs() < 1e-3 * dq_port,
+                    "{dq_port} vs {dq_dc}"
+                );
+            }
+        }
     }
 }
