@@ -788,6 +788,38 @@ impl Simulator {
         Ok(sim)
     }
 
+    /// The right-hand side beside the pieces a step writes: state vector, scratch, RK4 stages
+    /// (field-wise borrows of `self`).
+    fn parts(&mut self) -> (Dynamics<'_>, &mut [f64], &mut Work, &mut [Vec<f64>; 5]) {
+        let Simulator {
+            model,
+            mode,
+            n,
+            ne,
+            offsets,
+            state,
+            work,
+            stages,
+            ..
+        } = self;
+        let SimState {
+            y,
+            inputs,
+            charge_offsets,
+            ..
+        } = state;
+        let dynamics = Dynamics {
+            model,
+            mode: *mode,
+            n: *n,
+            ne: *ne,
+            offsets,
+            inputs,
+            charge_offsets,
+        };
+        (dynamics, y, work, stages)
+    }
+
     fn dynamics(&self) -> Dynamics<'_> {
         Dynamics {
             model: &self.model,
@@ -1012,18 +1044,9 @@ impl Simulator {
 
     /// Modal accelerations q̈ at the current state into `out` (length n), without allocating.
     pub fn modal_accelerations(&mut self, out: &mut [f64]) {
-        let n = self.n;
-        let dynamics = Dynamics {
-            model: &self.model,
-            mode: self.mode,
-            n: self.n,
-            ne: self.ne,
-            offsets: &self.offsets,
-            inputs: &self.state.inputs,
-            charge_offsets: &self.state.charge_offsets,
-        };
-        let [k1, ..] = &mut self.stages;
-        dynamics.derivative(self.state.time, &self.state.y, k1, &mut self.work);
+        let (n, t) = (self.n, self.state.time);
+        let (dynamics, y, w, [k1, ..]) = self.parts();
+        dynamics.derivative(t, y, k1, w);
         out.copy_from_slice(&k1[n..2 * n]);
     }
 
@@ -1058,18 +1081,7 @@ impl Simulator {
     /// One classical RK4 step of length h.
     fn rk4_step(&mut self, h: f64) {
         let t = self.state.time;
-        let dynamics = Dynamics {
-            model: &self.model,
-            mode: self.mode,
-            n: self.n,
-            ne: self.ne,
-            offsets: &self.offsets,
-            inputs: &self.state.inputs,
-            charge_offsets: &self.state.charge_offsets,
-        };
-        let y = &mut self.state.y;
-        let w = &mut self.work;
-        let [k1, k2, k3, k4, yt] = &mut self.stages;
+        let (dynamics, y, w, [k1, k2, k3, k4, yt]) = self.parts();
         let len = y.len();
         dynamics.derivative(t, y, k1, w);
         for i in 0..len {
@@ -1123,20 +1135,13 @@ impl Simulator {
             let cp = p.capacitance;
             let dq = cp * c0 / (cp + c0) * excess; // charge through the bridge
             let sigma = v.signum();
-            let before = self.dynamics().energies(&self.state.y).3;
-            match p.wiring {
-                Wiring::Parallel => self.state.y[base] -= sigma * dq / cp,
-                Wiring::Series => {
-                    for (j, mm) in p.members.iter().enumerate() {
-                        let cm = self.model.sheets[mm.sheet].capacitance;
-                        self.state.y[base + j] -= mm.polarity * sigma * dq / cm;
-                    }
-                }
-            }
-            self.state.y[dc] += dq / c0;
-            let after = self.dynamics().energies(&self.state.y).3;
             let lo = 2 * n + self.ne;
-            self.state.y[lo + 1] += before - after;
+            let (dynamics, y, _, _) = self.parts();
+            let before = dynamics.port_electric_energy(y, k);
+            dynamics.add_port_charge(y, k, -sigma * dq);
+            y[dc] += dq / c0;
+            let after = dynamics.port_electric_energy(y, k);
+            y[lo + 1] += before - after;
         }
     }
 
@@ -1149,51 +1154,24 @@ impl Simulator {
         if self.mode != PortMode::Voltage || !self.has_shockley {
             return Ok(());
         }
-        let n = self.n;
-        let lo = 2 * n + self.ne;
-        for k in 0..self.model.ports.len() {
-            let p = &self.model.ports[k];
+        let lo = 2 * self.n + self.ne;
+        let (dynamics, y, _, _) = self.parts();
+        for (k, p) in dynamics.model.ports.iter().enumerate() {
             let Some(bridge) = p.bridge.as_ref().and_then(|b| b.shockley()) else {
                 continue;
             };
-            let base = 2 * n + self.offsets[k];
-            let dc = base + p.state_count() - 1;
-            let c0 = bridge.storage_capacitance;
-            let v = self.dynamics().port_voltage(&self.state.y, k);
-            let vdc = self.state.y[dc];
-            let port_energy = |y: &[f64]| -> f64 {
-                let own = match p.wiring {
-                    Wiring::Parallel => 0.5 * p.capacitance * y[base] * y[base],
-                    Wiring::Series => p
-                        .members
-                        .iter()
-                        .enumerate()
-                        .map(|(j, mm)| {
-                            0.5 * self.model.sheets[mm.sheet].capacitance
-                                * y[base + j]
-                                * y[base + j]
-                        })
-                        .sum(),
-                };
-                own + 0.5 * c0 * y[dc] * y[dc]
-            };
-            let before = port_energy(&self.state.y);
+            let dc = 2 * dynamics.n + dynamics.offsets[k] + p.state_count() - 1;
+            let v = dynamics.port_voltage(y, k);
+            let vdc = y[dc];
+            let before = dynamics.port_electric_energy(y, k);
             let (v_new, vdc_new) = bridge
                 .relax(p.capacitance, v, vdc, tau)
                 .map_err(|e| format!("port {}: {e}", p.name))?;
-            let dq = p.capacitance * (v_new - v); // charge added at the terminals
-            match p.wiring {
-                Wiring::Parallel => self.state.y[base] = v_new,
-                Wiring::Series => {
-                    for (j, mm) in p.members.iter().enumerate() {
-                        let cm = self.model.sheets[mm.sheet].capacitance;
-                        self.state.y[base + j] += mm.polarity * dq / cm;
-                    }
-                }
-            }
-            self.state.y[dc] = vdc_new;
-            let after = port_energy(&self.state.y);
-            self.state.y[lo + 1] += before - after;
+            // the charge added at the terminals
+            dynamics.add_port_charge(y, k, p.capacitance * (v_new - v));
+            y[dc] = vdc_new;
+            let after = dynamics.port_electric_energy(y, k);
+            y[lo + 1] += before - after;
         }
         Ok(())
     }
@@ -1734,6 +1712,45 @@ impl Dynamics<'_> {
         }
     }
 
+    /// Electric energy held by port k in voltage-port mode: ½ C V² of its sheets (½ Σ C_m V_m²
+    /// for a series string) plus ½ C₀ V_dc² of a bridge load, J.
+    pub(crate) fn port_electric_energy(&self, y: &[f64], k: usize) -> f64 {
+        let m = self.model;
+        let p = &m.ports[k];
+        let base = 2 * self.n + self.offsets[k];
+        let own = match p.wiring {
+            Wiring::Parallel => 0.5 * p.capacitance * y[base] * y[base],
+            Wiring::Series => p
+                .members
+                .iter()
+                .enumerate()
+                .map(|(j, mm)| 0.5 * m.sheets[mm.sheet].capacitance * y[base + j] * y[base + j])
+                .sum(),
+        };
+        let bridge = p.bridge.as_ref().map_or(0.0, |b| {
+            let vdc = y[base + p.state_count() - 1];
+            0.5 * b.storage_capacitance * vdc * vdc
+        });
+        own + bridge
+    }
+
+    /// Move the charge `dq` (C) into port k's terminals in voltage-port mode: V += dq/C for a
+    /// parallel group; for a series string the charge flows through every sheet,
+    /// V_m += p_m dq/C_m (so V changes by dq/C_eq).
+    pub(crate) fn add_port_charge(&self, y: &mut [f64], k: usize, dq: f64) {
+        let m = self.model;
+        let p = &m.ports[k];
+        let base = 2 * self.n + self.offsets[k];
+        match p.wiring {
+            Wiring::Parallel => y[base] += dq / p.capacitance,
+            Wiring::Series => {
+                for (j, mm) in p.members.iter().enumerate() {
+                    y[base + j] += mm.polarity * dq / m.sheets[mm.sheet].capacitance;
+                }
+            }
+        }
+    }
+
     /// Energies of state y: (stored total, kinetic, strain, electric).
     pub(crate) fn energies(&self, y: &[f64]) -> (f64, f64, f64, f64) {
         let n = self.n;
@@ -1766,20 +1783,8 @@ impl Dynamics<'_> {
                 });
             }
         } else {
-            for (k, p) in m.ports.iter().enumerate() {
-                let base = 2 * n + self.offsets[k];
-                match p.wiring {
-                    Wiring::Parallel => el += 0.5 * p.capacitance * y[base] * y[base],
-                    Wiring::Series => {
-                        for (j, mm) in p.members.iter().enumerate() {
-                            el += 0.5 * m.sheets[mm.sheet].capacitance * y[base + j] * y[base + j];
-                        }
-                    }
-                }
-                if let Some(b) = &p.bridge {
-                    let vdc = y[base + p.state_count() - 1];
-                    el += 0.5 * b.storage_capacitance * vdc * vdc;
-                }
+            for k in 0..m.ports.len() {
+                el += self.port_electric_energy(y, k);
             }
         }
         (kin + strain + el, kin, strain, el)
