@@ -899,73 +899,60 @@ impl ModelDefinition {
 }
 
 fn check_load(key: &str, load: &Load) -> Result<(), SpecError> {
-    if let Load::Bridge {
-        capacitance,
-        resistance,
-        forward_drop,
-    } = load
-    {
-        for (name, v, lo) in [
-            ("capacitance", *capacitance, "a capacitance > 0 F"),
-            ("resistance", *resistance, "a resistance > 0 Ω"),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(invalid(format!("{key}.{name}"), v, lo));
-            }
+    // (field, value, zero allowed, expectation)
+    let fields: Vec<(&str, f64, bool, &str)> = match *load {
+        Load::Open {} => vec![],
+        Load::Resistor { resistance } => {
+            vec![("resistance", resistance, false, "a resistance > 0 Ω")]
         }
-        if !(forward_drop.is_finite() && *forward_drop >= 0.0) {
-            return Err(invalid(
-                format!("{key}.forward_drop"),
+        Load::Bridge {
+            capacitance,
+            resistance,
+            forward_drop,
+        } => vec![
+            ("capacitance", capacitance, false, "a capacitance > 0 F"),
+            ("resistance", resistance, false, "a resistance > 0 Ω"),
+            (
+                "forward_drop",
                 forward_drop,
+                true,
                 "a diode forward drop ≥ 0 V",
-            ));
-        }
-    }
-    if let Load::ShockleyBridge {
-        capacitance,
-        resistance,
-        saturation_current,
-        emission_coefficient,
-        series_resistance,
-        temperature,
-    } = load
-    {
-        for (name, v, what) in [
-            ("capacitance", *capacitance, "a capacitance > 0 F"),
-            ("resistance", *resistance, "a resistance > 0 Ω"),
+            ),
+        ],
+        Load::ShockleyBridge {
+            capacitance,
+            resistance,
+            saturation_current,
+            emission_coefficient,
+            series_resistance,
+            temperature,
+        } => vec![
+            ("capacitance", capacitance, false, "a capacitance > 0 F"),
+            ("resistance", resistance, false, "a resistance > 0 Ω"),
             (
                 "saturation_current",
-                *saturation_current,
+                saturation_current,
+                false,
                 "a saturation current > 0 A",
             ),
             (
                 "emission_coefficient",
-                *emission_coefficient,
+                emission_coefficient,
+                false,
                 "an emission coefficient > 0",
             ),
-            ("temperature", *temperature, "a temperature > 0 K"),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(invalid(format!("{key}.{name}"), v, what));
-            }
-        }
-        if !(series_resistance.is_finite() && *series_resistance >= 0.0) {
-            return Err(invalid(
-                format!("{key}.series_resistance"),
+            (
+                "series_resistance",
                 series_resistance,
+                true,
                 "a series resistance ≥ 0 Ω",
-            ));
-        }
-    }
-    if let Load::Resistor { resistance } = load
-        && !(resistance.is_finite() && *resistance > 0.0)
-    {
-        {
-            return Err(invalid(
-                format!("{key}.resistance"),
-                resistance,
-                "a resistance > 0 Ω",
-            ));
+            ),
+            ("temperature", temperature, false, "a temperature > 0 K"),
+        ],
+    };
+    for (name, v, zero_ok, what) in fields {
+        if !(v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0))) {
+            return Err(invalid(format!("{key}.{name}"), v, what));
         }
     }
     Ok(())
