@@ -160,10 +160,7 @@ fn run_dc(
 ) -> Result<(Vec<DcPort>, bool), StudyError> {
     dc.check()?;
     let rs = resistances(def);
-    let mut d = def.clone();
-    if d.ports.is_empty() {
-        d.ports = d.effective_ports();
-    }
+    let mut d = with_explicit_ports(def);
     let mut rmax = 0.0_f64;
     for &k in ports {
         let r = rs[k].ok_or_else(|| {
@@ -196,15 +193,22 @@ fn run_dc(
     Ok((out, rep.bounded))
 }
 
-/// The built-in resistance of each port (Ω), `None` when open.
+/// The built-in resistance of each port (Ω), `None` when open or a bridge.
 fn resistances(def: &ModelDefinition) -> Vec<Option<f64>> {
     def.effective_ports()
         .iter()
-        .map(|p| match p.load.as_ref().unwrap_or(&def.default_load) {
-            Load::Resistor { resistance } => Some(*resistance),
-            _ => None,
-        })
+        .map(|p| p.load.unwrap_or(def.default_load).resistance())
         .collect()
+}
+
+/// `def` with its implicit one-port-per-sheet list written out, so that a port's load can be
+/// set by index.
+fn with_explicit_ports(def: &ModelDefinition) -> ModelDefinition {
+    let mut d = def.clone();
+    if d.ports.is_empty() {
+        d.ports = d.effective_ports();
+    }
+    d
 }
 
 /// One run of `def` (voltage ports, built-in loads); `coupled = false` scales e₃₁ (module docs)
@@ -551,10 +555,7 @@ pub fn load_sweep(
     let c = model.ports()[k].capacitance;
     let mut points = Vec::new();
     for &r in &rs {
-        let mut d = def.clone();
-        if d.ports.is_empty() {
-            d.ports = d.effective_ports();
-        }
+        let mut d = with_explicit_ports(def);
         d.ports[k].load = Some(Load::Resistor { resistance: r });
         let rep = run_point(&d, timing, true)?;
         let p = &rep.ports[k];

@@ -133,6 +133,7 @@ pub fn ports(def: &ModelDefinition, sheets: &[SheetElectric]) -> Vec<PortInfo> {
                         .sum::<f64>()
                 }
             };
+            let load = p.load.unwrap_or(def.default_load);
             // the short-circuit current of a series string is C_eq Σ p Θ ġ / C_m
             let norton_weight = |m: &PortMember| match p.wiring {
                 Wiring::Parallel => 1.0,
@@ -146,8 +147,8 @@ pub fn ports(def: &ModelDefinition, sheets: &[SheetElectric]) -> Vec<PortInfo> {
                     .sum(),
                 members,
                 wiring: p.wiring,
-                load: p.load.unwrap_or(def.default_load),
-                bridge: BridgeCircuit::from_load(&p.load.unwrap_or(def.default_load)),
+                load,
+                bridge: BridgeCircuit::from_load(&load),
                 capacitance,
             }
         })
