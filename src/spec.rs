@@ -90,7 +90,10 @@ pub struct ModelDefinition {
     /// Modal truncation and damping.
     #[serde(default)]
     pub modes: Modes,
-    /// Nonlinear term switches.
+    /// Beam kinematics (geometrically exact or cubic), its quadrature and stress-free shape.
+    #[serde(default)]
+    pub structure: StructureOptions,
+    /// Nonlinear term switches of the cubic beam (`structure.kinematics = "cubic"`).
     #[serde(default)]
     pub nonlinear: Nonlinear,
     /// The flow.
@@ -338,6 +341,65 @@ impl Default for Modes {
     }
 }
 
+/// Kinematics of the large-amplitude beam.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum BeamKinematics {
+    /// Geometrically exact inextensible beam: the rotation θ(s) = Σ q_i φ′_i(s) is the Ritz
+    /// variable, positions r(s) = ∫₀ˢ (cos θ, sin θ) ds′, exact kinetic energy, bending energy
+    /// ½∫EI(θ′ − θ₀′)² (see `structure::exact`).
+    #[default]
+    Exact,
+    /// The inextensible cubic expansion w = Σ q_i φ_i with the curvature stiffness and axial
+    /// inertia terms of `nonlinear` (after Tang & Dowell).
+    Cubic,
+}
+
+/// Kinematics of the aerodynamic coupling.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AeroKinematics {
+    /// Normal wash (U − ẋ) sin θ + ẏ cos θ at the collocation stations from the exact beam,
+    /// panel forces along the deformed normal (−sin θ, cos θ) (needs the exact beam).
+    Exact,
+    /// Small-slope coupling: downwash ẇ + U w′, forces along the undeformed normal.
+    Linear,
+}
+
+/// Stress-free shape of the plate (a planeity defect along the length).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct InitialShape {
+    /// Tip offsets d_i (m) of the stress-free shape in each mode, θ₀(s) = Σ d_i φ′_i(s)
+    /// (default empty: a flat plate). Entry i is mode i + 1; at most `modes.count` entries.
+    /// Any θ₀(s) enters the Ritz model only through its stiffness projection, so this modal
+    /// form loses nothing.
+    pub modal: Vec<f64>,
+}
+
+/// Beam options.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct StructureOptions {
+    /// Large-amplitude kinematics (default `"exact"`).
+    pub kinematics: BeamKinematics,
+    /// Chebyshev–Lobatto nodes of the exact beam's quadrature grid, spread over the segments
+    /// of constant mass per length in proportion to their length, at least 4 each (default 32;
+    /// 8..=256).
+    pub quadrature_nodes: usize,
+    /// Stress-free shape (default flat).
+    pub initial_shape: InitialShape,
+}
+impl Default for StructureOptions {
+    fn default() -> Self {
+        StructureOptions {
+            kinematics: BeamKinematics::Exact,
+            quadrature_nodes: 32,
+            initial_shape: InitialShape::default(),
+        }
+    }
+}
+
 /// On/off switch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -425,6 +487,16 @@ pub struct AeroOptions {
     pub tip_inset: bool,
     /// Use the two-dimensional (infinite-span) lattice instead of the 3-D one (default false).
     pub two_dimensional: bool,
+    /// Kinematics of the coupling (default: `"exact"` with the exact beam, `"linear"` with the
+    /// cubic beam, which has no exact kinematics).
+    pub kinematics: Option<AeroKinematics>,
+    /// Cross-flow (resistive) drag coefficient C_d of the plate's sections, dimensionless;
+    /// f = −½ ρ C_d b |v_n| v_n n per unit length with v_n = (ṙ − U e_x)·n (default 0: off).
+    pub normal_drag_coefficient: f64,
+    /// Range of validity of the flat lattice: the largest |θ| (rad) the plate may reach at any
+    /// collocation station with the exact coupling; beyond it the run stops and is reported as
+    /// "no physical response" (default π/2: the section would face the flow from behind).
+    pub max_rotation: f64,
 }
 impl Default for AeroOptions {
     fn default() -> Self {
@@ -436,6 +508,9 @@ impl Default for AeroOptions {
             spanwise_spacing: SpanwiseSpacing::Uniform,
             tip_inset: true,
             two_dimensional: false,
+            kinematics: None,
+            normal_drag_coefficient: 0.0,
+            max_rotation: std::f64::consts::FRAC_PI_2,
         }
     }
 }
@@ -549,6 +624,15 @@ impl Load {
 }
 
 impl ModelDefinition {
+    /// The aerodynamic coupling in effect: `aero.kinematics`, or by default exact with the
+    /// exact beam and linear with the cubic beam.
+    pub fn aero_kinematics(&self) -> AeroKinematics {
+        self.aero.kinematics.unwrap_or(match self.structure.kinematics {
+            BeamKinematics::Exact => AeroKinematics::Exact,
+            BeamKinematics::Cubic => AeroKinematics::Linear,
+        })
+    }
+
     /// Parse and validate a TOML model definition.
     pub fn from_toml(text: &str) -> Result<Self, SpecError> {
         Self::from_toml_with_overrides(text, &[])
@@ -869,6 +953,53 @@ impl ModelDefinition {
                 a.relaxation,
                 "a factor in [0, 1]",
             ));
+        }
+        if let Some(AeroKinematics::Exact) = a.kinematics
+            && self.structure.kinematics == BeamKinematics::Cubic
+        {
+            return Err(invalid(
+                "aero.kinematics",
+                "exact",
+                "\"linear\" with structure.kinematics = \"cubic\" (the exact coupling needs the exact beam's kinematics)",
+            ));
+        }
+        if !(a.normal_drag_coefficient.is_finite() && (0.0..=10.0).contains(&a.normal_drag_coefficient)) {
+            return Err(invalid(
+                "aero.normal_drag_coefficient",
+                a.normal_drag_coefficient,
+                "a drag coefficient in [0, 10]",
+            ));
+        }
+        if !(a.max_rotation.is_finite() && a.max_rotation > 0.0 && a.max_rotation <= std::f64::consts::PI) {
+            return Err(invalid(
+                "aero.max_rotation",
+                a.max_rotation,
+                "an angle in (0, π] rad",
+            ));
+        }
+        let st = &self.structure;
+        if !(8..=256).contains(&st.quadrature_nodes) {
+            return Err(invalid(
+                "structure.quadrature_nodes",
+                st.quadrature_nodes,
+                "an integer in 8..=256",
+            ));
+        }
+        if st.initial_shape.modal.len() > self.modes.count {
+            return Err(invalid(
+                "structure.initial_shape.modal",
+                format!("{:?}", st.initial_shape.modal),
+                format!("at most modes.count = {} tip offsets", self.modes.count),
+            ));
+        }
+        for (i, d) in st.initial_shape.modal.iter().enumerate() {
+            if !(d.is_finite() && d.abs() <= 0.5 * l) {
+                return Err(invalid(
+                    format!("structure.initial_shape.modal.{i}"),
+                    d,
+                    format!("a tip offset in m with |d| ≤ L/2 = {}", 0.5 * l),
+                ));
+            }
         }
         nonneg("shaker.amplitude", self.shaker.amplitude)?;
         nonneg("shaker.frequency", self.shaker.frequency)?;

@@ -19,6 +19,7 @@ fn opts_2d(nx: usize, nw: usize, relaxation: f64) -> AeroOptions {
         spanwise_spacing: SpanwiseSpacing::Uniform,
         tip_inset: false,
         two_dimensional: true,
+        ..AeroOptions::default()
     }
 }
 

@@ -22,6 +22,7 @@
 //! Hermite elements.
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
 
+pub mod exact;
 pub mod fem;
 
 use crate::spec::{ModelDefinition, Surface};

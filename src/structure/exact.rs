@@ -1,0 +1,725 @@
+//! The geometrically exact inextensible planar beam.
+//!
+//! # Model
+//!
+//! Arclength s ∈ [0, L] from the clamp; the rotation of the section is the Ritz variable
+//!
+//! ```text
+//! θ(s, t) = Σ_i q_i(t) ψ_i(s),   ψ_i = φ′_i   (slopes of the linear modes)
+//! r(s)    = ∫₀ˢ (cos θ, sin θ) ds′                 (inextensible: |r′| = 1)
+//! a_i(s)  = ∂r/∂q_i = ∫₀ˢ ψ_i (−sin θ, cos θ) ds′
+//! r̈       = Σ_j a_j q̈_j + c,   c(s) = −∫₀ˢ θ̇² (cos θ, sin θ) ds′
+//! ```
+//!
+//! Lagrange's equations of T = ½ ∫ m |ṙ|² ds + ½ Σ_p M_p |ṙ(s_p)|² and of the bending energy
+//! V = ½ ∫ EI (θ′ − θ₀′)² ds, which is exactly quadratic in q, give
+//!
+//! ```text
+//! M(q) q̈ = −∫ m a_i·c ds − Σ_p M_p a_i·c(s_p) − K (q − q₀) − C q̇ + Q
+//! M_ij(q) = ∫ m a_i·a_j ds + Σ_p M_p a_i·a_j(s_p)
+//! ```
+//!
+//! with K = diag(ω_i² M_i) and C = diag(2ζω_i M_i) the linear modal stiffness and damping (the
+//! modes are orthogonal in ∫EI φ″_i φ″_j), q₀ the stress-free shape θ₀ = Σ q₀_i ψ_i, and Q the
+//! generalised external forces Q_i = ∫ f·a_i ds (+ point forces F·a_i(s_F)). At θ = 0,
+//! a_i = (0, φ_i) and M = diag(M_i): the linearisation is exactly the linear modal model.
+//!
+//! # Quadrature
+//!
+//! The beam is cut into segments on which the mass per length is constant (their ends also at
+//! point masses and at the shaker); each segment carries a Chebyshev–Lobatto grid and the
+//! cumulative-integration matrix of the polynomial interpolant through it (spectral accuracy for
+//! smooth integrands; the kinks of θ′ at property jumps fall on segment ends). To keep the
+//! linear part exact whatever the grid, only the nonlinear remainders are integrated
+//! numerically:
+//!
+//! ```text
+//! a_i = (−∫ψ_i sin θ, φ_i + ∫ψ_i (cos θ − 1)),   r = (s + ∫(cos θ − 1), Σ q_i φ_i + ∫(sin θ − θ)),
+//! M(q) = diag(M_i) + M_h(q) − M_h(0)
+//! ```
+//!
+//! where M_h is the quadrature of ∫ m a_i·a_j: the constant shift M_h(0) − diag(M_i) changes
+//! neither the Lagrangian structure (energy is conserved exactly by the semi-discrete equations)
+//! nor the linearisation.
+//!
+//! References: the inextensible flag of Eloy, Kofman & Schouveiler, J. Fluid Mech. 691 (2012)
+//! and Michelin & Doaré, J. Fluid Mech. 714 (2013); the elastica of Bisshopp & Drucker,
+//! Q. Appl. Math. 3 (1945); spectral integration as in Trefethen, *Spectral Methods in MATLAB*
+//! (2000), ch. 12.
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
+
+use super::ModeSet;
+
+/// Fewest Chebyshev–Lobatto nodes on one segment.
+pub const MIN_SEGMENT_NODES: usize = 6;
+
+/// One segment of the quadrature grid.
+#[derive(Debug, Clone)]
+struct Segment {
+    /// Index of the segment's first node.
+    first: usize,
+    /// Node count p.
+    len: usize,
+    /// Cumulative integration, p × p row-major: ∫_{s_first}^{s_{first+r}} f ≈ Σ_l q_rl f_l.
+    integration: Vec<f64>,
+}
+
+/// Geometrically exact beam: quadrature grid, mode slopes and shapes on it, and masses.
+#[derive(Debug, Clone)]
+pub struct ExactBeam {
+    n: usize,
+    /// Node positions s_k (segment ends repeated: each segment has its own nodes), m.
+    s: Vec<f64>,
+    segments: Vec<Segment>,
+    /// Quadrature weight W_k (m) of each node.
+    weight: Vec<f64>,
+    /// W_k m_k, kg.
+    weight_mass: Vec<f64>,
+    /// ψ_i(s_k) = φ′_i(s_k), mode-major (i·N + k), 1/m.
+    psi: Vec<f64>,
+    /// φ_i(s_k), mode-major.
+    phi: Vec<f64>,
+    /// Point masses: (node index, kg).
+    point_masses: Vec<(usize, f64)>,
+    /// diag(M_i) − M_h(0), n × n.
+    mass_shift: Vec<f64>,
+    /// The shaker position as a station.
+    shaker: Option<Box<StationRows>>,
+}
+
+/// Scratch and results of [`ExactBeam::evaluate`] for one state.
+#[derive(Debug, Clone)]
+pub struct ExactWork {
+    /// θ at the nodes, rad.
+    pub theta: Vec<f64>,
+    /// θ̇ at the nodes, rad/s.
+    pub theta_dot: Vec<f64>,
+    sin: Vec<f64>,
+    cos: Vec<f64>,
+    /// a_{i,x} at the nodes (mode-major).
+    ax: Vec<f64>,
+    /// a_{i,y} at the nodes (mode-major).
+    ay: Vec<f64>,
+    /// c_x, c_y at the nodes.
+    cx: Vec<f64>,
+    cy: Vec<f64>,
+    f: Vec<f64>,
+    f2: Vec<f64>,
+}
+
+/// Section drag parameters for [`ExactBeam::drag_forces`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DragParameters {
+    /// ½ ρ C_d b, kg/m².
+    pub factor: f64,
+    /// Flow speed U, m/s.
+    pub flow_speed: f64,
+}
+
+/// Position, velocity and acceleration of one point of the beam.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PointKinematics {
+    /// r = (x, y), m.
+    pub position: [f64; 2],
+    /// ṙ, m/s.
+    pub velocity: [f64; 2],
+    /// r̈, m/s² (zero unless q̈ was given).
+    pub acceleration: [f64; 2],
+    /// θ, rad.
+    pub rotation: f64,
+}
+
+/// Rows that integrate the nodal values from the clamp to a set of stations s*.
+#[derive(Debug, Clone)]
+pub struct StationRows {
+    count: usize,
+    nodes: usize,
+    /// count × N row-major.
+    rows: Vec<f64>,
+    /// ψ_i(s*), station-major (r·n + i).
+    psi: Vec<f64>,
+    /// φ_i(s*), station-major.
+    phi: Vec<f64>,
+    /// Station positions, m.
+    s: Vec<f64>,
+}
+
+impl StationRows {
+    /// Number of stations.
+    pub fn count(&self) -> usize {
+        self.count
+    }
+    /// Station positions, m.
+    pub fn positions(&self) -> &[f64] {
+        &self.s
+    }
+}
+
+/// Gauss–Legendre nodes and weights on [−1, 1] (Newton on P_m; m ≥ 1).
+pub fn gauss_legendre(m: usize) -> (Vec<f64>, Vec<f64>) {
+    let mut x = vec![0.0; m];
+    let mut w = vec![0.0; m];
+    for i in 0..m {
+        let mut z = (std::f64::consts::PI * (i as f64 + 0.75) / (m as f64 + 0.5)).cos();
+        let mut dp = 1.0;
+        for _ in 0..100 {
+            let (mut p0, mut p1) = (1.0, z);
+            for k in 2..=m {
+                let p2 = ((2 * k - 1) as f64 * z * p1 - (k - 1) as f64 * p0) / k as f64;
+                p0 = p1;
+                p1 = p2;
+            }
+            let pm = if m == 1 { z } else { p1 };
+            let pm1 = if m == 1 { 1.0 } else { p0 };
+            dp = m as f64 * (z * pm - pm1) / (z * z - 1.0);
+            let dz = pm / dp;
+            z -= dz;
+            if dz.abs() < 1e-16 {
+                break;
+            }
+        }
+        x[i] = -z;
+        w[i] = 2.0 / ((1.0 - z * z) * dp * dp);
+    }
+    (x, w)
+}
+
+/// Chebyshev–Lobatto points ξ_j = −cos(πj/(p−1)) on [−1, 1], ascending.
+fn lobatto(p: usize) -> Vec<f64> {
+    (0..p)
+        .map(|j| -(std::f64::consts::PI * j as f64 / (p - 1) as f64).cos())
+        .collect()
+}
+
+/// Lagrange basis values ℓ_l(x) of the Chebyshev–Lobatto points (barycentric formula).
+fn lagrange_values(nodes: &[f64], x: f64, out: &mut [f64]) {
+    let p = nodes.len();
+    if let Some(j) = nodes.iter().position(|&t| t == x) {
+        out.iter_mut().for_each(|v| *v = 0.0);
+        out[j] = 1.0;
+        return;
+    }
+    let mut sum = 0.0;
+    for j in 0..p {
+        let mut lam = if j % 2 == 0 { 1.0 } else { -1.0 };
+        if j == 0 || j == p - 1 {
+            lam *= 0.5;
+        }
+        out[j] = lam / (x - nodes[j]);
+        sum += out[j];
+    }
+    out.iter_mut().for_each(|v| *v /= sum);
+}
+
+/// ∫_{−1}^{t} ℓ_l(ξ) dξ for every l (Gauss–Legendre, exact for the degree p−1 basis).
+fn integral_row(nodes: &[f64], t: f64) -> Vec<f64> {
+    let p = nodes.len();
+    let (gx, gw) = gauss_legendre(p.div_ceil(2) + 1);
+    let mut row = vec![0.0; p];
+    let mut l = vec![0.0; p];
+    let half = 0.5 * (t + 1.0);
+    for (&x, &w) in gx.iter().zip(&gw) {
+        let xi = -1.0 + half * (x + 1.0);
+        lagrange_values(nodes, xi, &mut l);
+        for j in 0..p {
+            row[j] += half * w * l[j];
+        }
+    }
+    row
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for i in 0..4 {
+            acc[i] += x[i] * y[i];
+        }
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+impl ExactBeam {
+    /// Grid for the modes of `modes` with about `nodes` Chebyshev–Lobatto points in all, the
+    /// shaker at `shaker_position` (m).
+    pub fn new(modes: &ModeSet, nodes: usize, shaker_position: f64) -> Self {
+        let beam = modes.beam();
+        let l = modes.length();
+        let n = modes.count();
+        let tol = 1e-9 * l;
+        // segment ends: changes of mass per length, point masses, the shaker
+        let mut ends = vec![0.0, l];
+        for w in beam.elements.windows(2) {
+            let (a, b) = (w[0].mass_per_length, w[1].mass_per_length);
+            if (a - b).abs() > 1e-12 * a.abs().max(b.abs()) {
+                ends.push(w[1].x0);
+            }
+        }
+        for &(node, _) in &beam.point_masses {
+            ends.push(beam.nodes[node]);
+        }
+        ends.sort_by(f64::total_cmp);
+        ends.dedup_by(|a, b| (*a - *b).abs() <= tol);
+        if let Some(last) = ends.last_mut() {
+            *last = l;
+        }
+        let lens: Vec<f64> = ends.windows(2).map(|w| w[1] - w[0]).collect();
+        let counts: Vec<usize> = lens
+            .iter()
+            .map(|len| ((len / l * nodes as f64).round() as usize).max(MIN_SEGMENT_NODES))
+            .collect();
+        let mut s = Vec::new();
+        let mut segments = Vec::new();
+        let mut weight = Vec::new();
+        let mut weight_mass = Vec::new();
+        for (j, &p) in counts.iter().enumerate() {
+            let (a, b) = (ends[j], ends[j + 1]);
+            let h = 0.5 * (b - a);
+            let xi = lobatto(p);
+            let mut integration = vec![0.0; p * p];
+            for r in 0..p {
+                let row = integral_row(&xi, xi[r]);
+                for c in 0..p {
+                    integration[r * p + c] = h * row[c];
+                }
+            }
+            let mid = 0.5 * (a + b);
+            let m = beam
+                .elements
+                .iter()
+                .find(|e| mid >= e.x0 && mid <= e.x0 + e.length)
+                .map_or(beam.elements[0].mass_per_length, |e| e.mass_per_length);
+            let first = s.len();
+            for r in 0..p {
+                s.push(a + h * (xi[r] + 1.0));
+                let wk = integration[(p - 1) * p + r];
+                weight.push(wk);
+                weight_mass.push(wk * m);
+            }
+            segments.push(Segment {
+                first,
+                len: p,
+                integration,
+            });
+        }
+        let total = s.len();
+        let mut psi = vec![0.0; n * total];
+        let mut phi = vec![0.0; n * total];
+        for (k, &x) in s.iter().enumerate() {
+            let v = modes.eval(x);
+            for i in 0..n {
+                psi[i * total + k] = v.slope[i];
+                phi[i * total + k] = v.phi[i];
+            }
+        }
+        let node_at = |x: f64| -> usize {
+            // the last node at x (end of the segment ending there, or the tip)
+            (0..total)
+                .min_by(|&a, &b| (s[a] - x).abs().total_cmp(&(s[b] - x).abs()))
+                .unwrap_or(0)
+        };
+        let point_masses: Vec<(usize, f64)> = beam
+            .point_masses
+            .iter()
+            .map(|&(node, mass)| (node_at(beam.nodes[node]), mass))
+            .collect();
+        let mut beam_out = ExactBeam {
+            n,
+            s,
+            segments,
+            weight,
+            weight_mass,
+            psi,
+            phi,
+            point_masses,
+            mass_shift: vec![0.0; n * n],
+            shaker: None,
+        };
+        beam_out.shaker = Some(Box::new(
+            beam_out.stations(modes, &[shaker_position.clamp(0.0, l)]),
+        ));
+        // diag(M_i) − M_h(0)
+        let mut m0 = vec![0.0; n * n];
+        beam_out.quadrature_mass(&beam_out.phi.clone(), None, &mut m0);
+        for i in 0..n {
+            for j in 0..n {
+                let d = if i == j {
+                    modes.generalized_masses[i]
+                } else {
+                    0.0
+                };
+                beam_out.mass_shift[i * n + j] = d - m0[i * n + j];
+            }
+        }
+        beam_out
+    }
+
+    /// Number of modes n.
+    pub fn mode_count(&self) -> usize {
+        self.n
+    }
+
+    /// Number of quadrature nodes N.
+    pub fn node_count(&self) -> usize {
+        self.s.len()
+    }
+
+    /// Node positions s_k, m.
+    pub fn node_positions(&self) -> &[f64] {
+        &self.s
+    }
+
+    /// Scratch for [`ExactBeam::evaluate`].
+    pub fn work(&self) -> ExactWork {
+        let nn = self.s.len();
+        let z = vec![0.0; nn];
+        let zn = vec![0.0; nn * self.n];
+        ExactWork {
+            theta: z.clone(),
+            theta_dot: z.clone(),
+            sin: z.clone(),
+            cos: z.clone(),
+            ax: zn.clone(),
+            ay: zn,
+            cx: z.clone(),
+            cy: z.clone(),
+            f: z.clone(),
+            f2: z,
+        }
+    }
+
+    /// Cumulative integral from the clamp of nodal values f into out.
+    fn cumulative(&self, f: &[f64], out: &mut [f64]) {
+        let mut base = 0.0;
+        for sg in &self.segments {
+            let p = sg.len;
+            let fs = &f[sg.first..sg.first + p];
+            for r in 0..p {
+                out[sg.first + r] = base + dot(&sg.integration[r * p..(r + 1) * p], fs);
+            }
+            base = out[sg.first + p - 1];
+        }
+    }
+
+    /// Σ_k W_k m_k (ax_i ax_j + ay_i ay_j) + point masses, into m (n × n); `ax` None is zero.
+    fn quadrature_mass(&self, ay: &[f64], ax: Option<&[f64]>, m: &mut [f64]) {
+        let n = self.n;
+        let nn = self.s.len();
+        let mut wa = vec![0.0; nn];
+        for i in 0..n {
+            for (k, v) in wa.iter_mut().enumerate() {
+                *v = self.weight_mass[k] * ay[i * nn + k];
+            }
+            for j in i..n {
+                let mut v = dot(&wa, &ay[j * nn..(j + 1) * nn]);
+                if let Some(ax) = ax {
+                    let mut s = 0.0;
+                    for k in 0..nn {
+                        s += self.weight_mass[k] * ax[i * nn + k] * ax[j * nn + k];
+                    }
+                    v += s;
+                }
+                for &(node, mass) in &self.point_masses {
+                    let mut pm = ay[i * nn + node] * ay[j * nn + node];
+                    if let Some(ax) = ax {
+                        pm += ax[i * nn + node] * ax[j * nn + node];
+                    }
+                    v += mass * pm;
+                }
+                m[i * n + j] = v;
+                m[j * n + i] = v;
+            }
+        }
+    }
+
+    /// Kinematics on the grid for modal state (q, q̇): θ, θ̇, a_i and c at every node.
+    pub fn evaluate(&self, q: &[f64], qd: &[f64], w: &mut ExactWork) {
+        let n = self.n;
+        let nn = self.s.len();
+        for k in 0..nn {
+            let (mut th, mut thd) = (0.0, 0.0);
+            for i in 0..n {
+                let p = self.psi[i * nn + k];
+                th += p * q[i];
+                thd += p * qd[i];
+            }
+            w.theta[k] = th;
+            w.theta_dot[k] = thd;
+            let (s, c) = th.sin_cos();
+            w.sin[k] = s;
+            w.cos[k] = c;
+        }
+        for i in 0..n {
+            let psi = &self.psi[i * nn..(i + 1) * nn];
+            for k in 0..nn {
+                w.f[k] = -psi[k] * w.sin[k];
+                w.f2[k] = psi[k] * (w.cos[k] - 1.0);
+            }
+            self.cumulative(&w.f, &mut w.ax[i * nn..(i + 1) * nn]);
+            self.cumulative(&w.f2, &mut w.ay[i * nn..(i + 1) * nn]);
+            for k in 0..nn {
+                w.ay[i * nn + k] += self.phi[i * nn + k];
+            }
+        }
+        for k in 0..nn {
+            let t2 = w.theta_dot[k] * w.theta_dot[k];
+            w.f[k] = -t2 * w.cos[k];
+            w.f2[k] = -t2 * w.sin[k];
+        }
+        self.cumulative(&w.f, &mut w.cx);
+        self.cumulative(&w.f2, &mut w.cy);
+    }
+
+    /// The mass matrix M(q) (n × n, row-major) of the state last given to `evaluate`.
+    pub fn mass_matrix(&self, w: &ExactWork, m: &mut [f64]) {
+        self.quadrature_mass(&w.ay, Some(&w.ax), m);
+        for (v, s) in m.iter_mut().zip(&self.mass_shift) {
+            *v += s;
+        }
+    }
+
+    /// Subtract the velocity-dependent inertial forces ∫ m a_i·c ds (+ point masses) from rhs.
+    pub fn subtract_inertial_forces(&self, w: &ExactWork, rhs: &mut [f64]) {
+        let nn = self.s.len();
+        for i in 0..self.n {
+            let mut s = 0.0;
+            for k in 0..nn {
+                s += self.weight_mass[k] * (w.ax[i * nn + k] * w.cx[k] + w.ay[i * nn + k] * w.cy[k]);
+            }
+            for &(node, mass) in &self.point_masses {
+                s += mass * (w.ax[i * nn + node] * w.cx[node] + w.ay[i * nn + node] * w.cy[node]);
+            }
+            rhs[i] -= s;
+        }
+    }
+
+    /// a_{i,y} at the shaker, φ_i(x_f) + ∫₀^{x_f} ψ_i (cos θ − 1): the generalised force of a
+    /// unit vertical force there, for the state of the last `evaluate`.
+    pub fn shaker_vector(&self, w: &mut ExactWork, out: &mut [f64]) {
+        let Some(st) = self.shaker.as_deref() else {
+            return;
+        };
+        let nn = self.s.len();
+        let row = &st.rows[..nn];
+        for i in 0..self.n {
+            let psi = &self.psi[i * nn..(i + 1) * nn];
+            for k in 0..nn {
+                w.f[k] = psi[k] * (w.cos[k] - 1.0);
+            }
+            out[i] = st.phi[i] + dot(row, &w.f);
+        }
+    }
+
+    /// Position, velocity (and acceleration for given q̈) of the tip s = L.
+    pub fn tip(&self, q: &[f64], qd: &[f64], qdd: Option<&[f64]>, w: &ExactWork) -> PointKinematics {
+        let k = self.s.len() - 1;
+        self.point(k, q, qd, qdd, w)
+    }
+
+    /// Kinematics at node k.
+    fn point(
+        &self,
+        k: usize,
+        q: &[f64],
+        qd: &[f64],
+        qdd: Option<&[f64]>,
+        w: &ExactWork,
+    ) -> PointKinematics {
+        let nn = self.s.len();
+        let n = self.n;
+        // r = (s + ∫(cos θ − 1), Σ q φ + ∫(sin θ − θ)) at node k: integrate up to k
+        let mut fx = vec![0.0; nn];
+        let mut fy = vec![0.0; nn];
+        for j in 0..nn {
+            fx[j] = w.cos[j] - 1.0;
+            fy[j] = w.sin[j] - w.theta[j];
+        }
+        let mut ix = vec![0.0; nn];
+        let mut iy = vec![0.0; nn];
+        self.cumulative(&fx, &mut ix);
+        self.cumulative(&fy, &mut iy);
+        let mut y = iy[k];
+        let (mut vx, mut vy) = (0.0, 0.0);
+        let (mut axx, mut ayy) = (w.cx[k], w.cy[k]);
+        for i in 0..n {
+            y += q[i] * self.phi[i * nn + k];
+            vx += w.ax[i * nn + k] * qd[i];
+            vy += w.ay[i * nn + k] * qd[i];
+            if let Some(a) = qdd {
+                axx += w.ax[i * nn + k] * a[i];
+                ayy += w.ay[i * nn + k] * a[i];
+            }
+        }
+        if qdd.is_none() {
+            axx = 0.0;
+            ayy = 0.0;
+        }
+        PointKinematics {
+            position: [self.s[k] + ix[k], y],
+            velocity: [vx, vy],
+            acceleration: [axx, ayy],
+            rotation: w.theta[k],
+        }
+    }
+
+    /// Add the cross-flow drag's generalised forces to rhs and return their power Σ Q_i q̇_i (W):
+    /// f = −½ρC_d b |v_n| v_n n on every section, v_n = (ṙ − U e_x)·n, n = (−sin θ, cos θ).
+    pub fn add_drag_forces(
+        &self,
+        qd: &[f64],
+        drag: DragParameters,
+        w: &mut ExactWork,
+        rhs: &mut [f64],
+    ) -> f64 {
+        let nn = self.s.len();
+        let n = self.n;
+        // v_n at the nodes, then the force density times the weight
+        for k in 0..nn {
+            let (mut vx, mut vy) = (0.0, 0.0);
+            for i in 0..n {
+                vx += w.ax[i * nn + k] * qd[i];
+                vy += w.ay[i * nn + k] * qd[i];
+            }
+            let vn = -(vx - drag.flow_speed) * w.sin[k] + vy * w.cos[k];
+            w.f[k] = -drag.factor * vn.abs() * vn * self.weight[k];
+        }
+        let mut power = 0.0;
+        for i in 0..n {
+            let mut s = 0.0;
+            for k in 0..nn {
+                // n·a_i
+                let na = -w.sin[k] * w.ax[i * nn + k] + w.cos[k] * w.ay[i * nn + k];
+                s += w.f[k] * na;
+            }
+            rhs[i] += s;
+            power += s * qd[i];
+        }
+        power
+    }
+
+    /// Stations s* (m, in [0, L]) for [`ExactBeam::station_velocities`] and
+    /// [`ExactBeam::project_station_forces`].
+    pub fn stations(&self, modes: &ModeSet, positions: &[f64]) -> StationRows {
+        let nn = self.s.len();
+        let n = self.n;
+        let count = positions.len();
+        let mut rows = vec![0.0; count * nn];
+        let mut psi = vec![0.0; count * n];
+        let mut phi = vec![0.0; count * n];
+        for (r, &x) in positions.iter().enumerate() {
+            let row = &mut rows[r * nn..(r + 1) * nn];
+            for sg in &self.segments {
+                let p = sg.len;
+                let (a, b) = (self.s[sg.first], self.s[sg.first + p - 1]);
+                if x >= b {
+                    // the whole segment lies before the station
+                    for c in 0..p {
+                        row[sg.first + c] = sg.integration[(p - 1) * p + c];
+                    }
+                } else if x > a {
+                    let xi = lobatto(p);
+                    let t = -1.0 + 2.0 * (x - a) / (b - a);
+                    let ir = integral_row(&xi, t);
+                    for c in 0..p {
+                        row[sg.first + c] = 0.5 * (b - a) * ir[c];
+                    }
+                    break;
+                } else {
+                    break;
+                }
+            }
+            let v = modes.eval(x);
+            for i in 0..n {
+                psi[r * n + i] = v.slope[i];
+                phi[r * n + i] = v.phi[i];
+            }
+        }
+        StationRows {
+            count,
+            nodes: nn,
+            rows,
+            psi,
+            phi,
+            s: positions.to_vec(),
+        }
+    }
+
+    /// θ and ṙ = (ẋ, ẏ) at the stations for (q, q̇), using the nodal θ of the last `evaluate`:
+    /// ṙ(s*) = (−∫₀^{s*} θ̇ sin θ, Σ q̇_i φ_i(s*) + ∫₀^{s*} θ̇ (cos θ − 1)).
+    pub fn station_velocities(
+        &self,
+        st: &StationRows,
+        q: &[f64],
+        qd: &[f64],
+        w: &mut ExactWork,
+        theta: &mut [f64],
+        velocity: &mut [[f64; 2]],
+    ) {
+        let nn = st.nodes;
+        let n = self.n;
+        for k in 0..nn {
+            w.f[k] = -w.theta_dot[k] * w.sin[k];
+            w.f2[k] = w.theta_dot[k] * (w.cos[k] - 1.0);
+        }
+        for r in 0..st.count {
+            let row = &st.rows[r * nn..(r + 1) * nn];
+            let mut vy = dot(row, &w.f2);
+            let mut th = 0.0;
+            for i in 0..n {
+                vy += qd[i] * st.phi[r * n + i];
+                th += q[i] * st.psi[r * n + i];
+            }
+            theta[r] = th;
+            velocity[r] = [dot(row, &w.f), vy];
+        }
+    }
+
+    /// Generalised forces Q_i = Σ_r F_r n(s_r)·a_i(s_r) of forces F_r (N) acting along the
+    /// deformed normal n = (−sin θ, cos θ) at the stations, into out (n).
+    pub fn project_station_forces(
+        &self,
+        st: &StationRows,
+        q: &[f64],
+        forces: &[f64],
+        w: &mut ExactWork,
+        out: &mut [f64],
+    ) {
+        let nn = st.nodes;
+        let n = self.n;
+        // n·a_i(s*) = −sin θ* a_ix + cos θ* a_iy, a_ix = −∫ψ_i sin θ, a_iy = φ_i + ∫ψ_i(cos θ − 1):
+        // accumulate ᾱ = Σ_r F_r (−sin θ_r) R_r and β̄ = Σ_r F_r cos θ_r R_r over the nodes first
+        w.f.iter_mut().for_each(|v| *v = 0.0);
+        w.f2.iter_mut().for_each(|v| *v = 0.0);
+        out.iter_mut().for_each(|v| *v = 0.0);
+        for r in 0..st.count {
+            let mut th = 0.0;
+            for i in 0..n {
+                th += q[i] * st.psi[r * n + i];
+            }
+            let (s, c) = th.sin_cos();
+            let (alpha, beta) = (-forces[r] * s, forces[r] * c);
+            let row = &st.rows[r * nn..(r + 1) * nn];
+            for k in 0..nn {
+                w.f[k] += alpha * row[k];
+                w.f2[k] += beta * row[k];
+            }
+            for i in 0..n {
+                out[i] += beta * st.phi[r * n + i];
+            }
+        }
+        for i in 0..n {
+            let psi = &self.psi[i * nn..(i + 1) * nn];
+            let mut acc = 0.0;
+            for k in 0..nn {
+                acc += psi[k] * (-w.sin[k] * w.f[k] + (w.cos[k] - 1.0) * w.f2[k]);
+            }
+            out[i] += acc;
+        }
+    }
+}
