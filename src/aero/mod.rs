@@ -56,6 +56,35 @@
 //! pointer move. The dense reference [`dense::DenseAero`] solves the full (unsymmetrised) system
 //! every step and agrees to round-off (tests).
 //!
+//! # Station form
+//!
+//! For a structure that computes its own downwash and projects the loads itself,
+//! [`AeroModel::stations`] builds the same lattice with chordwise *station* inputs and outputs
+//! instead of modal ones ([`AeroOutputs::Stations`]). The input is the downwash w_i (m/s) at the
+//! N_x collocation stations x_i^c = (i + ¾)Δx, span-uniform (the same at every strip's
+//! collocation point of row i); the outputs are the N_x chordwise row forces f_i (N, along +w) at
+//! the load stations x_i^v = (i + ¼)Δx. With the row sums S_i = Σ_s Δy_s Γ_is (m²/s):
+//!
+//! ```text
+//! A_pp Γ^{k+1} = B w^{k+1} − A_pw Γw^{k+1},        (B w)_{is} = w_i
+//! f_i^{k+1} = ρ U Σ_s Δy_s [(Γ_is − Γ_{i−1,s}) + (Γ_is^{k+1} − Γ_is^k)]
+//!           = ρ U [2 S_i^{k+1} − S_{i−1}^{k+1} − S_i^k],     S_{−1} = 0
+//! lift = Σ_i f_i
+//! ```
+//!
+//! the same Bernoulli load as the modal form, summed over the span instead of weighted by the
+//! modes: with w_i = Σ_m φ_m(x_i^c) q̇_m + U φ′_m(x_i^c) q_m the two forms give
+//! Q_m = Σ_i f_i φ_m(x_i^v) to round-off. The wake recursion is the one above. The output rows
+//! are G_S = [S; T] (N_x + N_s rows), precomputed as Z_S = G_S A_pp⁻¹, Z_S B and M_w = Z_S A_pw:
+//!
+//! ```text
+//! [S; Γ_TE]^{k+1} = (Z_S B) w^{k+1} − M_w Γw^{k+1}
+//! ```
+//!
+//! costs (N_x + N_s) × (N_x + N_w N_s) multiply-adds per step. The modal rows E, F are linear
+//! combinations of the S rows (E_m = Σ_i (2φ_m(x_i^v) − φ_m(x_{i+1}^v)) S_i, F_m = Σ_i φ_m(x_i^v) S_i),
+//! which the modal form keeps precombined for its smaller r.
+//!
 //! # Changing U
 //!
 //! Nothing in A_pp, A_pw, Z, ZΦ, ZΦ′ depends on U (the geometry, including Δx, is fixed), so
@@ -64,14 +93,16 @@
 //! so the shed vortex sheet is kept exactly as it is in space — total circulation, every row's
 //! strength and location are conserved. What changes is its interpretation in time: row r, shed
 //! r·Δt_old ago, now convects at U_new, i.e. the wake is resampled in time-of-shedding (row r counts
-//! as shed r·Δt_new before the present). The stored F̂Γ^k (for the ∂Γ/∂t difference) is kept
-//! without its ρU factor, so the first step after the change differentiates over the new Δt.
+//! as shed r·Δt_new before the present). The stored F̂Γ^k (S^k in the station form, for the
+//! ∂Γ/∂t difference) is kept without its ρU factor, so the first step after the change
+//! differentiates over the new Δt.
 //!
 //! # Start
 //!
-//! [`AeroModel::start`] empties the wake, solves the plate for the given motion (impulsive
-//! start: the TE ring's trailing segment acts as the starting vortex) and takes Γ^{−1} = Γ^0, i.e.
-//! the first loads have no ∂Γ/∂t impulse (the added-mass delta of an impulsive start is omitted).
+//! [`AeroModel::start`] (and [`AeroModel::start_stations`]) empties the wake, solves the plate
+//! for the given motion (impulsive start: the TE ring's trailing segment acts as the starting
+//! vortex) and takes Γ^{−1} = Γ^0, i.e. the first loads have no ∂Γ/∂t impulse (the added-mass
+//! delta of an impulsive start is omitted).
 //!
 //! References: K.C. Hall, AIAA J. 32(12), 1994; D.M. Tang, H. Yamamoto, E.H. Dowell, J. Fluids
 //! Struct. 17, 2003; J. Katz & A. Plotkin, *Low-Speed Aerodynamics*, 2nd ed., ch. 12–13.
@@ -128,6 +159,20 @@ pub enum AeroError {
     /// The influence matrix could not be inverted.
     #[error("the lattice influence matrix is singular or ill-conditioned ({reason})")]
     Singular { reason: String },
+    /// A station downwash vector of the wrong length (one entry per chordwise row, N_x).
+    #[error("downwash has {got} entries, the lattice has {expected} chordwise stations")]
+    DownwashLength { expected: usize, got: usize },
+    /// A station downwash vector with a non-finite entry.
+    #[error("downwash at station {index} is not finite ({value} m/s)")]
+    NonFiniteDownwash { index: usize, value: f64 },
+    /// A call of one form on a model built for the other.
+    #[error(
+        "this aerodynamic model was built for {built:?} outputs; the call needs one built for {called:?}"
+    )]
+    WrongOutputs {
+        built: AeroOutputs,
+        called: AeroOutputs,
+    },
 }
 
 /// Mode shapes seen by the lattice: φ_m(x) and φ′_m(x) on 0 ≤ x ≤ L.
@@ -175,40 +220,75 @@ impl ModeShapes for RigidModes {
     }
 }
 
+/// Which inputs and outputs an [`AeroModel`] is built for (one form per instance).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AeroOutputs {
+    /// Modal form: inputs (q, q̇) of the n modes, outputs the generalised forces Q_m
+    /// ([`AeroModel::start`], [`AeroModel::advance`], [`AeroModel::forces`]).
+    Modal,
+    /// Station form: input the downwash w_i at the N_x chordwise collocation stations, outputs
+    /// the N_x chordwise row forces f_i at the load stations ([`AeroModel::start_stations`],
+    /// [`AeroModel::advance_stations`], [`AeroModel::row_forces`]).
+    Stations,
+}
+
 /// The speed-independent precomputation (shared between clones).
 #[derive(Debug)]
 struct Pre {
     lat: Lattice,
+    outputs: AeroOutputs,
+    /// Modes n (0 in the station form).
     n: usize,
-    /// Output rows r = 2(n+1) + N_s: E (n modal + lift), F (n + lift), T (TE strips).
+    /// Output rows: modal r = 2(n+1) + N_s: E (n modal + lift), F (n + lift), T (TE strips);
+    /// stations N_x + N_s: S (N_x), T (TE strips).
     nr: usize,
-    /// Z Φ′, r × n (row-major).
+    /// First of the rows kept as memory (F̂Γ for modal, S for stations).
+    mem_at: usize,
+    /// Memory rows: n + 1 (modal) or N_x (stations).
+    nm: usize,
+    /// First TE row (N_s rows).
+    te_at: usize,
+    /// Loads per step before the lift: n (modal) or N_x (stations).
+    nl: usize,
+    /// Modal: Z Φ′, r × n (row-major). Stations: empty.
     z_slope: Vec<f64>,
-    /// Z Φ, r × n.
+    /// Modal: Z Φ, r × n. Stations: Z B (the span-uniform downwash of each row), r × N_x.
     z_phi: Vec<f64>,
     /// M_w = Z A_pw, r × (N_w N_s) row-major, wake column k·N_s + s (logical row order).
     mw: Vec<f64>,
     relaxation: f64,
+    /// Collocation stations (i + ¾)Δx, m.
+    x_col: Vec<f64>,
+    /// Load stations (i + ¼)Δx, m.
+    x_load: Vec<f64>,
 }
 
 /// Linear discrete-time aerodynamics at fixed U: `a_{k+1} = A a_k + B y_{k+1}`,
-/// `Q_k = C a_k + D y_k`, with y = [q; q̇] (2n) and the state a laid out as the first
-/// `a.nrows()` entries of [`AeroModel::state`].
+/// `Q_k = C a_k + D y_k`, with the state a laid out as the first `a.nrows()` entries of
+/// [`AeroModel::state`]. Modal form: y = [q; q̇] (2n), outputs the n generalised forces Q (N).
+/// Station form: y = w (N_x collocation downwashes, m/s), outputs the N_x row forces f (N).
 #[derive(Debug, Clone)]
 pub struct DiscreteAero {
     /// State transition, na × na.
     pub a: Mat<f64>,
-    /// Input matrix, na × 2n.
+    /// Input matrix, na × n_y (n_y = 2n modal, N_x stations).
     pub b: Mat<f64>,
-    /// Output (generalised forces, N for tip-normalised modes), n × na.
+    /// Output (generalised forces, N for tip-normalised modes; or row forces, N), n_o × na.
     pub c: Mat<f64>,
-    /// Feed-through, n × 2n.
+    /// Feed-through, n_o × n_y.
     pub d: Mat<f64>,
     /// The step Δt = Δx/U, s.
     pub time_step: f64,
 }
 
 /// The fast discrete-time vortex-lattice model. `Clone + Send`; no global state.
+///
+/// Built for one [`AeroOutputs`] form: [`AeroModel::new`] / [`AeroModel::with_shapes`] give the
+/// modal form, [`AeroModel::stations`] the station form. The wake, [`AeroModel::set_speed`],
+/// [`AeroModel::state`] / [`AeroModel::set_state`] and [`AeroModel::linear_system`] are shared
+/// and describe the form's own memory. The two forms do not mix on one instance: the station
+/// calls on a modal model return [`AeroError::WrongOutputs`], and the modal calls on a station
+/// model (which has no modes, `mode_count() == 0`) do nothing and return an empty slice.
 #[derive(Debug, Clone)]
 pub struct AeroModel {
     pre: Arc<Pre>,
@@ -221,13 +301,13 @@ pub struct AeroModel {
     acc: Vec<f64>,
     /// Γ_TE^k, N_s.
     te: Vec<f64>,
-    /// F̂ Γ^k (n + 1), without the ρU factor.
-    fgam: Vec<f64>,
-    /// F̂ Γ^{k−1} (n + 1).
-    fgam_old: Vec<f64>,
-    /// Q_k (n) and lift (last entry).
+    /// Memory of step k without the ρU factor: F̂Γ^k (modal, n + 1) or S^k (stations, N_x).
+    mem: Vec<f64>,
+    /// The same of step k − 1.
+    mem_old: Vec<f64>,
+    /// Loads of step k (Q, n; or f, N_x) and the lift (last entry).
     forces: Vec<f64>,
-    /// Scratch for the r outputs.
+    /// Scratch for the output rows.
     out: Vec<f64>,
     /// Scratch: the wake in logical order, N_w N_s.
     gather: Vec<f64>,
@@ -278,7 +358,8 @@ fn check_speed(speed: f64) -> Result<(), AeroError> {
 
 impl AeroModel {
     /// Build the lattice for a plate of `length` L (m, along the flow) and `span` b (m), air
-    /// `density` ρ (kg/m³) and flow `speed` U (m/s, finite and > 0), with the modes of `modes`.
+    /// `density` ρ (kg/m³) and flow `speed` U (m/s, finite and > 0), with the modes of `modes`
+    /// (the modal form, [`AeroOutputs::Modal`]).
     pub fn new(
         length: f64,
         span: f64,
@@ -299,12 +380,7 @@ impl AeroModel {
         speed: f64,
         modes: &S,
     ) -> Result<Self, AeroError> {
-        check_speed(speed)?;
-        if !(density.is_finite() && density > 0.0) {
-            return Err(AeroError::InvalidDensity { density });
-        }
-        let lat = Lattice::new(length, span, opts)?;
-        check_size(&lat)?;
+        let lat = Self::checked_lattice(length, span, opts, density, speed)?;
         let ml = modes.length();
         if (ml - length).abs() > 1e-9 * length || ml.is_nan() {
             return Err(AeroError::LengthMismatch {
@@ -312,25 +388,66 @@ impl AeroModel {
                 modes_length: ml,
             });
         }
-        let pre = precompute(lat, modes, opts.relaxation)?;
-        let (ns, nw, n, nr) = (pre.lat.ns, pre.lat.nw, pre.n, pre.nr);
-        Ok(AeroModel {
+        let pre = precompute_modal(lat, modes, opts.relaxation)?;
+        Ok(Self::from_pre(pre, density, speed))
+    }
+
+    /// Build the station form ([`AeroOutputs::Stations`]) of the lattice for a plate of
+    /// `length` L (m) and `span` b (m), air `density` ρ (kg/m³) and flow `speed` U (m/s, finite
+    /// and > 0): input the downwash at the [`AeroModel::collocation_stations`], output the row
+    /// forces at the [`AeroModel::load_stations`]. No mode shapes are involved.
+    pub fn stations(
+        length: f64,
+        span: f64,
+        opts: &AeroOptions,
+        density: f64,
+        speed: f64,
+    ) -> Result<Self, AeroError> {
+        let lat = Self::checked_lattice(length, span, opts, density, speed)?;
+        let pre = precompute_stations(lat, opts.relaxation)?;
+        Ok(Self::from_pre(pre, density, speed))
+    }
+
+    fn checked_lattice(
+        length: f64,
+        span: f64,
+        opts: &AeroOptions,
+        density: f64,
+        speed: f64,
+    ) -> Result<Lattice, AeroError> {
+        check_speed(speed)?;
+        if !(density.is_finite() && density > 0.0) {
+            return Err(AeroError::InvalidDensity { density });
+        }
+        let lat = Lattice::new(length, span, opts)?;
+        check_size(&lat)?;
+        Ok(lat)
+    }
+
+    fn from_pre(pre: Pre, density: f64, speed: f64) -> Self {
+        let (ns, nw) = (pre.lat.ns, pre.lat.nw);
+        AeroModel {
             density,
             speed,
             ring: vec![0.0; (nw - 1) * ns],
             head: 0,
             acc: vec![0.0; ns],
             te: vec![0.0; ns],
-            fgam: vec![0.0; n + 1],
-            fgam_old: vec![0.0; n + 1],
-            forces: vec![0.0; n + 1],
-            out: vec![0.0; nr],
+            mem: vec![0.0; pre.nm],
+            mem_old: vec![0.0; pre.nm],
+            forces: vec![0.0; pre.nl + 1],
+            out: vec![0.0; pre.nr],
             gather: vec![0.0; nw * ns],
             pre: Arc::new(pre),
-        })
+        }
     }
 
-    /// Number of modes n.
+    /// The form this model was built for.
+    pub fn outputs(&self) -> AeroOutputs {
+        self.pre.outputs
+    }
+
+    /// Number of modes n (0 in the station form).
     pub fn mode_count(&self) -> usize {
         self.pre.n
     }
@@ -355,25 +472,101 @@ impl AeroModel {
         self.pre.lat.dx / self.speed
     }
 
+    /// x of the N_x chordwise collocation stations (¾ points, (i + ¾)Δx), m. Either form.
+    pub fn collocation_stations(&self) -> &[f64] {
+        &self.pre.x_col
+    }
+
+    /// x of the N_x load stations (bound-vortex ¼ points, (i + ¼)Δx), m. Either form.
+    pub fn load_stations(&self) -> &[f64] {
+        &self.pre.x_load
+    }
+
     /// Empty the wake, solve the plate for the motion (q, q̇) and return Q_0 (n entries, N).
-    /// Missing entries of q, q̇ count as 0, extra ones are ignored.
+    /// Missing entries of q, q̇ count as 0, extra ones are ignored. On a station-form model:
+    /// does nothing and returns an empty slice.
     pub fn start(&mut self, q: &[f64], qdot: &[f64]) -> &[f64] {
-        self.ring.iter_mut().for_each(|v| *v = 0.0);
-        self.acc.iter_mut().for_each(|v| *v = 0.0);
-        self.head = 0;
-        self.outputs(q, qdot, false);
-        let n = self.pre.n;
-        self.fgam.copy_from_slice(&self.out[n + 1..2 * n + 2]);
-        self.fgam_old.copy_from_slice(&self.fgam);
-        self.finish_step();
-        &self.forces[..n]
+        if self.pre.outputs != AeroOutputs::Modal {
+            return &[];
+        }
+        self.clear_wake();
+        self.modal_inputs(q, qdot);
+        self.end_step(true);
+        &self.forces[..self.pre.n]
     }
 
     /// Advance one Δt with the structure's state (q, q̇) at the new time; returns Q_{k+1}.
+    /// On a station-form model: does nothing and returns an empty slice.
     pub fn advance(&mut self, q: &[f64], qdot: &[f64]) -> &[f64] {
+        if self.pre.outputs != AeroOutputs::Modal {
+            return &[];
+        }
+        self.shed();
+        self.modal_inputs(q, qdot);
+        self.subtract_wake();
+        self.end_step(false);
+        &self.forces[..self.pre.n]
+    }
+
+    /// Empty the wake, solve the plate for the downwash w_i (m/s, N_x entries, applied at every
+    /// strip's collocation point of chordwise row i: span-uniform) and return the N_x row forces
+    /// f_i (N) at the load stations (impulsive start: no ∂Γ/∂t term, as [`AeroModel::start`]).
+    ///
+    /// Errors, with the model left untouched: [`AeroError::WrongOutputs`] on a modal-form model,
+    /// [`AeroError::DownwashLength`] unless `downwash.len() == N_x`,
+    /// [`AeroError::NonFiniteDownwash`] for a NaN or infinite entry.
+    pub fn start_stations(&mut self, downwash: &[f64]) -> Result<&[f64], AeroError> {
+        self.check_downwash(downwash)?;
+        self.clear_wake();
+        self.station_inputs(downwash);
+        self.end_step(true);
+        Ok(&self.forces[..self.pre.nl])
+    }
+
+    /// Advance one Δt with the downwash w_i (m/s, N_x entries) at the new time; returns the N_x
+    /// row forces at the load stations, f_i = ρU Σ_s Δy_s [(Γ_is − Γ_{i−1,s}) + (Γ_is^{k+1} −
+    /// Γ_is^k)] (N, positive along +w; the Bernoulli load of the modal form summed over the span).
+    /// Errors as [`AeroModel::start_stations`], with the model left untouched.
+    pub fn advance_stations(&mut self, downwash: &[f64]) -> Result<&[f64], AeroError> {
+        self.check_downwash(downwash)?;
+        self.shed();
+        self.station_inputs(downwash);
+        self.subtract_wake();
+        self.end_step(false);
+        Ok(&self.forces[..self.pre.nl])
+    }
+
+    fn check_downwash(&self, downwash: &[f64]) -> Result<(), AeroError> {
+        if self.pre.outputs != AeroOutputs::Stations {
+            return Err(AeroError::WrongOutputs {
+                built: self.pre.outputs,
+                called: AeroOutputs::Stations,
+            });
+        }
+        let expected = self.pre.lat.nx;
+        if downwash.len() != expected {
+            return Err(AeroError::DownwashLength {
+                expected,
+                got: downwash.len(),
+            });
+        }
+        if let Some((index, &value)) = downwash.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(AeroError::NonFiniteDownwash { index, value });
+        }
+        Ok(())
+    }
+
+    /// Empty wake (start).
+    fn clear_wake(&mut self) {
+        self.ring.iter_mut().for_each(|v| *v = 0.0);
+        self.acc.iter_mut().for_each(|v| *v = 0.0);
+        self.head = 0;
+    }
+
+    /// Wake at k+1: accumulate what leaves, then shift (pointer move) and shed Γ_TE^k.
+    fn shed(&mut self) {
         let (ns, nw) = (self.pre.lat.ns, self.pre.lat.nw);
         let alpha = self.pre.relaxation;
-        // Wake at k+1: accumulate what leaves, then shift (pointer move) and shed Γ_TE^k.
         if nw >= 2 {
             let slots = nw - 1;
             let oldest = (self.head + slots - 1) % slots;
@@ -388,28 +581,47 @@ impl AeroModel {
                 *a = l + alpha * *a;
             }
         }
-        self.outputs(q, qdot, true);
-        let n = self.pre.n;
-        std::mem::swap(&mut self.fgam_old, &mut self.fgam);
-        self.fgam.copy_from_slice(&self.out[n + 1..2 * n + 2]);
-        self.finish_step();
-        &self.forces[..n]
     }
 
-    /// Forces from `out` and `fgam_old`; store Γ_TE.
-    fn finish_step(&mut self) {
-        let n = self.pre.n;
-        let rho_u = self.density * self.speed;
-        for m in 0..=n {
-            self.forces[m] = rho_u * (self.out[m] - self.fgam_old[m]);
-        }
-        self.te.copy_from_slice(&self.out[2 * n + 2..]);
-    }
-
-    /// out = U ZΦ′ q + ZΦ q̇ − M_w Γw (current wake).
-    fn outputs(&mut self, q: &[f64], qdot: &[f64], wake: bool) {
+    /// Keep the memory rows of `out` (start: also as the previous step's), form the loads from
+    /// `out` and the previous memory, store Γ_TE.
+    fn end_step(&mut self, start: bool) {
         let pre = &*self.pre;
-        let (n, nr, ns, nw) = (pre.n, pre.nr, pre.lat.ns, pre.lat.nw);
+        let (ma, nm, ns) = (pre.mem_at, pre.nm, pre.lat.ns);
+        std::mem::swap(&mut self.mem_old, &mut self.mem);
+        self.mem.copy_from_slice(&self.out[ma..ma + nm]);
+        if start {
+            self.mem_old.copy_from_slice(&self.mem);
+        }
+        let rho_u = self.density * self.speed;
+        match pre.outputs {
+            AeroOutputs::Modal => {
+                for m in 0..=pre.n {
+                    self.forces[m] = rho_u * (self.out[m] - self.mem_old[m]);
+                }
+            }
+            AeroOutputs::Stations => {
+                // f_i = ρU [2 S_i^{k+1} − S_{i−1}^{k+1} − S_i^k].
+                let mut lift = 0.0;
+                let mut up = 0.0;
+                for i in 0..nm {
+                    let s = self.out[i];
+                    let f = rho_u * ((2.0 * s - up) - self.mem_old[i]);
+                    self.forces[i] = f;
+                    lift += f;
+                    up = s;
+                }
+                self.forces[nm] = lift;
+            }
+        }
+        self.te
+            .copy_from_slice(&self.out[pre.te_at..pre.te_at + ns]);
+    }
+
+    /// out = U ZΦ′ q + ZΦ q̇ (modal form).
+    fn modal_inputs(&mut self, q: &[f64], qdot: &[f64]) {
+        let pre = &*self.pre;
+        let (n, nr) = (pre.n, pre.nr);
         let u = self.speed;
         let get = |v: &[f64], m: usize| v.get(m).copied().unwrap_or(0.0);
         for r in 0..nr {
@@ -421,9 +633,21 @@ impl AeroModel {
             }
             self.out[r] = s;
         }
-        if !wake {
-            return;
+    }
+
+    /// out = Z B w (station form; `w` has N_x entries).
+    fn station_inputs(&mut self, w: &[f64]) {
+        let pre = &*self.pre;
+        let nx = pre.lat.nx;
+        for (r, o) in self.out.iter_mut().enumerate() {
+            *o = dot(&pre.z_phi[r * nx..(r + 1) * nx], w);
         }
+    }
+
+    /// out −= M_w Γw (current wake).
+    fn subtract_wake(&mut self) {
+        let pre = &*self.pre;
+        let (ns, nw) = (pre.lat.ns, pre.lat.nw);
         // Gather the wake in logical row order (two copies out of the ring buffer), then one
         // contiguous dot product per output row.
         let g = &mut self.gather;
@@ -438,39 +662,55 @@ impl AeroModel {
         }
     }
 
-    /// Generalised forces Q_k of the last step (n entries, N).
+    /// Generalised forces Q_k of the last step (n entries, N; empty in the station form).
     pub fn forces(&self) -> &[f64] {
-        &self.forces[..self.pre.n]
+        match self.pre.outputs {
+            AeroOutputs::Modal => &self.forces[..self.pre.n],
+            AeroOutputs::Stations => &[],
+        }
     }
 
-    /// Total lift of the last step (upward, N).
+    /// Row forces f_i of the last step (N_x entries, N, at the load stations; empty in the
+    /// modal form).
+    pub fn row_forces(&self) -> &[f64] {
+        match self.pre.outputs {
+            AeroOutputs::Modal => &[],
+            AeroOutputs::Stations => &self.forces[..self.pre.nl],
+        }
+    }
+
+    /// Total lift of the last step (upward, N); Σ_i f_i in the station form.
     pub fn lift(&self) -> f64 {
-        self.forces[self.pre.n]
+        self.forces[self.pre.nl]
     }
 
     /// Change U (finite, > 0): Δt = Δx/U; the wake keeps every row's circulation and position
-    /// (see the module docs). Q and lift of the last step are left as they were.
+    /// (see the module docs). The loads and lift of the last step are left as they were.
     pub fn set_speed(&mut self, speed: f64) -> Result<(), AeroError> {
         check_speed(speed)?;
         self.speed = speed;
         Ok(())
     }
 
-    /// Length of [`AeroModel::state`].
+    /// Length of [`AeroModel::state`]: N_w N_s + N_s + 3(n + 1) (modal) or
+    /// N_w N_s + N_s + 3 N_x + 1 (stations).
     pub fn state_len(&self) -> usize {
-        let (ns, nw, n) = (self.pre.lat.ns, self.pre.lat.nw, self.pre.n);
-        nw * ns + ns + 2 * (n + 1) + (n + 1)
+        self.linear_state_len() + self.pre.nl + 1
     }
 
     /// Length of the linear-system state (a prefix of [`AeroModel::state`]).
     pub fn linear_state_len(&self) -> usize {
-        let (ns, nw, n) = (self.pre.lat.ns, self.pre.lat.nw, self.pre.n);
-        nw * ns + ns + 2 * (n + 1)
+        let (ns, nw) = (self.pre.lat.ns, self.pre.lat.nw);
+        nw * ns + ns + 2 * self.pre.nm
     }
 
-    /// The aerodynamic memory (U is not part of it: restore the speed with `set_speed`):
-    /// [wake rows 0..N_w−1 (N_s each, last = accumulator); Γ_TE (N_s);
-    /// F̂Γ^k (n+1); F̂Γ^{k−1} (n+1); Q_k (n); lift_k]. Independent of the ring-buffer position.
+    /// The aerodynamic memory (U is not part of it: restore the speed with `set_speed`),
+    /// independent of the ring-buffer position:
+    ///
+    /// - modal form: [wake rows 0..N_w−1 (N_s each, last = accumulator); Γ_TE (N_s);
+    ///   F̂Γ^k (n+1); F̂Γ^{k−1} (n+1); Q_k (n); lift_k];
+    /// - station form: [wake rows 0..N_w−1 (N_s each, last = accumulator); Γ_TE (N_s);
+    ///   S^k (N_x); S^{k−1} (N_x); f_k (N_x); lift_k], with S_i = Σ_s Δy_s Γ_is in m²/s.
     pub fn state(&self) -> Vec<f64> {
         let (ns, nw) = (self.pre.lat.ns, self.pre.lat.nw);
         let mut s = Vec::with_capacity(self.state_len());
@@ -483,13 +723,13 @@ impl AeroModel {
         }
         s.extend_from_slice(&self.acc);
         s.extend_from_slice(&self.te);
-        s.extend_from_slice(&self.fgam);
-        s.extend_from_slice(&self.fgam_old);
+        s.extend_from_slice(&self.mem);
+        s.extend_from_slice(&self.mem_old);
         s.extend_from_slice(&self.forces);
         s
     }
 
-    /// Restore a state from [`AeroModel::state`] (same lattice and mode count).
+    /// Restore a state from [`AeroModel::state`] (same lattice, form and mode count).
     pub fn set_state(&mut self, s: &[f64]) -> Result<(), AeroError> {
         let expected = self.state_len();
         if s.len() != expected {
@@ -501,8 +741,7 @@ impl AeroModel {
         if let Some((index, &value)) = s.iter().enumerate().find(|(_, v)| !v.is_finite()) {
             return Err(AeroError::NonFiniteState { index, value });
         }
-        let (ns, nw, n) = (self.pre.lat.ns, self.pre.lat.nw, self.pre.n);
-        let w = (nw - 1) * ns;
+        let w = self.ring.len();
         self.ring.copy_from_slice(&s[..w]);
         self.head = 0;
         let mut o = w;
@@ -512,20 +751,21 @@ impl AeroModel {
         };
         take(&mut self.acc);
         take(&mut self.te);
-        take(&mut self.fgam);
-        take(&mut self.fgam_old);
+        take(&mut self.mem);
+        take(&mut self.mem_old);
         take(&mut self.forces);
         debug_assert_eq!(o, expected);
-        let _ = n;
         Ok(())
     }
 
-    /// The exact linear discrete-time system of [`AeroModel::advance`] at the current U.
+    /// The exact linear discrete-time system of the model's form at the current U: of
+    /// [`AeroModel::advance`] (y = [q; q̇], outputs Q) or of [`AeroModel::advance_stations`]
+    /// (y = w, outputs the row forces f).
     pub fn linear_system(&self) -> DiscreteAero {
         let pre = &*self.pre;
-        let (n, nr, ns, nw) = (pre.n, pre.nr, pre.lat.ns, pre.lat.nw);
+        let (nr, ns, nw, nm) = (pre.nr, pre.lat.ns, pre.lat.nw, pre.nm);
         let na = self.linear_state_len();
-        let (o_te, o_fg, o_fo) = (nw * ns, nw * ns + ns, nw * ns + ns + n + 1);
+        let (o_te, o_fg, o_fo) = (nw * ns, nw * ns + ns, nw * ns + ns + nm);
         let alpha = pre.relaxation;
         // P: Γw^{k+1} = P a_k.
         let nwake = nw * ns;
@@ -546,46 +786,86 @@ impl AeroModel {
         let mw = Mat::<f64>::from_fn(nr, nwake, |r, c| pre.mw[r * nwake + c]);
         let mwp = &mw * &p;
         let u = self.speed;
-        let my = Mat::<f64>::from_fn(nr, 2 * n, |r, c| {
-            if c < n {
-                u * pre.z_slope[r * n + c]
-            } else {
-                pre.z_phi[r * n + c - n]
+        // Input matrix of the output rows: out = M_y y − M_w Γw.
+        let my = match pre.outputs {
+            AeroOutputs::Modal => {
+                let n = pre.n;
+                Mat::<f64>::from_fn(nr, 2 * n, |r, c| {
+                    if c < n {
+                        u * pre.z_slope[r * n + c]
+                    } else {
+                        pre.z_phi[r * n + c - n]
+                    }
+                })
             }
-        });
+            AeroOutputs::Stations => {
+                let nx = pre.lat.nx;
+                Mat::<f64>::from_fn(nr, nx, |r, c| pre.z_phi[r * nx + c])
+            }
+        };
+        let ny = my.ncols();
         let mut a = Mat::<f64>::zeros(na, na);
-        let mut b = Mat::<f64>::zeros(na, 2 * n);
+        let mut b = Mat::<f64>::zeros(na, ny);
         for i in 0..nwake {
             for j in 0..na {
                 a[(i, j)] = p[(i, j)];
             }
         }
-        // TE rows (output rows 2n+2..) and F̂ rows (n+1..2n+2).
+        // TE rows and memory rows.
         for (row_a, row_out) in (o_te..o_te + ns)
-            .zip(2 * n + 2..nr)
-            .chain((o_fg..o_fg + n + 1).zip(n + 1..2 * n + 2))
+            .zip(pre.te_at..pre.te_at + ns)
+            .chain((o_fg..o_fg + nm).zip(pre.mem_at..pre.mem_at + nm))
         {
             for j in 0..na {
                 a[(row_a, j)] = -mwp[(row_out, j)];
             }
-            for j in 0..2 * n {
+            for j in 0..ny {
                 b[(row_a, j)] = my[(row_out, j)];
             }
         }
-        for m in 0..=n {
+        for m in 0..nm {
             a[(o_fo + m, o_fg + m)] = 1.0;
         }
+        // Load l = ρU (Σ_r e_lr out_r − memory_{k−1, l}) with e = I (modal: the E rows) or
+        // e = 2I − (shift by one row) (stations: 2S_i − S_{i−1}).
         let rho_u = self.density * u;
-        let mut c = Mat::<f64>::zeros(n, na);
-        let mut d = Mat::<f64>::zeros(n, 2 * n);
-        for m in 0..n {
-            for j in 0..nwake {
-                c[(m, j)] = -rho_u * mw[(m, j)];
+        let nl = pre.nl;
+        let e = |l: usize, r: usize| -> f64 {
+            match pre.outputs {
+                AeroOutputs::Modal => {
+                    if l == r {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                }
+                AeroOutputs::Stations => {
+                    if l == r {
+                        2.0
+                    } else if l == r + 1 {
+                        -1.0
+                    } else {
+                        0.0
+                    }
+                }
             }
-            c[(m, o_fo + m)] = -rho_u;
-            for j in 0..2 * n {
-                d[(m, j)] = rho_u * my[(m, j)];
+        };
+        let mut c = Mat::<f64>::zeros(nl, na);
+        let mut d = Mat::<f64>::zeros(nl, ny);
+        for l in 0..nl {
+            for r in l.saturating_sub(1)..=l {
+                let coef = e(l, r);
+                if coef == 0.0 {
+                    continue;
+                }
+                for j in 0..nwake {
+                    c[(l, j)] -= rho_u * coef * mw[(r, j)];
+                }
+                for j in 0..ny {
+                    d[(l, j)] += rho_u * coef * my[(r, j)];
+                }
             }
+            c[(l, o_fo + l)] = -rho_u;
         }
         DiscreteAero {
             a,
@@ -685,13 +965,48 @@ pub fn symmetric_influence(lat: &Lattice) -> (Mat<f64>, Mat<f64>) {
     (app, apw)
 }
 
-fn precompute<S: ModeShapes + ?Sized>(
+/// Z = G A_pp⁻¹ for the output rows whose transpose is `gt` (N_c × r), with a residual check:
+/// returns Zᵀ (N_c × r).
+fn solve_rows(app: &Mat<f64>, gt: &Mat<f64>) -> Result<Mat<f64>, AeroError> {
+    let (nc, nr) = (gt.nrows(), gt.ncols());
+    let lu = app.partial_piv_lu();
+    let zt = lu.solve_transpose(gt); // A⁻ᵀ Gᵀ = (G A⁻¹)ᵀ, N_c × r
+    if (0..nc).any(|i| (0..nr).any(|j| !zt[(i, j)].is_finite())) {
+        return Err(AeroError::Singular {
+            reason: format!("{nc} plate unknowns"),
+        });
+    }
+    // Residual check of the transposed solve.
+    let res = app.transpose() * &zt - gt;
+    let scale = gt.norm_max().max(f64::MIN_POSITIVE);
+    if res.norm_max() > 1e-8 * scale * (1.0 + zt.norm_max() * app.norm_max()) {
+        return Err(AeroError::Singular {
+            reason: format!("residual {:e}", res.norm_max()),
+        });
+    }
+    Ok(zt)
+}
+
+/// M_w = Z A_pw, r × N_w N_s row-major.
+fn wake_rows(zt: &Mat<f64>, apw: &Mat<f64>) -> Vec<f64> {
+    let mwt = zt.transpose() * apw; // r × N_w N_s
+    let (nr, len) = (mwt.nrows(), mwt.ncols());
+    let mut mw = vec![0.0; nr * len];
+    for r in 0..nr {
+        for c in 0..len {
+            mw[r * len + c] = mwt[(r, c)];
+        }
+    }
+    mw
+}
+
+fn precompute_modal<S: ModeShapes + ?Sized>(
     lat: Lattice,
     modes: &S,
     relaxation: f64,
 ) -> Result<Pre, AeroError> {
     let n = modes.count();
-    let (nx, ns, nw) = (lat.nx, lat.ns, lat.nw);
+    let (nx, ns) = (lat.nx, lat.ns);
     let nc = nx * ns;
     let nr = 2 * (n + 1) + ns;
     let (app, apw) = symmetric_influence(&lat);
@@ -720,21 +1035,7 @@ fn precompute<S: ModeShapes + ?Sized>(
             }
         }
     }
-    let lu = app.partial_piv_lu();
-    let zt = lu.solve_transpose(&gt); // A⁻ᵀ Gᵀ = (G A⁻¹)ᵀ, N_c × r
-    if (0..nc).any(|i| (0..nr).any(|j| !zt[(i, j)].is_finite())) {
-        return Err(AeroError::Singular {
-            reason: format!("{nc} plate unknowns"),
-        });
-    }
-    // Residual check of the transposed solve.
-    let res = app.transpose() * &zt - &gt;
-    let scale = gt.norm_max().max(f64::MIN_POSITIVE);
-    if res.norm_max() > 1e-8 * scale * (1.0 + zt.norm_max() * app.norm_max()) {
-        return Err(AeroError::Singular {
-            reason: format!("residual {:e}", res.norm_max()),
-        });
-    }
+    let zt = solve_rows(&app, &gt)?;
     let mut z_slope = vec![0.0; nr * n];
     let mut z_phi = vec![0.0; nr * n];
     for r in 0..nr {
@@ -748,21 +1049,64 @@ fn precompute<S: ModeShapes + ?Sized>(
             }
         }
     }
-    let mwt = zt.transpose() * &apw; // r × N_w N_s
-    let len = nw * ns;
-    let mut mw = vec![0.0; nr * len];
-    for r in 0..nr {
-        for c in 0..len {
-            mw[r * len + c] = mwt[(r, c)];
-        }
-    }
+    let mw = wake_rows(&zt, &apw);
     Ok(Pre {
-        lat,
+        outputs: AeroOutputs::Modal,
         n,
         nr,
+        mem_at: n + 1,
+        nm: n + 1,
+        te_at: 2 * n + 2,
+        nl: n,
         z_slope,
         z_phi,
         mw,
         relaxation,
+        x_col: (0..nx).map(|i| lat.x_colloc(i)).collect(),
+        x_load: (0..nx).map(|i| lat.x_vortex(i)).collect(),
+        lat,
+    })
+}
+
+/// The station form: output rows S_i = Σ_s Δy_s Γ_is (N_x) and the TE strips (N_s); input
+/// matrix Z B with (B w)_{is} = w_i.
+fn precompute_stations(lat: Lattice, relaxation: f64) -> Result<Pre, AeroError> {
+    let (nx, ns) = (lat.nx, lat.ns);
+    let nc = nx * ns;
+    let nr = nx + ns;
+    let (app, apw) = symmetric_influence(&lat);
+    let mut gt = Mat::<f64>::zeros(nc, nr);
+    for i in 0..nx {
+        for s in 0..ns {
+            let c = i * ns + s;
+            gt[(c, i)] = lat.sym_width(s);
+            if i + 1 == nx {
+                gt[(c, nx + s)] = 1.0;
+            }
+        }
+    }
+    let zt = solve_rows(&app, &gt)?;
+    let mut z_w = vec![0.0; nr * nx];
+    for r in 0..nr {
+        for i in 0..nx {
+            z_w[r * nx + i] = (0..ns).map(|s| zt[(i * ns + s, r)]).sum();
+        }
+    }
+    let mw = wake_rows(&zt, &apw);
+    Ok(Pre {
+        outputs: AeroOutputs::Stations,
+        n: 0,
+        nr,
+        mem_at: 0,
+        nm: nx,
+        te_at: nx,
+        nl: nx,
+        z_slope: Vec::new(),
+        z_phi: z_w,
+        mw,
+        relaxation,
+        x_col: (0..nx).map(|i| lat.x_colloc(i)).collect(),
+        x_load: (0..nx).map(|i| lat.x_vortex(i)).collect(),
+        lat,
     })
 }
