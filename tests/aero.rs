@@ -5,7 +5,7 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
 use piezoflag::aero::dense::DenseAero;
-use piezoflag::aero::{AeroError, AeroModel, RigidModes};
+use piezoflag::aero::{AeroError, AeroModel, AeroOutputs, ModeShapes, RigidModes};
 use piezoflag::spec::{AeroOptions, ModelDefinition, SpanwiseSpacing};
 use piezoflag::structure::ModeSet;
 use std::f64::consts::PI;
@@ -460,4 +460,435 @@ fn linear_system_reproduces_advance() {
     }
     println!("linear system vs advance: {worst:e}");
     assert!(worst < 1e-10, "{worst}");
+}
+
+/// The modal downwash w_i = Σ_m φ_m(x_i^c) q̇_m + U φ′_m(x_i^c) q_m at the collocation stations.
+fn modal_downwash(modes: &ModeSet, stations: &[f64], u: f64, q: &[f64], qd: &[f64]) -> Vec<f64> {
+    stations
+        .iter()
+        .map(|&x| {
+            let (phi, slope) = ModeShapes::shapes(modes, x);
+            (0..q.len())
+                .map(|m| phi[m] * qd[m] + u * slope[m] * q[m])
+                .sum()
+        })
+        .collect()
+}
+
+/// Q_m = Σ_i f_i φ_m(x_i^v) from the row forces at the load stations.
+fn project(modes: &ModeSet, stations: &[f64], f: &[f64]) -> Vec<f64> {
+    let mut out = vec![0.0; modes.count()];
+    for (&x, &fi) in stations.iter().zip(f) {
+        let (phi, _) = ModeShapes::shapes(modes, x);
+        for m in 0..out.len() {
+            out[m] += fi * phi[m];
+        }
+    }
+    out
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(1e-300)
+}
+
+/// The station form fed with the modal downwash and projected onto the modes reproduces the modal
+/// form step by step (max relative difference of Q < 1e-9 of max |Q|, lift < 1e-9) over 300 steps
+/// of a non-harmonic motion, across two `set_speed` changes and a `state()`/`set_state()` round
+/// trip into fresh instances, for 3-D uniform strips, 3-D cosine strips and the 2-D lattice;
+/// lift() is Σ f_i (1e-12).
+#[test]
+fn station_step_equals_modal_step() {
+    let (def, modes) = flag_modes();
+    let (l, b) = (modes.length(), def.substrate.width);
+    let n = modes.count();
+    let cases = [
+        opts_3d(8, 6, 12),
+        AeroOptions {
+            spanwise_spacing: SpanwiseSpacing::Cosine,
+            relaxation: 0.9,
+            ..opts_3d(6, 7, 5)
+        },
+        opts_2d(12, 30, 0.992),
+    ];
+    for opts in cases {
+        let rho = 1.225;
+        let mut modal = AeroModel::new(l, b, &opts, rho, 23.0, &modes).unwrap();
+        let mut st = AeroModel::stations(l, b, &opts, rho, 23.0).unwrap();
+        assert_eq!(modal.outputs(), AeroOutputs::Modal);
+        assert_eq!(st.outputs(), AeroOutputs::Stations);
+        let (xc, xv) = (
+            st.collocation_stations().to_vec(),
+            st.load_stations().to_vec(),
+        );
+        assert_eq!(xc, modal.collocation_stations());
+        assert_eq!(xv, modal.load_stations());
+        let check = |modal: &AeroModel, st: &AeroModel, what: &str| -> f64 {
+            let f = st.row_forces();
+            assert_eq!(f.len(), opts.chordwise);
+            let sum: f64 = f.iter().sum();
+            assert!(
+                rel(st.lift(), sum) < 1e-12,
+                "{what}: lift {} vs Σf {sum}",
+                st.lift()
+            );
+            assert!(
+                rel(st.lift(), modal.lift()) < 1e-9,
+                "{what}: lift {} vs {}",
+                st.lift(),
+                modal.lift()
+            );
+            max_rel(&project(&modes, &xv, f), modal.forces())
+        };
+        let (q, qd) = motion(n, 0.0);
+        modal.start(&q, &qd);
+        st.start_stations(&modal_downwash(&modes, &xc, st.speed(), &q, &qd))
+            .unwrap();
+        let mut worst = check(&modal, &st, "start");
+        let mut t = 0.0;
+        for step in 1..=300 {
+            match step {
+                100 => {
+                    modal.set_speed(17.0).unwrap();
+                    st.set_speed(17.0).unwrap();
+                }
+                150 => {
+                    // Continue on fresh instances restored from the saved memory.
+                    let (sm, ss) = (modal.state(), st.state());
+                    modal = AeroModel::new(l, b, &opts, rho, 23.0, &modes).unwrap();
+                    st = AeroModel::stations(l, b, &opts, rho, 23.0).unwrap();
+                    modal.set_state(&sm).unwrap();
+                    st.set_state(&ss).unwrap();
+                    modal.set_speed(17.0).unwrap();
+                    st.set_speed(17.0).unwrap();
+                    assert_eq!(st.state(), ss);
+                    worst = worst.max(check(&modal, &st, "restored"));
+                }
+                200 => {
+                    modal.set_speed(29.0).unwrap();
+                    st.set_speed(29.0).unwrap();
+                }
+                _ => {}
+            }
+            t += st.time_step();
+            let (q, qd) = motion(n, t);
+            modal.advance(&q, &qd);
+            let w = modal_downwash(&modes, &xc, st.speed(), &q, &qd);
+            let f = st.advance_stations(&w).unwrap().to_vec();
+            assert_eq!(f, st.row_forces());
+            worst = worst.max(check(&modal, &st, &format!("step {step}")));
+        }
+        println!("{opts:?}: station vs modal, max relative difference {worst:e}");
+        assert!(worst < 1e-9, "{opts:?}: {worst}");
+    }
+}
+
+/// Direct full-lattice solve (all N_x × N_y rings, no symmetry, no precomputed outputs) of
+/// A Γ = w − A_w Γw with the literal wake shift and the literal row force
+/// f_i = ρ Σ_j [U(Γ_ij − Γ_{i−1,j}) + Δx (Γ_ij^{k+1} − Γ_ij^k)/Δt] Δy_j.
+struct DirectStations {
+    lat: piezoflag::aero::lattice::Lattice,
+    lu: faer::linalg::solvers::PartialPivLu<f64>,
+    aw: faer::Mat<f64>,
+    gamma: faer::Mat<f64>,
+    wake: faer::Mat<f64>,
+    relaxation: f64,
+    density: f64,
+    speed: f64,
+}
+
+impl DirectStations {
+    fn new(l: f64, b: f64, opts: &AeroOptions, density: f64, speed: f64) -> Self {
+        let lat = piezoflag::aero::lattice::Lattice::new(l, b, opts).unwrap();
+        let (nx, ny, nw) = (lat.nx, lat.ny, lat.nw);
+        let colloc = |r: usize| (lat.x_colloc(r / ny), lat.y_colloc(r % ny));
+        let a = faer::Mat::<f64>::from_fn(nx * ny, nx * ny, |r, c| {
+            let (px, py) = colloc(r);
+            lat.ring(
+                lat.x_vortex(c / ny),
+                lat.x_vortex(c / ny + 1),
+                c % ny,
+                px,
+                py,
+            )
+        });
+        let aw = faer::Mat::<f64>::from_fn(nx * ny, nw * ny, |r, c| {
+            let (px, py) = colloc(r);
+            lat.ring(lat.x_wake(c / ny), lat.x_wake(c / ny + 1), c % ny, px, py)
+        });
+        DirectStations {
+            lu: a.partial_piv_lu(),
+            aw,
+            gamma: faer::Mat::zeros(nx * ny, 1),
+            wake: faer::Mat::zeros(nw * ny, 1),
+            relaxation: opts.relaxation,
+            density,
+            speed,
+            lat,
+        }
+    }
+
+    fn solve(&self, w: &[f64]) -> faer::Mat<f64> {
+        use faer::linalg::solvers::Solve;
+        let (nx, ny) = (self.lat.nx, self.lat.ny);
+        let rhs = faer::Mat::<f64>::from_fn(nx * ny, 1, |r, _| w[r / ny]) - &self.aw * &self.wake;
+        self.lu.solve(&rhs)
+    }
+
+    /// Row forces of the current Γ with Γ^k = `old`.
+    fn loads(&self, old: &faer::Mat<f64>) -> Vec<f64> {
+        let (nx, ny) = (self.lat.nx, self.lat.ny);
+        let dt = self.lat.dx / self.speed;
+        (0..nx)
+            .map(|i| {
+                (0..ny)
+                    .map(|j| {
+                        let g = self.gamma[(i * ny + j, 0)];
+                        let up = if i > 0 {
+                            self.gamma[((i - 1) * ny + j, 0)]
+                        } else {
+                            0.0
+                        };
+                        let dgdt = (g - old[(i * ny + j, 0)]) / dt;
+                        self.density
+                            * (self.speed * (g - up) + self.lat.dx * dgdt)
+                            * self.lat.strip_width(j)
+                    })
+                    .sum()
+            })
+            .collect()
+    }
+
+    /// Empty wake, Γ^{−1} = Γ^0 (no ∂Γ/∂t term at the start).
+    fn start(&mut self, w: &[f64]) -> Vec<f64> {
+        self.wake.fill(0.0);
+        self.gamma = self.solve(w);
+        self.loads(&self.gamma.clone())
+    }
+
+    fn advance(&mut self, w: &[f64]) -> Vec<f64> {
+        let (nx, ny, nw) = (self.lat.nx, self.lat.ny, self.lat.nw);
+        let old = self.wake.clone();
+        for j in 0..ny {
+            let te = self.gamma[((nx - 1) * ny + j, 0)];
+            let last = (nw - 1) * ny + j;
+            let leaving = if nw >= 2 {
+                old[((nw - 2) * ny + j, 0)]
+            } else {
+                te
+            };
+            for k in 1..nw.saturating_sub(1) {
+                self.wake[(k * ny + j, 0)] = old[((k - 1) * ny + j, 0)];
+            }
+            if nw >= 2 {
+                self.wake[(j, 0)] = te;
+            }
+            self.wake[(last, 0)] = leaving + self.relaxation * old[(last, 0)];
+        }
+        let new = self.solve(w);
+        let old = std::mem::replace(&mut self.gamma, new);
+        self.loads(&old)
+    }
+}
+
+/// A downwash that is not a combination of beam modes (m/s at the collocation stations).
+fn free_downwash(xc: &[f64], t: f64) -> Vec<f64> {
+    xc.iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            0.3 * (9.0 * t + 0.7 * i as f64).sin() + 0.1 * (23.0 * t).cos() * x / xc[xc.len() - 1]
+                - 0.05 * (i % 3) as f64
+        })
+        .collect()
+}
+
+/// The station form equals a direct dense solve of the full unsymmetrised lattice
+/// (max relative difference of f < 1e-9 of max |f|) for a downwash that is not modal, over 120
+/// steps with a speed change, for even/odd N_y, both spacings, N_w = 1, 2, 12 and 2-D.
+#[test]
+fn station_step_equals_direct_solve() {
+    let (l, b, rho) = (0.18, 0.05, 1.2);
+    let cases = [
+        opts_3d(8, 6, 12),
+        opts_3d(7, 5, 2),
+        AeroOptions {
+            spanwise_spacing: SpanwiseSpacing::Cosine,
+            relaxation: 0.9,
+            ..opts_3d(6, 7, 1)
+        },
+        opts_2d(12, 30, 0.992),
+    ];
+    for opts in cases {
+        let mut st = AeroModel::stations(l, b, &opts, rho, 15.0).unwrap();
+        let mut direct = DirectStations::new(l, b, &opts, rho, 15.0);
+        let xc = st.collocation_stations().to_vec();
+        let w = free_downwash(&xc, 0.0);
+        let f0 = st.start_stations(&w).unwrap().to_vec();
+        let mut worst = max_rel(&f0, &direct.start(&w));
+        let mut t = 0.0;
+        for step in 1..=120 {
+            if step == 60 {
+                st.set_speed(21.0).unwrap();
+                direct.speed = 21.0;
+            }
+            t += st.time_step();
+            let w = free_downwash(&xc, t);
+            let f = st.advance_stations(&w).unwrap().to_vec();
+            let d = direct.advance(&w);
+            worst = worst.max(max_rel(&f, &d));
+            let lift: f64 = d.iter().sum();
+            assert!(
+                rel(st.lift(), lift) < 1e-9,
+                "step {step}: {} vs {lift}",
+                st.lift()
+            );
+        }
+        println!("{opts:?}: station vs direct solve, max relative difference {worst:e}");
+        assert!(worst < 1e-9, "{opts:?}: {worst}");
+    }
+}
+
+/// The station form's linear system (A, B, C, D), y = w, reproduces `advance_stations`
+/// (relative 1e-10) step by step.
+#[test]
+fn station_linear_system_reproduces_advance() {
+    let opts = opts_3d(10, 6, 15);
+    let mut m = AeroModel::stations(0.18, 0.05, &opts, 1.225, 21.0).unwrap();
+    let xc = m.collocation_stations().to_vec();
+    let nx = xc.len();
+    m.start_stations(&free_downwash(&xc, 0.0)).unwrap();
+    for k in 1..10 {
+        m.advance_stations(&free_downwash(&xc, k as f64 * m.time_step()))
+            .unwrap();
+    }
+    let sys = m.linear_system();
+    let na = sys.a.nrows();
+    assert_eq!(na, m.linear_state_len());
+    assert_eq!(
+        (sys.b.ncols(), sys.c.nrows(), sys.d.shape()),
+        (nx, nx, (nx, nx))
+    );
+    let mut a = faer::Mat::<f64>::from_fn(na, 1, |i, _| m.state()[i]);
+    let mut worst: f64 = 0.0;
+    for k in 10..60 {
+        let w = free_downwash(&xc, k as f64 * m.time_step());
+        let y = faer::Mat::<f64>::from_fn(nx, 1, |i, _| w[i]);
+        a = &sys.a * &a + &sys.b * &y;
+        let fl = &sys.c * &a + &sys.d * &y;
+        let f = m.advance_stations(&w).unwrap().to_vec();
+        let lin: Vec<f64> = (0..nx).map(|i| fl[(i, 0)]).collect();
+        worst = worst.max(max_rel(&lin, &f));
+    }
+    println!("station linear system vs advance_stations: {worst:e}");
+    assert!(worst < 1e-10, "{worst}");
+}
+
+/// Station API: station positions (i + ¾)Δx and (i + ¼)Δx; the state layout and its length
+/// N_w N_s + N_s + 3 N_x + 1; wrong-length and non-finite downwash are refused with the numbers
+/// and leave the model untouched; the forms do not mix (station calls on a modal model are
+/// errors, modal calls on a station model return an empty slice and change nothing); the state
+/// round-trips exactly (bit for bit over 5 further steps after a speed change).
+#[test]
+fn station_api_errors_and_state() {
+    let opts = opts_3d(9, 5, 7);
+    let (l, b) = (0.18, 0.05);
+    let mut m = AeroModel::stations(l, b, &opts, 1.225, 20.0).unwrap();
+    let (nx, ns, nw) = (9, 3, 7);
+    let dx = l / nx as f64;
+    for i in 0..nx {
+        assert!((m.collocation_stations()[i] - (i as f64 + 0.75) * dx).abs() < 1e-15);
+        assert!((m.load_stations()[i] - (i as f64 + 0.25) * dx).abs() < 1e-15);
+    }
+    assert_eq!(m.mode_count(), 0);
+    assert!(m.forces().is_empty());
+    assert_eq!(m.row_forces().len(), nx);
+    assert_eq!(m.state_len(), nw * ns + ns + 3 * nx + 1);
+    assert_eq!(m.linear_state_len(), nw * ns + ns + 2 * nx);
+    let xc = m.collocation_stations().to_vec();
+    m.start_stations(&free_downwash(&xc, 0.0)).unwrap();
+    for k in 1..20 {
+        m.advance_stations(&free_downwash(&xc, k as f64 * m.time_step()))
+            .unwrap();
+    }
+    let before = m.state();
+    assert_eq!(before.len(), m.state_len());
+    // Layout: wake, Γ_TE, S^k, S^{k−1}, f_k, lift.
+    let o = nw * ns + ns + 2 * nx;
+    assert_eq!(&before[o..o + nx], m.row_forces());
+    assert_eq!(before[o + nx], m.lift());
+    assert!(rel(m.lift(), m.row_forces().iter().sum()) < 1e-12);
+    let w = free_downwash(&xc, 1.0);
+    for len in [0, nx - 1, nx + 1] {
+        let v: Vec<f64> = (0..len).map(|i| w.get(i).copied().unwrap_or(0.0)).collect();
+        let e = m.advance_stations(&v);
+        assert_eq!(
+            e.unwrap_err(),
+            AeroError::DownwashLength {
+                expected: nx,
+                got: len
+            }
+        );
+        assert!(matches!(
+            m.start_stations(&vec![0.0; len]),
+            Err(AeroError::DownwashLength { expected: 9, got }) if got == len
+        ));
+    }
+    let msg = AeroError::DownwashLength {
+        expected: nx,
+        got: 4,
+    }
+    .to_string();
+    assert!(msg.contains('4') && msg.contains('9'), "{msg}");
+    for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+        let mut v = w.clone();
+        v[2] = bad;
+        match m.advance_stations(&v) {
+            Err(AeroError::NonFiniteDownwash { index: 2, value }) => {
+                assert_eq!(value.to_bits(), bad.to_bits())
+            }
+            other => panic!("{bad}: {other:?}"),
+        }
+        assert!(m.start_stations(&v).is_err());
+    }
+    assert_eq!(m.state(), before);
+    // The forms do not mix.
+    assert!(m.advance(&[0.1, 0.2], &[0.3, 0.4]).is_empty());
+    assert!(m.start(&[0.1, 0.2], &[0.3, 0.4]).is_empty());
+    assert_eq!(m.state(), before);
+    let (_, modes) = flag_modes();
+    let mut modal = AeroModel::new(modes.length(), b, &opts, 1.225, 20.0, &modes).unwrap();
+    let n = modes.count();
+    let (q, qd) = motion(n, 0.0);
+    modal.start(&q, &qd);
+    let modal_state = modal.state();
+    let wrong = AeroError::WrongOutputs {
+        built: AeroOutputs::Modal,
+        called: AeroOutputs::Stations,
+    };
+    assert_eq!(modal.advance_stations(&w).unwrap_err(), wrong);
+    assert_eq!(modal.start_stations(&w).unwrap_err(), wrong);
+    assert!(modal.row_forces().is_empty());
+    assert_eq!(modal.state(), modal_state);
+    assert!(matches!(
+        m.set_state(&modal_state),
+        Err(AeroError::StateLength { got, .. }) if got == modal_state.len()
+    ));
+    // Exact round trip.
+    let mut copy = AeroModel::stations(l, b, &opts, 1.225, 20.0).unwrap();
+    copy.set_state(&before).unwrap();
+    assert_eq!(copy.state(), before);
+    assert_eq!(copy.row_forces(), m.row_forces());
+    m.set_speed(26.0).unwrap();
+    copy.set_speed(26.0).unwrap();
+    for k in 0..5 {
+        let w = free_downwash(&xc, 2.0 + k as f64 * m.time_step());
+        let f = m.advance_stations(&w).unwrap().to_vec();
+        assert_eq!(copy.advance_stations(&w).unwrap(), &f[..]);
+    }
+    assert_eq!(copy.state(), m.state());
+    let mut bad_state = before.clone();
+    bad_state[nw * ns + 1] = f64::NAN;
+    assert!(matches!(
+        copy.set_state(&bad_state),
+        Err(AeroError::NonFiniteState { .. })
+    ));
 }
