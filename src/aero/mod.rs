@@ -564,6 +564,7 @@ impl AeroModel {
     }
 
     /// Wake at k+1: accumulate what leaves, then shift (pointer move) and shed Γ_TE^k.
+    #[inline(always)]
     fn shed(&mut self) {
         let (ns, nw) = (self.pre.lat.ns, self.pre.lat.nw);
         let alpha = self.pre.relaxation;
@@ -585,6 +586,7 @@ impl AeroModel {
 
     /// Keep the memory rows of `out` (start: also as the previous step's), form the loads from
     /// `out` and the previous memory, store Γ_TE.
+    #[inline(always)]
     fn end_step(&mut self, start: bool) {
         let pre = &*self.pre;
         let (ma, nm, ns) = (pre.mem_at, pre.nm, pre.lat.ns);
@@ -619,6 +621,7 @@ impl AeroModel {
     }
 
     /// out = U ZΦ′ q + ZΦ q̇ (modal form).
+    #[inline(always)]
     fn modal_inputs(&mut self, q: &[f64], qdot: &[f64]) {
         let pre = &*self.pre;
         let (n, nr) = (pre.n, pre.nr);
@@ -636,6 +639,7 @@ impl AeroModel {
     }
 
     /// out = Z B w (station form; `w` has N_x entries).
+    #[inline(always)]
     fn station_inputs(&mut self, w: &[f64]) {
         let pre = &*self.pre;
         let nx = pre.lat.nx;
@@ -645,6 +649,7 @@ impl AeroModel {
     }
 
     /// out −= M_w Γw (current wake).
+    #[inline(always)]
     fn subtract_wake(&mut self) {
         let pre = &*self.pre;
         let (ns, nw) = (pre.lat.ns, pre.lat.nw);
