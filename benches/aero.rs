@@ -1,10 +1,12 @@
 //! Cost of one aerodynamic step (`advance`) of the default lattice — 30 × 10 rings + 30 wake
 //! rows, 5 modes of the fully covered flag, U = 23 m/s — fast (symmetric, precomputed outputs,
 //! ring-buffer wake) vs the dense reference (all 300 rings solved every step with precomputed LU
-//! factors, 300 × 300 wake influence product). Also the set-up costs.
+//! factors, 300 × 300 wake influence product), and the station form of the same lattice (30
+//! chordwise downwashes in, 30 row forces out; the downwash is the modal one of the same motion).
+//! Also the set-up costs.
 use criterion::{Criterion, criterion_group, criterion_main};
-use piezoflag::aero::AeroModel;
 use piezoflag::aero::dense::DenseAero;
+use piezoflag::aero::{AeroModel, ModeShapes};
 use piezoflag::spec::{AeroOptions, ModelDefinition};
 use piezoflag::structure::ModeSet;
 use std::hint::black_box;
@@ -41,6 +43,29 @@ fn aero_step(c: &mut Criterion) {
             black_box(fast.advance(black_box(&ys[k].0), black_box(&ys[k].1))[0])
         })
     });
+    let mut stations = AeroModel::stations(l, b, &opts, rho, u).unwrap();
+    let ws: Vec<Vec<f64>> = ys
+        .iter()
+        .map(|(q, qd)| {
+            stations
+                .collocation_stations()
+                .iter()
+                .map(|&x| {
+                    let (phi, slope) = ModeShapes::shapes(&modes, x);
+                    (0..q.len())
+                        .map(|m| phi[m] * qd[m] + u * slope[m] * q[m])
+                        .sum()
+                })
+                .collect()
+        })
+        .collect();
+    stations.start_stations(&ws[0]).unwrap();
+    c.bench_function("aero_advance_stations_30x10_w30", |bch| {
+        bch.iter(|| {
+            k = (k + 1) % ws.len();
+            black_box(stations.advance_stations(black_box(&ws[k])).unwrap()[0])
+        })
+    });
     c.bench_function("aero_advance_dense_30x10_w30_5modes", |bch| {
         bch.iter(|| {
             k = (k + 1) % ys.len();
@@ -52,6 +77,9 @@ fn aero_step(c: &mut Criterion) {
     });
     c.bench_function("aero_build_30x10_w30", |bch| {
         bch.iter(|| AeroModel::new(l, b, &opts, rho, u, black_box(&modes)).unwrap())
+    });
+    c.bench_function("aero_build_stations_30x10_w30", |bch| {
+        bch.iter(|| AeroModel::stations(l, b, black_box(&opts), rho, u).unwrap())
     });
 }
 
