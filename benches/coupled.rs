@@ -33,6 +33,7 @@ fn definition(speed: f64) -> ModelDefinition {
 
 fn definition_with(speed: f64, extra: &[&str]) -> ModelDefinition {
     let mut o: Vec<String> = vec![
+        "structure.kinematics=cubic".into(),
         "nonlinear.inertia=off".into(),
         "nonlinear.stiffness=on".into(),
         "nonlinear.electric=on".into(),

@@ -6,10 +6,15 @@ use std::sync::Arc;
 fn main() {
     let variants: [&[&str]; 3] = [
         &[],
-        &["nonlinear.inertia=\"off\"", "nonlinear.stiffness=\"off\""],
+        &[
+            "structure.kinematics=cubic",
+            "nonlinear.inertia=\"off\"",
+            "nonlinear.stiffness=\"off\"",
+        ],
         &[
             "nonlinear.inertia=\"off\"",
             "nonlinear.stiffness=\"off\"",
+            "structure.kinematics=cubic",
             "nonlinear.electric=\"off\"",
             "ports=[{name=\"a\", sheets=[\"top1a\"]}]",
         ],

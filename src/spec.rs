@@ -627,10 +627,12 @@ impl ModelDefinition {
     /// The aerodynamic coupling in effect: `aero.kinematics`, or by default exact with the
     /// exact beam and linear with the cubic beam.
     pub fn aero_kinematics(&self) -> AeroKinematics {
-        self.aero.kinematics.unwrap_or(match self.structure.kinematics {
-            BeamKinematics::Exact => AeroKinematics::Exact,
-            BeamKinematics::Cubic => AeroKinematics::Linear,
-        })
+        self.aero
+            .kinematics
+            .unwrap_or(match self.structure.kinematics {
+                BeamKinematics::Exact => AeroKinematics::Exact,
+                BeamKinematics::Cubic => AeroKinematics::Linear,
+            })
     }
 
     /// Parse and validate a TOML model definition.
@@ -963,14 +965,19 @@ impl ModelDefinition {
                 "\"linear\" with structure.kinematics = \"cubic\" (the exact coupling needs the exact beam's kinematics)",
             ));
         }
-        if !(a.normal_drag_coefficient.is_finite() && (0.0..=10.0).contains(&a.normal_drag_coefficient)) {
+        if !(a.normal_drag_coefficient.is_finite()
+            && (0.0..=10.0).contains(&a.normal_drag_coefficient))
+        {
             return Err(invalid(
                 "aero.normal_drag_coefficient",
                 a.normal_drag_coefficient,
                 "a drag coefficient in [0, 10]",
             ));
         }
-        if !(a.max_rotation.is_finite() && a.max_rotation > 0.0 && a.max_rotation <= std::f64::consts::PI) {
+        if !(a.max_rotation.is_finite()
+            && a.max_rotation > 0.0
+            && a.max_rotation <= std::f64::consts::PI)
+        {
             return Err(invalid(
                 "aero.max_rotation",
                 a.max_rotation,
@@ -978,6 +985,35 @@ impl ModelDefinition {
             ));
         }
         let st = &self.structure;
+        if st.kinematics == BeamKinematics::Exact {
+            // the cubic model's switches mean nothing to the exact beam: refuse them
+            let nl = &self.nonlinear;
+            let defaults = Nonlinear::default();
+            let changed = [
+                (
+                    "nonlinear.stiffness",
+                    nl.stiffness != defaults.stiffness,
+                    format!("{:?}", nl.stiffness),
+                ),
+                (
+                    "nonlinear.inertia",
+                    nl.inertia != defaults.inertia,
+                    format!("{:?}", nl.inertia),
+                ),
+                (
+                    "nonlinear.electric",
+                    nl.electric != defaults.electric,
+                    format!("{:?}", nl.electric),
+                ),
+            ];
+            if let Some((key, _, value)) = changed.into_iter().find(|c| c.1) {
+                return Err(invalid(
+                    key,
+                    value.to_lowercase(),
+                    "its default: the switch applies to structure.kinematics = \"cubic\" only (the exact beam has exact bending, inertia and piezo coupling)",
+                ));
+            }
+        }
         if !(8..=256).contains(&st.quadrature_nodes) {
             return Err(invalid(
                 "structure.quadrature_nodes",
@@ -1011,6 +1047,18 @@ impl ModelDefinition {
                 "shaker.position",
                 self.shaker.position,
                 format!("a position in [0, {l}] m"),
+            ));
+        }
+        if self.structure.kinematics == BeamKinematics::Exact
+            && self.initial.tip_deflection.abs().partial_cmp(&(0.9 * l)) != Some(std::cmp::Ordering::Less)
+        {
+            return Err(invalid(
+                "initial.tip_deflection",
+                self.initial.tip_deflection,
+                format!(
+                    "a deflection in m with |w₀| ≤ 0.9 L = {} (the exact beam's tip cannot leave |y| < L)",
+                    0.9 * l
+                ),
             ));
         }
         if !self.initial.tip_deflection.is_finite() {

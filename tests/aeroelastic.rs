@@ -108,7 +108,7 @@ fn aeroelastic_energy_balance_converges_with_the_step() {
     for h in ["2e-4", "1e-4", "5e-5"] {
         let step = format!("simulation.max_time_step={h}");
         let mut o = SMALL_LATTICE.to_vec();
-        o.extend(["flow.speed=22", step.as_str()]);
+        o.extend(["structure.kinematics=cubic", "flow.speed=22", step.as_str()]);
         let mut sim = simulator(&fully_covered(&o));
         sim.advance_to(1.5).unwrap();
         let e = sim.energy();
@@ -176,6 +176,7 @@ fn slope(p: &[(f64, f64)]) -> f64 {
 #[test]
 fn linear_march_grows_at_the_critical_eigenvalue_rate() {
     let o = [
+        "structure.kinematics=cubic",
         "nonlinear.stiffness=off",
         "nonlinear.inertia=off",
         "nonlinear.electric=off",
@@ -280,7 +281,11 @@ fn partly_covered_flutter_against_the_paper() {
 #[test]
 fn sweep_up_down_gives_growing_bounded_lcos_above_flutter() {
     let mut o = SMALL_LATTICE.to_vec();
-    o.extend(["nonlinear.inertia=off", "flow.speed=16"]);
+    o.extend([
+        "structure.kinematics=cubic",
+        "nonlinear.inertia=off",
+        "flow.speed=16",
+    ]);
     let mut sim = simulator(&fully_covered(&o));
     let t = std::time::Instant::now();
     let r = sweep(
@@ -411,6 +416,8 @@ fn cli_flutter_and_sweep_contract() {
         "4",
         "--json",
         "--set",
+        "structure.kinematics=cubic",
+        "--set",
         "nonlinear.inertia=off",
     ];
     args.extend(small);
@@ -479,7 +486,11 @@ fn cli_flutter_and_sweep_contract() {
 #[test]
 fn sweep_reports_unbounded_points_and_stops_going_up() {
     let mut o = SMALL_LATTICE.to_vec();
-    o.extend(["nonlinear.inertia=consistent", "flow.speed=18"]);
+    o.extend([
+        "structure.kinematics=cubic",
+        "nonlinear.inertia=consistent",
+        "flow.speed=18",
+    ]);
     let mut sim = simulator(&fully_covered(&o));
     let r = sweep(
         &mut sim,
@@ -524,7 +535,11 @@ fn sweep_reports_unbounded_points_and_stops_going_up() {
 fn run_steady_detects_the_lco_and_keeps_histories_aligned() {
     use piezoflag::analysis::run::{SteadyOptions, run_steady};
     let mut o = SMALL_LATTICE.to_vec();
-    o.extend(["nonlinear.inertia=off", "flow.speed=24"]);
+    o.extend([
+        "structure.kinematics=cubic",
+        "nonlinear.inertia=off",
+        "flow.speed=24",
+    ]);
     let mut sim = simulator(&fully_covered(&o));
     let opts = SteadyOptions {
         window: 2.0,

@@ -103,11 +103,13 @@ fn errors_are_one_line_and_exit_nonzero() {
 
 #[test]
 fn divergence_is_reported_not_crashed() {
-    // a huge initial deflection leaves the model's range at once
+    // a huge initial deflection leaves the cubic model's range at once
     let out = piezoflag(&[
         "simulate",
         "--duration",
         "1",
+        "--set",
+        "structure.kinematics=cubic",
         "--set",
         "initial.tip_deflection=0.6",
         "--json",

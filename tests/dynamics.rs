@@ -55,7 +55,11 @@ fn undamped_open_circuit_conserves_energy_to_integrator_accuracy() {
 fn printed_inertia_breaks_energy_conservation() {
     let h = "simulation.max_time_step=2.5e-5";
     let consistent = free_vibration_residual(&[h]);
-    let printed = free_vibration_residual(&[h, "nonlinear.inertia=\"printed\""]);
+    let printed = free_vibration_residual(&[
+        h,
+        "structure.kinematics=cubic",
+        "nonlinear.inertia=\"printed\"",
+    ]);
     println!("printed inertia: relative energy drift {printed:.3e} (consistent {consistent:.3e})");
     // the same check that passes for the derived form fails for the paper's printed form
     assert!(printed > 1e-3, "printed inertia drift only {printed:.3e}");
@@ -181,6 +185,8 @@ surface = "top"
 [modes]
 count = 1
 damping = 0.0
+[structure]
+kinematics = "cubic"
 [nonlinear]
 stiffness = "off"
 inertia = "off"
@@ -298,6 +304,8 @@ surface = "top"
 [modes]
 count = 1
 damping = 0.015
+[structure]
+kinematics = "cubic"
 [nonlinear]
 stiffness = "off"
 inertia = "off"

@@ -77,7 +77,10 @@ fn tip_position_converges_spectrally() {
     }
     // spectral convergence (16 → 24 nodes: more than 100× better) down to the floor set by the
     // FEM slope's kinks, below 1e-8 L from 48 nodes on
-    assert!(errs[1] > 100.0 * errs[2], "no spectral convergence: {errs:?}");
+    assert!(
+        errs[1] > 100.0 * errs[2],
+        "no spectral convergence: {errs:?}"
+    );
     assert!(errs[3] < 1e-7, "32 nodes: tip error {:.2e} L", errs[3]);
     assert!(errs[4] < 1e-8 && errs[5] < 1e-8, "48/64 nodes: {errs:?}");
     // with the default 100 elements the element-wise integrals of the 100- and 400-element
@@ -92,7 +95,9 @@ fn tip_position_converges_spectrally() {
     beam.evaluate(&q, &zero, &mut w);
     let tip = beam.tip(&q, &zero, None, &w);
     let grid_gap = ((tip.position[0] - xr).powi(2) + (tip.position[1] - yr).powi(2)).sqrt() / l;
-    println!("100 vs 400 elements: {fem_gap:.2e} L; 32-node grid (100 el.) vs 400: {grid_gap:.2e} L");
+    println!(
+        "100 vs 400 elements: {fem_gap:.2e} L; 32-node grid (100 el.) vs 400: {grid_gap:.2e} L"
+    );
     assert!(fem_gap < 1e-7, "FEM references differ by {fem_gap:.2e} L");
     assert!(grid_gap < 1e-6, "grid {grid_gap:.2e} L");
 }

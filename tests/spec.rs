@@ -78,7 +78,10 @@ fn bad_values_name_key_value_and_expectation() {
 fn unknown_keys_and_bad_overrides_are_rejected() {
     let msg = error_text(&["shaker.amplitud=3"]);
     assert!(msg.contains("amplitud"), "{msg}");
-    let msg = error_text(&["nonlinear.inertia=\"sometimes\""]);
+    let msg = error_text(&[
+        "structure.kinematics=cubic",
+        "nonlinear.inertia=\"sometimes\"",
+    ]);
     assert!(msg.contains("sometimes"), "{msg}");
     let msg = error_text(&["sheets.nosuch.length=0.1"]);
     assert!(msg.contains("nosuch"), "{msg}");
@@ -102,6 +105,7 @@ fn unknown_keys_and_bad_overrides_are_rejected() {
 fn overrides_set_values_by_path_and_name() {
     let def = with(&[
         "shaker.amplitude=4",
+        "structure.kinematics=cubic",
         "nonlinear.inertia=off",
         "sheets.top2b.length=0.1",
         "ports.0.load={kind=\"open\"}",
@@ -110,6 +114,7 @@ fn overrides_set_values_by_path_and_name() {
     assert!(def.is_err());
     let def = with(&[
         "shaker.amplitude=4",
+        "structure.kinematics=cubic",
         "nonlinear.inertia=off",
         "sheets.top2b.length=0.1",
     ])

@@ -23,7 +23,9 @@ fn timing(duration: f64) -> Timing {
 
 #[test]
 fn forced_amplitude_and_voltage_grow_with_force_and_power_is_v2_over_r() {
-    let def = partly(&[]);
+    // the cubic beam: its response at 2 N is still within 5 % of proportional (the exact beam's
+    // is not: it is 6 % below, see tests/exact_dynamics.rs for the exact beam's own checks)
+    let def = partly(&["structure.kinematics=cubic"]);
     let opts = ForcedOptions {
         forces: vec![0.4, 2.0, 6.0, 14.4],
         port: "film4".into(),
@@ -125,7 +127,14 @@ fn resistance_optimum_is_one_over_omega_c_for_a_weakly_coupled_film() {
     // forced vibration (4 N at 8.6 Hz) and an LCO at U = 23 m/s (inertia off, spec §7)
     for (sets, duration) in [
         (vec!["shaker.amplitude=4", "initial.tip_deflection=0"], 5.0),
-        (vec!["flow.speed=23", "nonlinear.inertia=off"], 8.0),
+        (
+            vec![
+                "flow.speed=23",
+                "structure.kinematics=cubic",
+                "nonlinear.inertia=off",
+            ],
+            8.0,
+        ),
     ] {
         let def = partly(&sets);
         let r = spaced(3e5, 3e7, 11, true);
@@ -166,7 +175,7 @@ fn resistance_optimum_is_one_over_omega_c_for_a_weakly_coupled_film() {
 
 #[test]
 fn power_versus_speed_totals_and_shares() {
-    let def = partly(&["nonlinear.inertia=off"]);
+    let def = partly(&["structure.kinematics=cubic", "nonlinear.inertia=off"]);
     // each port also on its own Shockley bridge (C₀ = 1 µF: 6 R·C₀ = 4.5 s)
     let dc = DcOptions {
         capacitance: 1e-6,
@@ -206,9 +215,13 @@ fn power_versus_speed_totals_and_shares() {
     assert!(rows[1].total_power_w > rows[0].total_power_w);
     let total_dc = |k: usize| rows[k].dc.as_ref().unwrap().total_dc_power_w;
     assert!(total_dc(1) > total_dc(0));
-    // the energy-consistent model has no bounded LCO there: reported, not an error
-    let r = power_vs_speed(&partly(&[]), &[23.0], &timing(4.0), None).unwrap();
+    // the energy-consistent cubic model has no bounded LCO there: reported, not an error
+    let cubic = partly(&["structure.kinematics=cubic"]);
+    let r = power_vs_speed(&cubic, &[23.0], &timing(4.0), None).unwrap();
     assert!(!r[0].bounded);
+    // the default physics (exact beam and coupling) has one
+    let r = power_vs_speed(&partly(&[]), &[23.0], &timing(4.0), None).unwrap();
+    assert!(r[0].bounded && r[0].total_power_w > 0.0);
 }
 
 #[test]

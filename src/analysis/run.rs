@@ -77,6 +77,9 @@ pub struct Divergence {
     pub tip_ratio: f64,
     /// What was detected.
     pub reason: String,
+    /// "no bounded response" (growth without bound) or "no physical response" (the plate left
+    /// the flat lattice's range, `aero.max_rotation`).
+    pub kind: String,
 }
 
 /// Summary of a run (the `simulate --json` object).
@@ -133,8 +136,10 @@ pub struct LedgerReport {
     pub host_delivered_j: f64,
     /// Work of the point force.
     pub force_work_j: f64,
-    /// Work of the air.
+    /// Work of the air on the plate through the vortex lattice.
     pub aero_work_j: f64,
+    /// Work of the cross-flow drag (either sign: its U sin θ part can feed energy in).
+    pub drag_work_j: f64,
     /// Stored energy at the start.
     pub initial_j: f64,
     /// Balance residual.
@@ -152,6 +157,7 @@ impl From<EnergyLedger> for LedgerReport {
             host_delivered_j: e.host_delivered,
             force_work_j: e.force_work,
             aero_work_j: e.aero_work,
+            drag_work_j: e.drag_work,
             initial_j: e.initial,
             residual_j: e.residual(),
         }
@@ -218,12 +224,12 @@ pub fn run(
     let mut qdd = vec![0.0; n];
     let mut record = |sim: &mut Simulator, h: &mut History| {
         sim.modal_accelerations(&mut qdd);
+        let tip = sim.tip();
         let q = sim.modal_coordinates();
-        let qd = sim.modal_velocities();
         h.time.push(sim.time());
-        h.tip_deflection.push(q.iter().sum());
-        h.tip_velocity.push(qd.iter().sum());
-        h.tip_acceleration.push(qdd.iter().sum());
+        h.tip_deflection.push(tip.deflection);
+        h.tip_velocity.push(tip.velocity);
+        h.tip_acceleration.push(tip.acceleration);
         for i in 0..n {
             h.modal[i].push(q[i]);
             h.modal_acceleration[i].push(qdd[i]);
@@ -246,11 +252,13 @@ pub fn run(
                 time,
                 tip_ratio,
                 reason,
+                kind,
             }) => {
                 divergence = Some(Divergence {
                     time_s: time,
                     tip_ratio,
                     reason,
+                    kind: kind.to_string(),
                 });
                 break;
             }

@@ -452,8 +452,8 @@ fn simulate(
     );
     match &r.divergence {
         Some(d) => println!(
-            "response: NOT bounded: diverged at t = {:.4} s with |w_tip|/L = {:.3} ({})",
-            d.time_s, d.tip_ratio, d.reason
+            "response: {} at U = {} m/s: stopped at t = {:.4} s with |w_tip|/L = {:.3} ({})",
+            d.kind, r.flow_speed_m_s, d.time_s, d.tip_ratio, d.reason
         ),
         None => println!(
             "response: bounded{}",
@@ -746,9 +746,10 @@ fn print_sweep(r: &SweepReport) {
     for p in &r.points {
         if let Some(d) = &p.divergence {
             println!(
-                "{:>5} {:>8.3}  no bounded response at U = {} m/s: |w_tip|/L = {:.3} at t = {:.3} s ({})",
+                "{:>5} {:>8.3}  {} at U = {} m/s: |w_tip|/L = {:.3} at t = {:.3} s ({})",
                 p.direction.as_str(),
                 p.speed_m_s,
+                d.kind,
                 p.speed_m_s,
                 d.tip_ratio,
                 d.time_s,

@@ -490,7 +490,8 @@ impl ExactBeam {
         for i in 0..self.n {
             let mut s = 0.0;
             for k in 0..nn {
-                s += self.weight_mass[k] * (w.ax[i * nn + k] * w.cx[k] + w.ay[i * nn + k] * w.cy[k]);
+                s +=
+                    self.weight_mass[k] * (w.ax[i * nn + k] * w.cx[k] + w.ay[i * nn + k] * w.cy[k]);
             }
             for &(node, mass) in &self.point_masses {
                 s += mass * (w.ax[i * nn + node] * w.cx[node] + w.ay[i * nn + node] * w.cy[node]);
@@ -517,7 +518,13 @@ impl ExactBeam {
     }
 
     /// Position, velocity (and acceleration for given q̈) of the tip s = L.
-    pub fn tip(&self, q: &[f64], qd: &[f64], qdd: Option<&[f64]>, w: &ExactWork) -> PointKinematics {
+    pub fn tip(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        qdd: Option<&[f64]>,
+        w: &ExactWork,
+    ) -> PointKinematics {
         let k = self.s.len() - 1;
         self.point(k, q, qd, qdd, w)
     }

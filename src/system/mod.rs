@@ -66,7 +66,10 @@
 
 use crate::aero::{AeroError, AeroModel};
 use crate::electric::{self, PortInfo, PortMember, SheetElectric};
-use crate::spec::{InertiaVariant, ModelDefinition, Switch, Wiring};
+use crate::spec::{
+    AeroKinematics, BeamKinematics, InertiaVariant, ModelDefinition, Switch, Wiring,
+};
+use crate::structure::exact::{DragParameters, ExactBeam, ExactWork, StationRows};
 use crate::structure::{ModeSet, NonlinearCoefficients, StructureError};
 use sha2::Digest;
 use std::sync::Arc;
@@ -96,17 +99,47 @@ pub enum SimError {
         expected: String,
     },
     /// The response left the model's range; the state is left at the last good step.
-    #[error(
-        "no bounded response: diverged at t = {time:.6} s, |w_tip|/L = {tip_ratio:.4} ({reason})"
-    )]
+    #[error("{kind}: diverged at t = {time:.6} s, |w_tip|/L = {tip_ratio:.4} ({reason})")]
     Diverged {
         time: f64,
         tip_ratio: f64,
         reason: String,
+        /// Unbounded growth, or a bounded state outside the flat lattice's range.
+        kind: ResponseKind,
     },
     /// A serialized state that does not belong to this model.
     #[error("cannot restore state: {reason}")]
     BadState { reason: String },
+}
+
+/// Why a run stopped: the response grew without bound, or it left the range in which the
+/// model is physical (the flat vortex lattice past `aero.max_rotation`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ResponseKind {
+    /// State not finite or past `simulation.max_tip_deflection_ratio`.
+    #[default]
+    Unbounded,
+    /// |θ| at a collocation station beyond `aero.max_rotation`.
+    Unphysical,
+}
+
+impl std::fmt::Display for ResponseKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ResponseKind::Unbounded => "no bounded response",
+            ResponseKind::Unphysical => "no physical response",
+        })
+    }
+}
+
+/// The exact beam with its aerodynamic stations.
+#[derive(Debug, Clone)]
+struct ExactParts {
+    beam: ExactBeam,
+    /// Collocation stations of the lattice (downwash), present with the exact coupling.
+    collocation: Option<StationRows>,
+    /// Load stations of the lattice (row forces).
+    load: Option<StationRows>,
 }
 
 /// How the host is connected to a port.
@@ -150,11 +183,21 @@ pub struct CoupledModel {
     stiffness: Vec<f64>,
     hash: u64,
     kernels: NonlinearKernels,
+    /// The geometrically exact beam (`structure.kinematics = "exact"`).
+    exact: Option<ExactParts>,
+    /// Stress-free modal offsets q₀ (tip offsets of `structure.initial_shape.modal`), m.
+    rest_shape: Vec<f64>,
+    /// ½ ρ C_d b of the cross-flow drag, kg/m² (0: off).
+    drag_factor: f64,
+    /// The cubic piezo coupling g = [w′ + w′³/6] (cubic beam with `nonlinear.electric = on`).
+    electric_nonlinear: bool,
     /// Flat per-sheet data when every port is a parallel group (the common case's fast path).
     parallel_ports: Option<ParallelPorts>,
-    /// The vortex lattice with its U-independent precomputation (at U = 1 m/s); each
-    /// simulator clones it and sets its own U.
+    /// The vortex lattice with its U-independent precomputation (at U = 1 m/s) in modal form
+    /// (linearisation, linear coupling); each simulator clones it and sets its own U.
     aero: AeroModel,
+    /// The same lattice in station form, for the exact coupling.
+    aero_stations: Option<AeroModel>,
 }
 
 /// Flat per-sheet port data when all ports are parallel groups: V_m = p_m V_{port(m)} and
@@ -339,7 +382,58 @@ impl CoupledModel {
         let digest = hasher.finalize();
         let hash = u64::from_le_bytes(digest[..8].try_into().unwrap());
         let parallel_ports = ParallelPorts::new(&ports, &links);
+        let aero = AeroModel::new(
+            def.substrate.length,
+            def.substrate.width,
+            &def.aero,
+            def.flow.density,
+            1.0,
+            &modes_for_aero,
+        )?;
+        let exact_coupling = def.structure.kinematics == BeamKinematics::Exact
+            && def.aero_kinematics() == AeroKinematics::Exact;
+        let aero_stations = if exact_coupling {
+            Some(AeroModel::stations(
+                def.substrate.length,
+                def.substrate.width,
+                &def.aero,
+                def.flow.density,
+                1.0,
+            )?)
+        } else {
+            None
+        };
+        let exact = (def.structure.kinematics == BeamKinematics::Exact).then(|| {
+            let beam = ExactBeam::new(&modes, def.structure.quadrature_nodes, def.shaker.position);
+            let (collocation, load) = match &aero_stations {
+                Some(st) => (
+                    Some(beam.stations(&modes, st.collocation_stations())),
+                    Some(beam.stations(&modes, st.load_stations())),
+                ),
+                None => (None, None),
+            };
+            ExactParts {
+                beam,
+                collocation,
+                load,
+            }
+        });
+        let mut rest_shape = vec![0.0; modes.count()];
+        for (r, d) in rest_shape
+            .iter_mut()
+            .zip(&def.structure.initial_shape.modal)
+        {
+            *r = *d;
+        }
+        let drag_factor =
+            0.5 * def.flow.density * def.aero.normal_drag_coefficient * def.substrate.width;
+        let electric_nonlinear = def.structure.kinematics == BeamKinematics::Cubic
+            && def.nonlinear.electric == Switch::On;
         Ok(CoupledModel {
+            exact,
+            rest_shape,
+            drag_factor,
+            electric_nonlinear,
             parallel_ports,
             def: def.clone(),
             modes,
@@ -353,14 +447,8 @@ impl CoupledModel {
             stiffness,
             hash,
             kernels: NonlinearKernels::new(&coefficients),
-            aero: AeroModel::new(
-                def.substrate.length,
-                def.substrate.width,
-                &def.aero,
-                def.flow.density,
-                1.0,
-                &modes_for_aero,
-            )?,
+            aero,
+            aero_stations,
         })
     }
 
@@ -389,6 +477,11 @@ impl CoupledModel {
     pub fn aero(&self) -> &AeroModel {
         &self.aero
     }
+    /// The lattice a simulator runs: the station form with the exact coupling, else the modal.
+    fn running_aero(&self) -> &AeroModel {
+        self.aero_stations.as_ref().unwrap_or(&self.aero)
+    }
+
     /// Identifies the model and the library version (for serialized states).
     pub fn state_hash(&self) -> u64 {
         self.hash
@@ -566,8 +659,11 @@ pub struct EnergyLedger {
     pub host_delivered: f64,
     /// ∫ F ẇ(x_f) dt by the shaker and external force.
     pub force_work: f64,
-    /// ∫ Q·q̇ dt by the air.
+    /// ∫ Q·q̇ dt by the air (the vortex lattice).
     pub aero_work: f64,
+    /// ∫ Q_d·q̇ dt by the cross-flow drag (not purely dissipative: its U sin θ part can feed
+    /// energy in).
+    pub drag_work: f64,
     /// Stored energy at t = 0.
     pub initial: f64,
 }
@@ -580,7 +676,7 @@ impl EnergyLedger {
     /// (E − E₀) − (work in − dissipated − delivered), J: zero for an exact integration.
     pub fn residual(&self) -> f64 {
         (self.stored() - self.initial)
-            - (self.force_work + self.aero_work
+            - (self.force_work + self.aero_work + self.drag_work
                 - self.damping_dissipated
                 - self.load_dissipated
                 - self.host_delivered)
@@ -592,6 +688,7 @@ impl EnergyLedger {
             self.initial,
             self.force_work.abs(),
             self.aero_work.abs(),
+            self.drag_work.abs(),
             self.damping_dissipated,
             self.load_dissipated,
             self.host_delivered.abs(),
@@ -606,7 +703,7 @@ impl EnergyLedger {
     }
 }
 
-const LEDGER: usize = 6; // damping, load, host, force, aero, (spare: unused)
+const LEDGER: usize = 6; // damping, load, host, force, aero, drag
 
 /// Everything that changes during a run (inputs included), for save/restore.
 #[derive(Debug, Clone)]
@@ -666,6 +763,16 @@ struct Work {
     edge_charge: Vec<f64>,
     dg: Vec<f64>,
     sheet_v: Vec<f64>,
+    /// Generalised force of a unit vertical force at the shaker (φ_i(x_f) for the cubic beam).
+    shaker: Vec<f64>,
+    /// Power of the cross-flow drag at the last evaluation, W.
+    drag_power: f64,
+    /// Kinematics of the exact beam.
+    exact: Option<ExactWork>,
+    /// θ, ṙ and the normal wash at the lattice's collocation stations (exact coupling).
+    station_theta: Vec<f64>,
+    station_velocity: Vec<[f64; 2]>,
+    downwash: Vec<f64>,
 }
 
 /// A running simulation of one coupled model.
@@ -714,7 +821,31 @@ impl Simulator {
         let def = &model.def;
         let np = model.ports.len();
         let mut y = vec![0.0; 2 * n + ne + LEDGER];
-        y[0] = def.initial.tip_deflection;
+        y[0] = match &model.exact {
+            // the exact tip: solve y(L; q₁) = w₀ (Newton, ∂y(L)/∂q₁ = a_{1,y}(L))
+            Some(ex) => {
+                let target = def.initial.tip_deflection;
+                let mut ew = ex.beam.work();
+                let mut q = vec![0.0; n];
+                let mut e1 = vec![0.0; n];
+                e1[0] = 1.0;
+                q[0] = target;
+                for _ in 0..50 {
+                    ex.beam.evaluate(&q, &e1, &mut ew);
+                    let k = ex.beam.tip(&q, &e1, None, &ew);
+                    let step = (k.position[1] - target) / k.velocity[1];
+                    if !step.is_finite() {
+                        break;
+                    }
+                    q[0] -= step;
+                    if step.abs() <= 1e-15 * def.substrate.length {
+                        break;
+                    }
+                }
+                q[0]
+            }
+            None => def.initial.tip_deflection,
+        };
         let inputs = Inputs {
             flow_speed: def.flow.speed,
             port_input: vec![0.0; np],
@@ -745,6 +876,12 @@ impl Simulator {
             edge_charge: vec![0.0; nedges],
             dg: vec![0.0; nsheets],
             sheet_v: vec![0.0; nsheets],
+            shaker: model.shaker_phi.clone(),
+            drag_power: 0.0,
+            exact: model.exact.as_ref().map(|e| e.beam.work()),
+            station_theta: Vec::new(),
+            station_velocity: Vec::new(),
+            downwash: Vec::new(),
         };
         let mut offsets = Vec::with_capacity(np);
         let mut acc = 0;
@@ -893,16 +1030,20 @@ impl Simulator {
                 clock.t0 = t - clock.model.time_step();
             }
         } else {
-            let mut model = self.model.aero.clone();
+            let mut model = self.model.running_aero().clone();
             model.set_speed(u).map_err(|e| SimError::InvalidInput {
                 name: "U".into(),
                 value: u,
                 expected: e.to_string(),
             })?;
-            let (q, qd) = self.state.y.split_at(n);
-            let f = model.start(q, &qd[..n]);
-            self.state.inputs.aero_force.copy_from_slice(f);
             self.state.aero = Some(AeroClock { model, t0: t, k: 0 });
+            self.state.inputs.flow_speed = u;
+            if let Err(e) = self.aero_update(true) {
+                self.state.aero = None;
+                self.state.inputs.flow_speed = 0.0;
+                return Err(e);
+            }
+            let _ = n;
         }
         self.state.inputs.flow_speed = u;
         Ok(())
@@ -1030,6 +1171,14 @@ impl Simulator {
         let mut scratch = self.output_scratch.borrow_mut();
         let (w, dy) = &mut *scratch;
         self.dynamics().derivative(self.state.time, y, dy, w);
+        if let (Some(ex), Some(ew)) = (&self.model.exact, w.exact.as_ref()) {
+            let k = ex.beam.tip(&y[..n], &y[n..2 * n], Some(&dy[n..2 * n]), ew);
+            return TipOutputs {
+                deflection: k.position[1],
+                velocity: k.velocity[1],
+                acceleration: k.acceleration[1],
+            };
+        }
         TipOutputs {
             deflection: y[..n].iter().sum(),
             velocity: y[n..2 * n].iter().sum(),
@@ -1074,6 +1223,7 @@ impl Simulator {
             host_delivered: l[2],
             force_work: l[3],
             aero_work: l[4],
+            drag_work: l[5],
             initial: self.state.initial_energy,
         }
     }
@@ -1176,15 +1326,129 @@ impl Simulator {
         Ok(())
     }
 
-    fn check(&self) -> Result<(), (f64, String)> {
+    /// Advance the lattice (or start it) with the structure's state now and hold its
+    /// generalised forces: modal for the linear coupling; for the exact coupling the normal wash
+    /// (U − ẋ) sin θ + ẏ cos θ at the collocation stations in, the row forces along the deformed
+    /// normal projected on a_i(s) out. The exact coupling also checks the flat lattice's range
+    /// |θ| ≤ `aero.max_rotation` at the collocation stations.
+    fn aero_update(&mut self, start: bool) -> Result<(), SimError> {
         let n = self.n;
-        let tip: f64 = self.state.y[..n].iter().sum();
+        let t = self.state.time;
+        let u = self.state.inputs.flow_speed;
+        let tip_ratio = self.tip_ratio();
+        let model = &self.model;
+        let Some(clock) = &mut self.state.aero else {
+            return Ok(());
+        };
+        let (q, qd) = self.state.y.split_at(n);
+        let qd = &qd[..n];
+        let diverged = |reason: String, kind: ResponseKind| SimError::Diverged {
+            time: t,
+            tip_ratio,
+            reason,
+            kind,
+        };
+        let exact = model.exact.as_ref().filter(|e| e.collocation.is_some());
+        let forces = &mut self.state.inputs.aero_force;
+        match (exact, self.work.exact.as_mut()) {
+            (Some(ex), Some(ew)) => {
+                let (col, load) = (ex.collocation.as_ref().unwrap(), ex.load.as_ref().unwrap());
+                ex.beam.evaluate(q, qd, ew);
+                let w = &mut self.work;
+                let nc = col.count();
+                w.station_theta.resize(nc, 0.0);
+                w.station_velocity.resize(nc, [0.0; 2]);
+                w.downwash.resize(nc, 0.0);
+                ex.beam.station_velocities(
+                    col,
+                    q,
+                    qd,
+                    w.exact.as_mut().unwrap(),
+                    &mut w.station_theta,
+                    &mut w.station_velocity,
+                );
+                let limit = model.def.aero.max_rotation;
+                if let Some((i, th)) = w
+                    .station_theta
+                    .iter()
+                    .enumerate()
+                    .find(|(_, th)| th.abs() > limit)
+                {
+                    return Err(diverged(
+                        format!(
+                            "|θ| = {:.4} rad at s = {:.4} m exceeds aero.max_rotation = {limit:.4} rad, the flat lattice's range",
+                            th.abs(),
+                            col.positions()[i]
+                        ),
+                        ResponseKind::Unphysical,
+                    ));
+                }
+                for r in 0..nc {
+                    let (s, c) = w.station_theta[r].sin_cos();
+                    let [vx, vy] = w.station_velocity[r];
+                    w.downwash[r] = (u - vx) * s + vy * c;
+                }
+                let rows = if start {
+                    clock.model.start_stations(&w.downwash)
+                } else {
+                    clock.model.advance_stations(&w.downwash)
+                }
+                .map_err(|e| diverged(e.to_string(), ResponseKind::Unbounded))?;
+                if rows.iter().any(|v| !v.is_finite()) {
+                    return Err(diverged(
+                        "aerodynamic forces not finite".into(),
+                        ResponseKind::Unbounded,
+                    ));
+                }
+                let ew = w.exact.as_mut().unwrap();
+                ex.beam.project_station_forces(load, q, rows, ew, forces);
+            }
+            _ => {
+                let f = if start {
+                    clock.model.start(q, qd)
+                } else {
+                    clock.model.advance(q, qd)
+                };
+                if f.iter().any(|v| !v.is_finite()) {
+                    return Err(diverged(
+                        "aerodynamic forces not finite".into(),
+                        ResponseKind::Unbounded,
+                    ));
+                }
+                forces.copy_from_slice(f);
+            }
+        }
+        Ok(())
+    }
+
+    /// |w_tip|/L: the exact tip's vertical position, or Σ q_i for the cubic beam.
+    fn tip_ratio(&self) -> f64 {
+        let n = self.n;
         let l = self.model.def.substrate.length;
-        let ratio = tip.abs() / l;
+        match &self.model.exact {
+            Some(ex) => {
+                let mut scratch = self.output_scratch.borrow_mut();
+                let ew = scratch.0.exact.as_mut().unwrap();
+                let (q, qd) = (&self.state.y[..n], &self.state.y[n..2 * n]);
+                ex.beam.evaluate(q, qd, ew);
+                ex.beam.tip(q, qd, None, ew).position[1].abs() / l
+            }
+            None => self.state.y[..n].iter().sum::<f64>().abs() / l,
+        }
+    }
+
+    fn check(&self) -> Result<(), (f64, String)> {
+        let lim = self.model.def.simulation.max_tip_deflection_ratio;
+        // the exact beam's tip never leaves |y| < L: its ratio is worth computing only for a
+        // stricter limit
+        let ratio = if self.model.exact.is_some() && lim >= 1.0 {
+            0.0
+        } else {
+            self.tip_ratio()
+        };
         if !self.state.y.iter().all(|v| v.is_finite()) {
             return Err((f64::INFINITY, "state not finite".into()));
         }
-        let lim = self.model.def.simulation.max_tip_deflection_ratio;
         if ratio > lim {
             return Err((
                 ratio,
@@ -1210,25 +1474,17 @@ impl Simulator {
         crate::simd::clear_upper_vector_state();
         let hmax = self.model.def.simulation.max_time_step;
         let scale = t_end.abs().max(1.0);
-        let n = self.n;
+        let _n = self.n;
         loop {
             let t = self.state.time;
             // aerodynamic update due now: advance the lattice with (q, q̇)(t)
             if let Some(clock) = &mut self.state.aero {
                 let dt = clock.model.time_step();
                 if clock.next_event() <= t + 1e-9 * dt {
-                    let (q, qd) = self.state.y.split_at(n);
-                    let f = clock.model.advance(q, &qd[..n]);
-                    if f.iter().any(|v| !v.is_finite()) {
-                        return Err(SimError::Diverged {
-                            time: t,
-                            tip_ratio: q.iter().sum::<f64>().abs()
-                                / self.model.def.substrate.length,
-                            reason: "aerodynamic forces not finite".into(),
-                        });
+                    self.aero_update(false)?;
+                    if let Some(clock) = &mut self.state.aero {
+                        clock.k += 1;
                     }
-                    self.state.inputs.aero_force.copy_from_slice(f);
-                    clock.k += 1;
                 }
             }
             if t_end - t <= 1e-14 * scale {
@@ -1268,11 +1524,7 @@ impl Simulator {
                 }
                 let status = match relaxed {
                     Ok(()) => self.check(),
-                    Err(reason) => Err((
-                        self.state.y[..n].iter().sum::<f64>().abs()
-                            / self.model.def.substrate.length,
-                        reason,
-                    )),
+                    Err(reason) => Err((self.tip_ratio(), reason)),
                 };
                 if let Err((ratio, reason)) = status {
                     let time = self.state.time;
@@ -1282,6 +1534,7 @@ impl Simulator {
                         time,
                         tip_ratio: ratio,
                         reason,
+                        kind: ResponseKind::Unbounded,
                     });
                 }
             }
@@ -1387,7 +1640,7 @@ impl Simulator {
         let ylen = self.state.y.len();
         let ns = self.state.charge_offsets.len();
         let base = 2 + ylen + 1 + 2 * np + 3 + n + ns;
-        let aero_len = self.model.aero.state_len();
+        let aero_len = self.model.running_aero().state_len();
         let expect_still = base + 1;
         let expect_flow = base + 3 + aero_len;
         if (count != expect_still && count != expect_flow) || bytes.len() != head + 8 * count {
@@ -1428,7 +1681,7 @@ impl Simulator {
             (true, true) => {
                 let clock = take(2);
                 let state = take(aero_len);
-                let mut model = self.model.aero.clone();
+                let mut model = self.model.running_aero().clone();
                 model.set_speed(u).map_err(|e| bad(e.to_string()))?;
                 model.set_state(&state).map_err(|e| bad(e.to_string()))?;
                 Some(AeroClock {
@@ -1602,7 +1855,7 @@ impl Dynamics<'_> {
     /// Bending measure g = G(s_aft) − G(s_fore) of a sheet from its edge slopes, G(s) = s + s³/6
     /// with `nonlinear.electric = on`, G(s) = s otherwise (the rate is [`Self::sheet_rates`]'s).
     fn bending(&self, s_fore: f64, s_aft: f64) -> f64 {
-        if self.model.def.nonlinear.electric == Switch::On {
+        if self.model.electric_nonlinear {
             (s_aft + s_aft * s_aft * s_aft / 6.0) - (s_fore + s_fore * s_fore * s_fore / 6.0)
         } else {
             s_aft - s_fore
@@ -1698,7 +1951,7 @@ impl Dynamics<'_> {
     pub(crate) fn sheet_rates(&self, y: &[f64], w: &mut Work) {
         let n = self.n;
         let m = &self.model;
-        let nl = m.def.nonlinear.electric == Switch::On;
+        let nl = m.electric_nonlinear;
         let (q, qd) = (&y[..n], &y[n..2 * n]);
         for (e, edge) in m.edges.iter().enumerate() {
             let s = dot(&edge.slope, q);
@@ -1762,13 +2015,24 @@ impl Dynamics<'_> {
         let mut strain = 0.0;
         for i in 0..n {
             kin += 0.5 * m.modes.generalized_masses[i] * qd[i] * qd[i];
-            strain += 0.5 * m.stiffness[i] * q[i] * q[i];
+            let dq = q[i] - m.rest_shape[i];
+            strain += 0.5 * m.stiffness[i] * dq * dq;
         }
-        if m.def.nonlinear.inertia != InertiaVariant::Off {
+        if let Some(ex) = &m.exact {
+            // ½ q̇ᵀ M(q) q̇ (bending energy exactly quadratic)
+            let mut ew = ex.beam.work();
+            ex.beam.evaluate(q, qd, &mut ew);
+            let mut mm = vec![0.0; n * n];
+            ex.beam.mass_matrix(&ew, &mut mm);
+            kin = 0.0;
+            for i in 0..n {
+                kin += 0.5 * qd[i] * dot(&mm[i * n..(i + 1) * n], qd);
+            }
+        } else if m.def.nonlinear.inertia != InertiaVariant::Off {
             // ½ Σ M_ijkl q_i q̇_j q_k q̇_l
             kin += 0.5 * contract4(&c.inertia, n, [q, qd, q, qd]);
         }
-        if m.def.nonlinear.stiffness == Switch::On {
+        if m.exact.is_none() && m.def.nonlinear.stiffness == Switch::On {
             // ¼ Σ P_ijkl q_i q_j q_k q_l
             strain += 0.25 * contract4(&c.stiffness, n, [q, q, q, q]);
         }
@@ -1806,6 +2070,12 @@ impl Dynamics<'_> {
         let m = self.model;
         let inp = &self.inputs;
         let f = self.point_force(t);
+        if let (Some(ex), Some(ew)) = (&m.exact, w.exact.as_mut()) {
+            ex.beam.evaluate(&y[..n], &y[n..2 * n], ew);
+            if f != 0.0 {
+                ex.beam.shaker_vector(ew, &mut w.shaker);
+            }
+        }
 
         // electric: sheet voltages
         self.sheet_rates(y, w);
@@ -1839,7 +2109,7 @@ impl Dynamics<'_> {
                 p_load += v * i_load;
                 p_host += v * i_host;
             }
-            self.ledger(y, dy, f, p_load, p_host);
+            self.ledger(y, dy, w, f, p_load, p_host);
         } else {
             self.general_ports(y, dy, w, f);
         }
@@ -1887,11 +2157,11 @@ impl Dynamics<'_> {
             w.edge_charge[link.aft] += cv;
             w.edge_charge[link.fore] -= cv;
         }
-        let nl_el = m.def.nonlinear.electric == Switch::On;
+        let nl_el = m.electric_nonlinear;
         for i in 0..n {
-            w.rhs[i] = f * m.shaker_phi[i] + inp.aero_force[i]
+            w.rhs[i] = f * w.shaker[i] + inp.aero_force[i]
                 - m.damping[i] * qd[i]
-                - m.stiffness[i] * q[i];
+                - m.stiffness[i] * (q[i] - m.rest_shape[i]);
         }
         for (e, edge) in m.edges.iter().enumerate() {
             let ce = w.edge_charge[e];
@@ -1910,6 +2180,25 @@ impl Dynamics<'_> {
     fn mechanics(&self, y: &[f64], dy: &mut [f64], w: &mut Work) {
         let n = self.n;
         let m = self.model;
+        if let (Some(ex), Some(ew)) = (&m.exact, w.exact.as_mut()) {
+            // exact beam: M(q) q̈ = rhs − ∫ m a_i·c (+ drag), state evaluated in `derivative`
+            let qd = &y[n..2 * n];
+            ex.beam.subtract_inertial_forces(ew, &mut w.rhs);
+            w.drag_power = if m.drag_factor > 0.0 {
+                let drag = DragParameters {
+                    factor: m.drag_factor,
+                    flow_speed: self.inputs.flow_speed,
+                };
+                ex.beam.add_drag_forces(qd, drag, ew, &mut w.rhs)
+            } else {
+                0.0
+            };
+            ex.beam.mass_matrix(ew, &mut w.mass);
+            cholesky_solve(&mut w.mass, &mut w.rhs, n);
+            dy[..n].copy_from_slice(qd);
+            dy[n..2 * n].copy_from_slice(&w.rhs);
+            return;
+        }
         let c = &m.coefficients;
         let (q, qd) = (&y[..n], &y[n..2 * n]);
         // cubic stiffness over distinct triples
@@ -2047,11 +2336,11 @@ impl Dynamics<'_> {
                 PortMode::Current => p_host += v * (self.norton_current(p, w) - i_load),
             }
         }
-        self.ledger(y, dy, f, p_load, p_host);
+        self.ledger(y, dy, w, f, p_load, p_host);
     }
 
     /// Ledger powers: damping, loads, host, point force, air.
-    fn ledger(&self, y: &[f64], dy: &mut [f64], f: f64, p_load: f64, p_host: f64) {
+    fn ledger(&self, y: &[f64], dy: &mut [f64], w: &Work, f: f64, p_load: f64, p_host: f64) {
         let n = self.n;
         let m = self.model;
         let inp = &self.inputs;
@@ -2063,13 +2352,13 @@ impl Dynamics<'_> {
         for i in 0..n {
             p_damp += m.damping[i] * qd[i] * qd[i];
             p_aero += inp.aero_force[i] * qd[i];
-            wdot_f += m.shaker_phi[i] * qd[i];
+            wdot_f += w.shaker[i] * qd[i];
         }
         dy[lo] = p_damp;
         dy[lo + 1] = p_load;
         dy[lo + 2] = p_host;
         dy[lo + 3] = f * wdot_f;
         dy[lo + 4] = p_aero;
-        dy[lo + 5] = 0.0;
+        dy[lo + 5] = w.drag_power;
     }
 }
