@@ -198,10 +198,43 @@ fn coupled(c: &mut Criterion) {
     );
 }
 
+/// The default physics (exact beam, exact coupling, C_d = 0.5) of the default model at 23 m/s,
+/// on its limit cycle: one lattice step Δt = Δx/U per iteration.
+fn default_physics(c: &mut Criterion) {
+    let def = ModelDefinition::from_toml_with_overrides(
+        piezoflag::spec::DEFAULT_MODEL_TOML,
+        &[format!("flow.speed={U}")],
+    )
+    .unwrap();
+    let model = Arc::new(CoupledModel::new(&def).unwrap());
+    let mut sim = Simulator::new(model, PortMode::Voltage).unwrap();
+    let dt = def.substrate.length / def.aero.chordwise as f64 / U;
+    let warm = (3.0 / dt).ceil();
+    sim.advance_to(warm * dt).unwrap();
+    c.bench_function("coupled_step_default_physics", |bch| {
+        bch.iter(|| {
+            let t = sim.time() + dt;
+            sim.advance_to(black_box(t)).unwrap();
+        })
+    });
+    report(
+        "simulator, default physics (exact beam and coupling, drag)",
+        dt,
+        || {
+            let t = sim.time() + dt;
+            sim.advance_to(t).unwrap();
+        },
+    );
+    println!(
+        "default physics: tip {:.4} m after the bench (bounded LCO)",
+        sim.tip().deflection
+    );
+}
+
 criterion_group! {
     name = benches;
     // No HTML plots: criterion's plotters backend needs system fonts a fresh machine lacks.
     config = Criterion::default().without_plots();
-    targets = coupled
+    targets = default_physics, coupled
 }
 criterion_main!(benches);

@@ -15,6 +15,9 @@
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
+/// Default cross-flow drag coefficient of the exact beam (see `aero.normal_drag_coefficient`).
+pub const DEFAULT_DRAG_COEFFICIENT: f64 = 0.5;
+
 /// The embedded default model: the fully covered flag of the source paper.
 pub const DEFAULT_MODEL_TOML: &str = include_str!("../examples/fully_covered.toml");
 
@@ -384,8 +387,9 @@ pub struct StructureOptions {
     /// Large-amplitude kinematics (default `"exact"`).
     pub kinematics: BeamKinematics,
     /// Chebyshev–Lobatto nodes of the exact beam's quadrature grid, spread over the segments
-    /// of constant mass per length in proportion to their length, at least 4 each (default 32;
-    /// 8..=256).
+    /// of constant mass per length in proportion to their length (at least 6 each, in panels of
+    /// at most 16; default 24: the limit-cycle amplitude is converged to 1e-6 relative, the
+    /// port voltages to 2e-5; 8..=256).
     pub quadrature_nodes: usize,
     /// Stress-free shape (default flat).
     pub initial_shape: InitialShape,
@@ -394,7 +398,7 @@ impl Default for StructureOptions {
     fn default() -> Self {
         StructureOptions {
             kinematics: BeamKinematics::Exact,
-            quadrature_nodes: 32,
+            quadrature_nodes: 24,
             initial_shape: InitialShape::default(),
         }
     }
@@ -491,8 +495,10 @@ pub struct AeroOptions {
     /// cubic beam, which has no exact kinematics).
     pub kinematics: Option<AeroKinematics>,
     /// Cross-flow (resistive) drag coefficient C_d of the plate's sections, dimensionless;
-    /// f = −½ ρ C_d b |v_n| v_n n per unit length with v_n = (ṙ − U e_x)·n (default 0: off).
-    pub normal_drag_coefficient: f64,
+    /// f = −½ ρ C_d b |v_n| v_n n per unit length with v_n = (ṙ − U e_x)·n (default 0.5 with the
+    /// exact beam, chosen from the measured limit cycles of the fully covered flag, see
+    /// docs/model.md; 0 with the cubic beam, the source paper's model; 0 switches it off).
+    pub normal_drag_coefficient: Option<f64>,
     /// Range of validity of the flat lattice: the largest |θ| (rad) the plate may reach at any
     /// collocation station with the exact coupling; beyond it the run stops and is reported as
     /// "no physical response" (default π/2: the section would face the flow from behind).
@@ -509,7 +515,7 @@ impl Default for AeroOptions {
             tip_inset: true,
             two_dimensional: false,
             kinematics: None,
-            normal_drag_coefficient: 0.0,
+            normal_drag_coefficient: None,
             max_rotation: std::f64::consts::FRAC_PI_2,
         }
     }
@@ -632,6 +638,17 @@ impl ModelDefinition {
             .unwrap_or(match self.structure.kinematics {
                 BeamKinematics::Exact => AeroKinematics::Exact,
                 BeamKinematics::Cubic => AeroKinematics::Linear,
+            })
+    }
+
+    /// The cross-flow drag coefficient in effect: `aero.normal_drag_coefficient`, or by default
+    /// [`DEFAULT_DRAG_COEFFICIENT`] with the exact beam and 0 with the cubic beam.
+    pub fn drag_coefficient(&self) -> f64 {
+        self.aero
+            .normal_drag_coefficient
+            .unwrap_or(match self.structure.kinematics {
+                BeamKinematics::Exact => DEFAULT_DRAG_COEFFICIENT,
+                BeamKinematics::Cubic => 0.0,
             })
     }
 
@@ -965,12 +982,11 @@ impl ModelDefinition {
                 "\"linear\" with structure.kinematics = \"cubic\" (the exact coupling needs the exact beam's kinematics)",
             ));
         }
-        if !(a.normal_drag_coefficient.is_finite()
-            && (0.0..=10.0).contains(&a.normal_drag_coefficient))
-        {
+        let cd = self.drag_coefficient();
+        if !(cd.is_finite() && (0.0..=10.0).contains(&cd)) {
             return Err(invalid(
                 "aero.normal_drag_coefficient",
-                a.normal_drag_coefficient,
+                cd,
                 "a drag coefficient in [0, 10]",
             ));
         }
@@ -1050,7 +1066,8 @@ impl ModelDefinition {
             ));
         }
         if self.structure.kinematics == BeamKinematics::Exact
-            && self.initial.tip_deflection.abs().partial_cmp(&(0.9 * l)) != Some(std::cmp::Ordering::Less)
+            && self.initial.tip_deflection.abs().partial_cmp(&(0.9 * l))
+                != Some(std::cmp::Ordering::Less)
         {
             return Err(invalid(
                 "initial.tip_deflection",

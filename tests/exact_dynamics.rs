@@ -22,6 +22,7 @@ fn free_vibration(h: f64) -> (f64, f64) {
     let step = format!("simulation.max_time_step={h}");
     let def = fully_covered(&[
         "modes.damping=0",
+        "aero.normal_drag_coefficient=0",
         "default_load={kind=\"open\"}",
         "initial.tip_deflection=0",
         &step,
@@ -243,6 +244,7 @@ fn first_mode_backbone_agrees_with_the_cubic_model() {
             &k,
             &tip,
             "modes.damping=0",
+            "aero.normal_drag_coefficient=0",
             "default_load={kind=\"open\"}",
             "simulation.max_time_step=2e-4",
         ]);

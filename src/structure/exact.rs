@@ -53,6 +53,9 @@ use super::ModeSet;
 /// Fewest Chebyshev–Lobatto nodes on one segment.
 pub const MIN_SEGMENT_NODES: usize = 6;
 
+/// Most Chebyshev–Lobatto nodes on one panel of the grid.
+pub const PANEL_NODES: usize = 16;
+
 /// One segment of the quadrature grid.
 #[derive(Debug, Clone)]
 struct Segment {
@@ -96,13 +99,10 @@ pub struct ExactWork {
     pub theta_dot: Vec<f64>,
     sin: Vec<f64>,
     cos: Vec<f64>,
-    /// a_{i,x} at the nodes (mode-major).
-    ax: Vec<f64>,
-    /// a_{i,y} at the nodes (mode-major).
-    ay: Vec<f64>,
-    /// c_x, c_y at the nodes.
-    cx: Vec<f64>,
-    cy: Vec<f64>,
+    /// Node-major block, stride 2n + 2: a_{i,x} (i < n), a_{i,y} (n + i), c_x (2n), c_y (2n + 1).
+    kin: Vec<f64>,
+    /// The integrands of `kin`, same layout.
+    integrand: Vec<f64>,
     f: Vec<f64>,
     f2: Vec<f64>,
 }
@@ -269,11 +269,26 @@ impl ExactBeam {
         if let Some(last) = ends.last_mut() {
             *last = l;
         }
-        let lens: Vec<f64> = ends.windows(2).map(|w| w[1] - w[0]).collect();
-        let counts: Vec<usize> = lens
-            .iter()
-            .map(|len| ((len / l * nodes as f64).round() as usize).max(MIN_SEGMENT_NODES))
-            .collect();
+        // panels of at most PANEL_NODES nodes: each segment of constant mass is cut into equal
+        // panels, the nodes spread in proportion to length (cost ∝ Σ p², not N²)
+        let panel_nodes = PANEL_NODES;
+        let mut panel_ends = vec![0.0];
+        let mut counts: Vec<usize> = Vec::new();
+        for w in ends.windows(2) {
+            let len = w[1] - w[0];
+            let want = ((len / l * nodes as f64).round() as usize).max(MIN_SEGMENT_NODES);
+            let panels = want.div_ceil(panel_nodes).max(1);
+            let per = want.div_ceil(panels).max(MIN_SEGMENT_NODES);
+            for k in 1..=panels {
+                panel_ends.push(if k == panels {
+                    w[1]
+                } else {
+                    w[0] + len * k as f64 / panels as f64
+                });
+                counts.push(per);
+            }
+        }
+        let ends = panel_ends;
         let mut s = Vec::new();
         let mut segments = Vec::new();
         let mut weight = Vec::new();
@@ -344,9 +359,22 @@ impl ExactBeam {
         beam_out.shaker = Some(Box::new(
             beam_out.stations(modes, &[shaker_position.clamp(0.0, l)]),
         ));
-        // diag(M_i) − M_h(0)
+        // diag(M_i) − M_h(0), with a_i = (0, φ_i) at rest
         let mut m0 = vec![0.0; n * n];
-        beam_out.quadrature_mass(&beam_out.phi.clone(), None, &mut m0);
+        for i in 0..n {
+            for j in 0..n {
+                let mut v = 0.0;
+                for k in 0..total {
+                    v += beam_out.weight_mass[k]
+                        * beam_out.phi[i * total + k]
+                        * beam_out.phi[j * total + k];
+                }
+                for &(node, mass) in &beam_out.point_masses {
+                    v += mass * beam_out.phi[i * total + node] * beam_out.phi[j * total + node];
+                }
+                m0[i * n + j] = v;
+            }
+        }
         for i in 0..n {
             for j in 0..n {
                 let d = if i == j {
@@ -379,16 +407,14 @@ impl ExactBeam {
     pub fn work(&self) -> ExactWork {
         let nn = self.s.len();
         let z = vec![0.0; nn];
-        let zn = vec![0.0; nn * self.n];
+        let zn = vec![0.0; nn * (2 * self.n + 2)];
         ExactWork {
             theta: z.clone(),
             theta_dot: z.clone(),
             sin: z.clone(),
             cos: z.clone(),
-            ax: zn.clone(),
-            ay: zn,
-            cx: z.clone(),
-            cy: z.clone(),
+            kin: zn.clone(),
+            integrand: zn,
             f: z.clone(),
             f2: z,
         }
@@ -407,34 +433,24 @@ impl ExactBeam {
         }
     }
 
-    /// Σ_k W_k m_k (ax_i ax_j + ay_i ay_j) + point masses, into m (n × n); `ax` None is zero.
-    fn quadrature_mass(&self, ay: &[f64], ax: Option<&[f64]>, m: &mut [f64]) {
-        let n = self.n;
-        let nn = self.s.len();
-        let mut wa = vec![0.0; nn];
-        for i in 0..n {
-            for (k, v) in wa.iter_mut().enumerate() {
-                *v = self.weight_mass[k] * ay[i * nn + k];
-            }
-            for j in i..n {
-                let mut v = dot(&wa, &ay[j * nn..(j + 1) * nn]);
-                if let Some(ax) = ax {
-                    let mut s = 0.0;
-                    for k in 0..nn {
-                        s += self.weight_mass[k] * ax[i * nn + k] * ax[j * nn + k];
+    /// Cumulative integral from the clamp of a node-major block of `stride` functions.
+    fn cumulative_block(&self, f: &[f64], out: &mut [f64], stride: usize) {
+        let mut base = [0.0; 64];
+        let base = &mut base[..stride];
+        for sg in &self.segments {
+            let p = sg.len;
+            for r in 0..p {
+                let row = &sg.integration[r * p..(r + 1) * p];
+                let o = &mut out[(sg.first + r) * stride..(sg.first + r + 1) * stride];
+                o.copy_from_slice(base);
+                for (c, &q) in row.iter().enumerate() {
+                    let src = &f[(sg.first + c) * stride..(sg.first + c + 1) * stride];
+                    for (a, b) in o.iter_mut().zip(src) {
+                        *a += q * b;
                     }
-                    v += s;
                 }
-                for &(node, mass) in &self.point_masses {
-                    let mut pm = ay[i * nn + node] * ay[j * nn + node];
-                    if let Some(ax) = ax {
-                        pm += ax[i * nn + node] * ax[j * nn + node];
-                    }
-                    v += mass * pm;
-                }
-                m[i * n + j] = v;
-                m[j * n + i] = v;
             }
+            base.copy_from_slice(&out[(sg.first + p - 1) * stride..(sg.first + p) * stride]);
         }
     }
 
@@ -442,6 +458,7 @@ impl ExactBeam {
     pub fn evaluate(&self, q: &[f64], qd: &[f64], w: &mut ExactWork) {
         let n = self.n;
         let nn = self.s.len();
+        let stride = 2 * n + 2;
         for k in 0..nn {
             let (mut th, mut thd) = (0.0, 0.0);
             for i in 0..n {
@@ -454,31 +471,71 @@ impl ExactBeam {
             let (s, c) = th.sin_cos();
             w.sin[k] = s;
             w.cos[k] = c;
+            let f = &mut w.integrand[k * stride..(k + 1) * stride];
+            for i in 0..n {
+                let p = self.psi[i * nn + k];
+                f[i] = -p * s;
+                f[n + i] = p * (c - 1.0);
+            }
+            let t2 = thd * thd;
+            f[2 * n] = -t2 * c;
+            f[2 * n + 1] = -t2 * s;
+        }
+        self.cumulative_block(&w.integrand, &mut w.kin, stride);
+        for k in 0..nn {
+            for i in 0..n {
+                w.kin[k * stride + n + i] += self.phi[i * nn + k];
+            }
+        }
+    }
+
+    /// a_{i,x}(s_k).
+    #[inline]
+    fn ax(&self, w: &ExactWork, k: usize, i: usize) -> f64 {
+        w.kin[k * (2 * self.n + 2) + i]
+    }
+    /// a_{i,y}(s_k).
+    #[inline]
+    fn ay(&self, w: &ExactWork, k: usize, i: usize) -> f64 {
+        w.kin[k * (2 * self.n + 2) + self.n + i]
+    }
+    /// c(s_k).
+    #[inline]
+    fn c(&self, w: &ExactWork, k: usize) -> [f64; 2] {
+        let b = k * (2 * self.n + 2) + 2 * self.n;
+        [w.kin[b], w.kin[b + 1]]
+    }
+
+    /// Σ_k μ_k a_i·a_j over the nodes with weights μ (node masses W_k m_k, then point masses).
+    fn mass_sum(&self, w: &ExactWork, m: &mut [f64]) {
+        let n = self.n;
+        let stride = 2 * n + 2;
+        m.iter_mut().for_each(|v| *v = 0.0);
+        let add = |k: usize, mu: f64, m: &mut [f64]| {
+            let a = &w.kin[k * stride..k * stride + 2 * n];
+            for i in 0..n {
+                let (xi, yi) = (mu * a[i], mu * a[n + i]);
+                for j in i..n {
+                    m[i * n + j] += xi * a[j] + yi * a[n + j];
+                }
+            }
+        };
+        for k in 0..self.s.len() {
+            add(k, self.weight_mass[k], m);
+        }
+        for &(node, mass) in &self.point_masses {
+            add(node, mass, m);
         }
         for i in 0..n {
-            let psi = &self.psi[i * nn..(i + 1) * nn];
-            for k in 0..nn {
-                w.f[k] = -psi[k] * w.sin[k];
-                w.f2[k] = psi[k] * (w.cos[k] - 1.0);
-            }
-            self.cumulative(&w.f, &mut w.ax[i * nn..(i + 1) * nn]);
-            self.cumulative(&w.f2, &mut w.ay[i * nn..(i + 1) * nn]);
-            for k in 0..nn {
-                w.ay[i * nn + k] += self.phi[i * nn + k];
+            for j in 0..i {
+                m[i * n + j] = m[j * n + i];
             }
         }
-        for k in 0..nn {
-            let t2 = w.theta_dot[k] * w.theta_dot[k];
-            w.f[k] = -t2 * w.cos[k];
-            w.f2[k] = -t2 * w.sin[k];
-        }
-        self.cumulative(&w.f, &mut w.cx);
-        self.cumulative(&w.f2, &mut w.cy);
     }
 
     /// The mass matrix M(q) (n × n, row-major) of the state last given to `evaluate`.
     pub fn mass_matrix(&self, w: &ExactWork, m: &mut [f64]) {
-        self.quadrature_mass(&w.ay, Some(&w.ax), m);
+        self.mass_sum(w, m);
         for (v, s) in m.iter_mut().zip(&self.mass_shift) {
             *v += s;
         }
@@ -486,17 +543,20 @@ impl ExactBeam {
 
     /// Subtract the velocity-dependent inertial forces ∫ m a_i·c ds (+ point masses) from rhs.
     pub fn subtract_inertial_forces(&self, w: &ExactWork, rhs: &mut [f64]) {
-        let nn = self.s.len();
-        for i in 0..self.n {
-            let mut s = 0.0;
-            for k in 0..nn {
-                s +=
-                    self.weight_mass[k] * (w.ax[i * nn + k] * w.cx[k] + w.ay[i * nn + k] * w.cy[k]);
+        let n = self.n;
+        let stride = 2 * n + 2;
+        let sub = |k: usize, mu: f64, rhs: &mut [f64]| {
+            let a = &w.kin[k * stride..(k + 1) * stride];
+            let (cx, cy) = (mu * a[2 * n], mu * a[2 * n + 1]);
+            for i in 0..n {
+                rhs[i] -= a[i] * cx + a[n + i] * cy;
             }
-            for &(node, mass) in &self.point_masses {
-                s += mass * (w.ax[i * nn + node] * w.cx[node] + w.ay[i * nn + node] * w.cy[node]);
-            }
-            rhs[i] -= s;
+        };
+        for k in 0..self.s.len() {
+            sub(k, self.weight_mass[k], rhs);
+        }
+        for &(node, mass) in &self.point_masses {
+            sub(node, mass, rhs);
         }
     }
 
@@ -553,14 +613,14 @@ impl ExactBeam {
         self.cumulative(&fy, &mut iy);
         let mut y = iy[k];
         let (mut vx, mut vy) = (0.0, 0.0);
-        let (mut axx, mut ayy) = (w.cx[k], w.cy[k]);
+        let [mut axx, mut ayy] = self.c(w, k);
         for i in 0..n {
             y += q[i] * self.phi[i * nn + k];
-            vx += w.ax[i * nn + k] * qd[i];
-            vy += w.ay[i * nn + k] * qd[i];
+            vx += self.ax(w, k, i) * qd[i];
+            vy += self.ay(w, k, i) * qd[i];
             if let Some(a) = qdd {
-                axx += w.ax[i * nn + k] * a[i];
-                ayy += w.ay[i * nn + k] * a[i];
+                axx += self.ax(w, k, i) * a[i];
+                ayy += self.ay(w, k, i) * a[i];
             }
         }
         if qdd.is_none() {
@@ -590,8 +650,8 @@ impl ExactBeam {
         for k in 0..nn {
             let (mut vx, mut vy) = (0.0, 0.0);
             for i in 0..n {
-                vx += w.ax[i * nn + k] * qd[i];
-                vy += w.ay[i * nn + k] * qd[i];
+                vx += self.ax(w, k, i) * qd[i];
+                vy += self.ay(w, k, i) * qd[i];
             }
             let vn = -(vx - drag.flow_speed) * w.sin[k] + vy * w.cos[k];
             w.f[k] = -drag.factor * vn.abs() * vn * self.weight[k];
@@ -601,9 +661,40 @@ impl ExactBeam {
             let mut s = 0.0;
             for k in 0..nn {
                 // n·a_i
-                let na = -w.sin[k] * w.ax[i * nn + k] + w.cos[k] * w.ay[i * nn + k];
+                let na = -w.sin[k] * self.ax(w, k, i) + w.cos[k] * self.ay(w, k, i);
                 s += w.f[k] * na;
             }
+            rhs[i] += s;
+            power += s * qd[i];
+        }
+        power
+    }
+
+    /// The cross-flow drag with small-slope kinematics (for the cubic beam): v_n = ẏ + U θ with
+    /// y = Σ q_i φ_i, θ = Σ q_i φ′_i, force −½ρC_d b |v_n| v_n along e_y, Q_i = ∫ f φ_i ds on this
+    /// grid. Adds Q to rhs and returns the power Σ Q_i q̇_i (W). Needs no `evaluate`.
+    pub fn add_linear_drag_forces(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        drag: DragParameters,
+        w: &mut ExactWork,
+        rhs: &mut [f64],
+    ) -> f64 {
+        let nn = self.s.len();
+        let n = self.n;
+        for k in 0..nn {
+            let (mut vy, mut th) = (0.0, 0.0);
+            for i in 0..n {
+                vy += self.phi[i * nn + k] * qd[i];
+                th += self.psi[i * nn + k] * q[i];
+            }
+            let vn = vy + drag.flow_speed * th;
+            w.f[k] = -drag.factor * vn.abs() * vn * self.weight[k];
+        }
+        let mut power = 0.0;
+        for i in 0..n {
+            let s = dot(&w.f, &self.phi[i * nn..(i + 1) * nn]);
             rhs[i] += s;
             power += s * qd[i];
         }

@@ -189,6 +189,8 @@ pub struct CoupledModel {
     rest_shape: Vec<f64>,
     /// ½ ρ C_d b of the cross-flow drag, kg/m² (0: off).
     drag_factor: f64,
+    /// The quadrature grid of the cubic beam's small-slope drag (cubic beam with C_d > 0).
+    drag_grid: Option<ExactBeam>,
     /// The cubic piezo coupling g = [w′ + w′³/6] (cubic beam with `nonlinear.electric = on`).
     electric_nonlinear: bool,
     /// Flat per-sheet data when every port is a parallel group (the common case's fast path).
@@ -425,11 +427,13 @@ impl CoupledModel {
         {
             *r = *d;
         }
-        let drag_factor =
-            0.5 * def.flow.density * def.aero.normal_drag_coefficient * def.substrate.width;
+        let drag_factor = 0.5 * def.flow.density * def.drag_coefficient() * def.substrate.width;
         let electric_nonlinear = def.structure.kinematics == BeamKinematics::Cubic
             && def.nonlinear.electric == Switch::On;
+        let drag_grid = (exact.is_none() && drag_factor > 0.0)
+            .then(|| ExactBeam::new(&modes, def.structure.quadrature_nodes, def.shaker.position));
         Ok(CoupledModel {
+            drag_grid,
             exact,
             rest_shape,
             drag_factor,
@@ -878,7 +882,11 @@ impl Simulator {
             sheet_v: vec![0.0; nsheets],
             shaker: model.shaker_phi.clone(),
             drag_power: 0.0,
-            exact: model.exact.as_ref().map(|e| e.beam.work()),
+            exact: model
+                .exact
+                .as_ref()
+                .map(|e| e.beam.work())
+                .or_else(|| model.drag_grid.as_ref().map(|g| g.work())),
             station_theta: Vec::new(),
             station_velocity: Vec::new(),
             downwash: Vec::new(),
@@ -2262,6 +2270,16 @@ impl Dynamics<'_> {
                 }
             }
         }
+        w.drag_power = match (&m.drag_grid, w.exact.as_mut()) {
+            (Some(grid), Some(ew)) => {
+                let drag = DragParameters {
+                    factor: m.drag_factor,
+                    flow_speed: self.inputs.flow_speed,
+                };
+                grid.add_linear_drag_forces(q, qd, drag, ew, &mut w.rhs)
+            }
+            _ => 0.0,
+        };
         // solve (M + N) q̈ = rhs by Cholesky (diagonal without axial inertia)
         if m.def.nonlinear.inertia == InertiaVariant::Off {
             for i in 0..n {
