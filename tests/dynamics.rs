@@ -121,42 +121,58 @@ fn free_period(sim: &mut Simulator, mode: usize, amplitude: f64, duration: f64, 
     period(&h.time, &h.modal[mode])
 }
 
+/// Mode 2 of a bare strip (two modes, no electric coupling) in free vibration at tip amplitude
+/// A: the cubic beam's softening matches its one-mode harmonic balance
+/// ω² = (K + ¾α₁A²)/(M + ½α₂A²) within 5 % at A = 0.01 and 0.02 m; the exact beam's backbone
+/// agrees with the cubic one to leading order in A²: the coefficients κ₀ of
+/// ω/ω₀ − 1 = κ₀A² + κ₁A⁴ (Richardson from the two amplitudes) and the harmonic balance's within
+/// 0.5 % (measured: 1e-4 and 1e-5). Still air, no drag.
 #[test]
 fn mode_two_softens_as_its_coefficients_predict() {
-    // bare uniform strip, two modes, no electric coupling: free vibration of mode 2
-    let def = ModelDefinition::from_toml_with_overrides(
-        &bare_strip_toml(),
-        &[
-            "modes.count=2".into(),
-            "simulation.max_time_step=2e-5".into(),
-        ],
-    )
-    .unwrap();
-    let model = Arc::new(CoupledModel::new(&def).unwrap());
-    let m = model.modes();
-    let c = model.coefficients();
-    let (m2, w2) = (m.generalized_masses[1], m.omegas[1]);
-    let k2 = m2 * w2 * w2;
-    let (a1, a2) = (c.p(1, 1, 1, 1), c.m(1, 1, 1, 1));
-    for amp in [0.01, 0.02] {
-        let mut sim = Simulator::new(model.clone(), PortMode::Voltage).unwrap();
-        let t = free_period(&mut sim, 1, amp, 1.0, 2e-5);
-        let measured = 2.0 * std::f64::consts::PI / t;
-        // one-mode harmonic balance: ω² = (K + ¾ α₁ A²) / (M + ½ α₂ A²)
-        let predicted = ((k2 + 0.75 * a1 * amp * amp) / (m2 + 0.5 * a2 * amp * amp)).sqrt();
-        let shift_measured = (w2 - measured) / w2;
-        let shift_predicted = (w2 - predicted) / w2;
-        println!(
-            "A = {amp} m: ω/ω₀ − 1 measured {:.5e}, predicted {:.5e}",
-            -shift_measured, -shift_predicted
-        );
-        assert!(shift_predicted > 0.0, "coefficients predict softening");
-        assert!(shift_measured > 0.0, "mode 2 must soften");
-        assert!(
-            (shift_measured - shift_predicted).abs() < 0.05 * shift_predicted,
-            "softening {shift_measured:.4e} vs predicted {shift_predicted:.4e}"
-        );
+    let kappa = |kinematics: &str| -> (Vec<f64>, Vec<f64>) {
+        let def = ModelDefinition::from_toml_with_overrides(
+            &bare_strip_toml(),
+            &[
+                "modes.count=2".into(),
+                "simulation.max_time_step=2e-5".into(),
+                format!("structure.kinematics={kinematics}"),
+                "aero.normal_drag_coefficient=0".into(),
+            ],
+        )
+        .unwrap();
+        let model = Arc::new(CoupledModel::new(&def).unwrap());
+        let m = model.modes();
+        let c = model.coefficients();
+        let (m2, w2) = (m.generalized_masses[1], m.omegas[1]);
+        let k2 = m2 * w2 * w2;
+        let (a1, a2) = (c.p(1, 1, 1, 1), c.m(1, 1, 1, 1));
+        let (mut measured, mut predicted) = (Vec::new(), Vec::new());
+        for amp in [0.01, 0.02] {
+            let mut sim = Simulator::new(model.clone(), PortMode::Voltage).unwrap();
+            let t = free_period(&mut sim, 1, amp, 1.0, 2e-5);
+            let w = 2.0 * std::f64::consts::PI / t;
+            let hb = ((k2 + 0.75 * a1 * amp * amp) / (m2 + 0.5 * a2 * amp * amp)).sqrt();
+            println!(
+                "{kinematics}: A = {amp} m: ω/ω₀ − 1 measured {:.5e}, harmonic balance {:.5e}",
+                w / w2 - 1.0,
+                hb / w2 - 1.0
+            );
+            measured.push((w / w2 - 1.0) / (amp * amp));
+            predicted.push((hb / w2 - 1.0) / (amp * amp));
+        }
+        (measured, predicted)
+    };
+    let leading = |k: &[f64]| k[0] - (k[1] - k[0]) / 3.0; // κ(A) = κ₀ + κ₁A², A₂ = 2A₁
+    let (cubic, hb) = kappa("cubic");
+    for (m, p) in cubic.iter().zip(&hb) {
+        assert!(*p < 0.0 && *m < 0.0, "mode 2 must soften: {m} {p}");
+        assert!((m - p).abs() < 0.05 * p.abs(), "cubic κ {m:.4} vs harmonic balance {p:.4}");
     }
+    let (exact, _) = kappa("exact");
+    let (ke, kc, kh) = (leading(&exact), leading(&cubic), leading(&hb));
+    println!("leading κ₀ (1/m²): exact {ke:.4}, cubic {kc:.4}, harmonic balance {kh:.4}");
+    assert!((ke - kc).abs() < 5e-3 * kc.abs(), "exact κ₀ {ke} vs cubic {kc}");
+    assert!((ke - kh).abs() < 5e-3 * kh.abs(), "exact κ₀ {ke} vs harmonic balance {kh}");
 }
 
 #[test]
