@@ -66,17 +66,15 @@ GMIN = 1e-12  # ngspice's default gmin across every junction
 RSHUNT = 1e10
 VT = 1.380649e-23 * 300.15 / 1.602176634e-19  # thermal voltage at TNOM = 27 C
 
-# The two runs of the issue: forced test (film #4 on 430 kOhm, shaker 8.6 Hz at 60 mm) and an
-# LCO in the wind tunnel (750 kOhm). The energy-consistent inertia term has no bounded LCO at
-# 23 m/s for this model (the CLI reports divergence at t = 1.86 s), so the LCO run uses
-# nonlinear.inertia=off, as spec section 7 suggests.
+# The two runs: the forced test (film #4 on 430 kOhm, shaker 8.6 Hz at 60 mm) and an LCO in the
+# wind tunnel (750 kOhm) with the model's default physics (exact beam, exact coupling, drag).
 # The patch pairs keep the model file's wiring: top and bottom in series, the bottom reversed so
 # the two add. In current-port mode such a string is, seen from its terminals, a Norton source in
 # parallel with C_eq = 1/sum(1/C_m) (C/2 for a pair), which is the port[k].C read below and put
 # in the netlist; the FMU keeps each sheet's own voltage for the force on the structure.
 CASES = {
     "forced": dict(sets=[], ports={"film4": 430e3}, force=14.4, u=0.0, tip0=0.0),
-    "lco": dict(sets=["nonlinear.inertia=off"],
+    "lco": dict(sets=[],
                 ports={"film8": 750e3, "patch1": 750e3}, force=0.0, u=23.0, tip0=0.01),
 }
 
@@ -516,7 +514,7 @@ def run_case(name, stop, out, force=None, u=None, compare=False, ports=None, tma
         ref = run_python_bridge(flag, res_ohm, stop)
         flag.close()
     label = (f"forced: shaker {force} N at 8.6 Hz" if name == "forced" else
-             f"LCO: U = {u} m/s (nonlinear.inertia=off)")
+             f"LCO: U = {u} m/s (default physics)")
     png = os.path.join(out, f"ngspice_{name}.png")
     plot(res, ports, res_ohm, f"{label}; DF04S bridge, C0 = 22 µF", png, ref)
     print(f"== {label}: {stop} s, {len(res['t'])} accepted ngspice points, "

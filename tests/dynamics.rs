@@ -166,13 +166,22 @@ fn mode_two_softens_as_its_coefficients_predict() {
     let (cubic, hb) = kappa("cubic");
     for (m, p) in cubic.iter().zip(&hb) {
         assert!(*p < 0.0 && *m < 0.0, "mode 2 must soften: {m} {p}");
-        assert!((m - p).abs() < 0.05 * p.abs(), "cubic κ {m:.4} vs harmonic balance {p:.4}");
+        assert!(
+            (m - p).abs() < 0.05 * p.abs(),
+            "cubic κ {m:.4} vs harmonic balance {p:.4}"
+        );
     }
     let (exact, _) = kappa("exact");
     let (ke, kc, kh) = (leading(&exact), leading(&cubic), leading(&hb));
     println!("leading κ₀ (1/m²): exact {ke:.4}, cubic {kc:.4}, harmonic balance {kh:.4}");
-    assert!((ke - kc).abs() < 5e-3 * kc.abs(), "exact κ₀ {ke} vs cubic {kc}");
-    assert!((ke - kh).abs() < 5e-3 * kh.abs(), "exact κ₀ {ke} vs harmonic balance {kh}");
+    assert!(
+        (ke - kc).abs() < 5e-3 * kc.abs(),
+        "exact κ₀ {ke} vs cubic {kc}"
+    );
+    assert!(
+        (ke - kh).abs() < 5e-3 * kh.abs(),
+        "exact κ₀ {ke} vs harmonic balance {kh}"
+    );
 }
 
 #[test]

@@ -116,7 +116,7 @@ def _():
     return info
 
 
-@check("LCO U = 23 m/s (inertia off), patch1 (series pair) and film8 on 750 kOhm, 1.5 s: V_DC within 2 %; built-in within 0.5 %")
+@check("LCO U = 23 m/s (default physics), patch1 (series pair) and film8 on 750 kOhm, 1.5 s: V_DC within 2 %; built-in within 0.5 %")
 def _():
     sp, py, res = both("lco", ["patch1", "film8"], 1.5, 5e-5)
     return compare(sp, py, ["patch1", "film8"], res)
