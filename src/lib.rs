@@ -1,12 +1,14 @@
 //! piezoflag: the coupled structure–aerodynamics–piezoelectric model of a flapping-flag energy
-//! harvester, and its export as an FMI 2.0 Co-Simulation FMU.
+//! harvester, and its export as an FMI 2.0 Co-Simulation FMU. The model, its equations and
+//! references are described in `docs/model.md`.
 //!
 //! Layers (each knows only those below it):
 //! - [`spec`]: the model definition file (serde, validation);
-//! - [`structure`]: laminated-beam FEM, natural modes, nonlinear modal coefficients;
+//! - [`structure`]: laminated-beam FEM, natural modes, the geometrically exact beam (default)
+//!   and the cubic model's nonlinear modal coefficients;
 //! - [`electric`]: piezo sheets, ports and built-in loads;
 //! - [`system`]: the coupled modal + electric equations and the RK4 integrator;
-//! - [`aero`]: the discrete-time 3-D vortex lattice (spec §4);
+//! - [`aero`]: the discrete-time 3-D vortex lattice (Hall 1994; Tang, Yamamoto & Dowell 2003);
 //! - [`analysis`]: time-domain runs, summaries, spectra, linear flutter;
 //! - [`plot`]: PNG line plots with an embedded font;
 //! - [`simd`]: the vector-register reset after faer's kernels (a measured 10× effect);

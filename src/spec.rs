@@ -129,7 +129,8 @@ pub struct Substrate {
     pub modulus: f64,
 }
 
-/// A uniform equivalent beam replacing the laminate (spec §1, fully covered model).
+/// A uniform equivalent beam replacing the laminate (the paper's fully covered model,
+/// docs/model.md §1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct UniformSection {
@@ -411,7 +412,7 @@ pub enum Switch {
     Off,
 }
 
-/// Variant of the nonlinear inertia term (spec §3 and §7).
+/// Variant of the cubic beam's nonlinear inertia term (docs/model.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum InertiaVariant {
@@ -467,7 +468,7 @@ pub enum SpanwiseSpacing {
     Cosine,
 }
 
-/// Vortex-lattice settings (spec §4).
+/// Vortex-lattice settings (Hall 1994; Tang, Yamamoto & Dowell 2003; docs/model.md §5–§8).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AeroOptions {

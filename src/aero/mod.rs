@@ -1,5 +1,5 @@
 //! Aerodynamics: the discrete-time vortex lattice of Hall (AIAA J. 32, 1994) as used for flags
-//! by Tang, Yamamoto & Dowell (J. Fluids Struct. 17, 2003) — spec §4.
+//! by Tang, Yamamoto & Dowell (J. Fluids Struct. 17, 2003); see also docs/model.md §5–§6.
 //!
 //! # Model
 //!

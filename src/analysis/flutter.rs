@@ -1,11 +1,14 @@
-//! Linear flutter from the eigenvalues of the coupled discrete-time aeroelastic system (spec §6).
+//! Linear flutter from the eigenvalues of the coupled discrete-time aeroelastic system
+//! (docs/model.md §11).
 //!
 //! # Model
 //!
-//! The structure (and, when the lead's model supplies them, the piezo circuits) is linearised about
-//! rest, `ẋ = A x + B Q`, q = x[0..n], q̇ = x[n..2n] ([`LinearStructure`]). It is discretised
-//! exactly as the coupled marcher does it: over one aerodynamic step Δt = Δx/U, m = ⌈Δt/h_max⌉
-//! classical RK4 sub-steps of h = Δt/m with Q held, which for a linear system is
+//! The structure (with the piezo circuits and their built-in loads when built by
+//! [`LinearStructure::from_coupled`]) is linearised about rest, `ẋ = A x + B Q`, q = x[0..n],
+//! q̇ = x[n..2n] ([`LinearStructure`]). Every beam and coupling kinematics linearises to the same
+//! model, so the flutter point does not depend on them. It is discretised exactly as the
+//! coupled marcher does it: over one aerodynamic step Δt = Δx/U, m = ⌈Δt/h_max⌉ classical RK4
+//! sub-steps of h = Δt/m with Q held, which for a linear system is
 //!
 //! ```text
 //! x⁺ = P(hA) x + h R(hA) B Q,   P(z) = 1 + z + z²/2 + z³/6 + z⁴/24,   R(z) = 1 + z/2 + z²/6 + z³/24
@@ -45,8 +48,9 @@ use std::f64::consts::PI;
 
 /// Continuous-time linearisation about rest, state x = [q, q̇, electric…]:
 /// `ẋ = A x + B Q` with Q the aerodynamic generalised forces (N for tip-normalised modes).
-/// (The lead's `system::CoupledModel::linearized` supplies the full one with piezo circuits;
-/// [`LinearStructure::from_modes`] builds the purely mechanical one.)
+/// ([`LinearStructure::from_coupled`] builds the full one with the piezo circuits from
+/// `system::CoupledModel::linear_matrices`; [`LinearStructure::from_modes`] the purely
+/// mechanical one.)
 #[derive(Debug, Clone)]
 pub struct LinearStructure {
     /// nx × nx.

@@ -1,6 +1,6 @@
 //! Analysis on top of the coupled system: time-domain runs and their summaries, signal
 //! processing, linear flutter from the coupled discrete-time eigenvalues, flow-speed sweeps with
-//! continuation (spec §6).
+//! continuation (docs/model.md §10–§11).
 
 pub mod flutter;
 pub mod run;

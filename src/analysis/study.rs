@@ -1,4 +1,4 @@
-//! The harvesting study of the paper (issue 5): forced vibration versus shaker force, power
+//! The harvesting study of the source paper (Tang, Dowell et al.): forced vibration versus shaker force, power
 //! versus flow speed per sheet position, and the load-resistance sweep.
 //!
 //! Every study point is one time-domain [`run`] of the coupled model with built-in resistor

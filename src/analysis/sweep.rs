@@ -1,5 +1,5 @@
 //! Flow-speed sweeps with continuation: limit-cycle amplitude, frequency, voltages and power
-//! versus U, upward and (optionally) downward to expose hysteresis (spec §6).
+//! versus U, upward and (optionally) downward to expose hysteresis (docs/model.md §10).
 //!
 //! # Method
 //!

@@ -75,8 +75,8 @@ examples/partly_covered.toml -o partly_covered.fmu --stop-time 20\n  piezoflag e
     /// March the coupled model in time and summarise the steady state.
     #[command(
         after_help = "Examples:\n  piezoflag simulate examples/partly_covered.toml --duration 20 \
---set shaker.amplitude=4 --set shaker.frequency=8.6 --csv run.csv\n  piezoflag simulate --duration 10 \
---set nonlinear.inertia=off --json"
+--set shaker.amplitude=4 --set shaker.frequency=8.6 --csv run.csv\n  piezoflag simulate --u 23 --duration 10 --json\n  \
+piezoflag simulate --u 23 --steady --set structure.kinematics=cubic --set nonlinear.inertia=off"
     )]
     Simulate {
         #[command(flatten)]
@@ -150,9 +150,10 @@ piezoflag flutter --plot flutter.png --locus locus.png --csv flutter.csv"
     /// Sweep the flow speed with continuation: LCO amplitude, frequency, voltages and power vs U.
     #[command(
         after_help = "Each speed continues from the end state of the previous one (same simulator, \
-wake kept). An unbounded point is reported as 'no bounded response at U = ...'; the upward leg \
-stops there, the downward leg starts from the last bounded state and continues past unbounded \
-points.\n\nExamples:\n  piezoflag sweep --u 18:26:1 --up-down --set nonlinear.inertia=off\n  \
+wake kept). A point that diverges is reported as 'no bounded response at U = ...', one that \
+leaves the flat lattice's range (aero.max_rotation) as 'no physical response at U = ...'; the \
+upward leg stops there, the downward leg starts from the last bounded state and continues past \
+such points.\n\nExamples:\n  piezoflag sweep --u 18:26:1 --up-down\n  \
 piezoflag sweep examples/partly_covered.toml --u 15:25:2 --json --csv sweep.csv --plot sweep.png"
     )]
     Sweep {

@@ -44,7 +44,7 @@ pub enum StudyCommand {
     /// Power versus flow speed U per port and in total, share of the best port, reference
     /// power V_AC²/R beside the mean power.
     #[command(
-        after_help = "Example (bounded LCOs need the inertia term off, spec §7):\n  piezoflag study power examples/partly_covered.toml --speeds 22:30:9 --set nonlinear.inertia=off -o study/power"
+        after_help = "Examples:\n  piezoflag study power examples/partly_covered.toml --speeds 22:30:9 -o study/power\n  piezoflag study power examples/partly_covered.toml --speeds 22:30:9 --set structure.kinematics=cubic --set nonlinear.inertia=off -o study/power_cubic\n(the cubic model has bounded LCOs only with its axial inertia off; see docs/model.md)"
     )]
     Power {
         #[command(flatten)]
@@ -60,7 +60,7 @@ pub enum StudyCommand {
     /// Load-resistance sweep of one port at fixed conditions: power versus R, optimum marked,
     /// compared with R_opt ≈ 1/(ωC).
     #[command(
-        after_help = "Example:\n  piezoflag study load examples/partly_covered.toml --port film8 --u 23 --set nonlinear.inertia=off --resistances 1e5:1e8:16 -o study/load"
+        after_help = "Example:\n  piezoflag study load examples/partly_covered.toml --port film8 --u 23 --resistances 1e5:1e8:16 -o study/load"
     )]
     Load {
         #[command(flatten)]

@@ -1,8 +1,11 @@
 //! Electric: piezo sheets, their grouping into ports, and the built-in loads.
 //!
-//! Sheet m (spec §2) has capacitance C_m = ε33 b_m l_m / t_m and coupling
+//! Sheet m (after Stanton et al. 2010 and Dunnmon et al. 2011; see docs/model.md §4) has
+//! capacitance C_m = ε33 b_m l_m / t_m and coupling
 //! Θ_m = ±½ e31 b_m (t_s + t_m) (C/m; + on the top surface, − on the bottom: the lever arm of the
-//! layer from the substrate mid-plane). Its bending measure is the slope jump over the sheet
+//! layer from the substrate mid-plane). Its bending measure is the slope jump over the sheet: for
+//! the geometrically exact beam (the default) the rotation difference
+//! g_m = θ(s_aft) − θ(s_fore), linear in q; for the cubic beam
 //!
 //! ```text
 //! g_m(q) = [w′ + w′³/6]_fore^aft,   ∂g_m/∂q_i = [φ′_i (1 + ½ w′²)]_fore^aft
