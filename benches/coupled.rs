@@ -1,6 +1,7 @@
 //! Cost of one coupled aeroelastic step: the default 30 × 10 lattice + 30 wake rows coupled to
-//! the 5-mode fully covered flag with 24 films (24 ports on 750 kΩ), curvature stiffness and
-//! electric nonlinearity on, `nonlinear.inertia = off` (so the response is a bounded LCO,
+//! the 5-mode fully covered flag with 24 films (24 ports on 750 kΩ), on the cubic beam
+//! (`structure.kinematics = "cubic"`) with curvature stiffness and electric nonlinearity on,
+//! `nonlinear.inertia = off` (so the response is a bounded LCO,
 //! w/L ≈ 0.33 at 6.56 Hz, for as long as the bench runs), U = 23 m/s: Δt = Δx/U = 0.743 ms,
 //! four RK4 sub-steps of 0.186 ms per aerodynamic step. Each bench starts on the LCO (3 s
 //! marched first).

@@ -66,10 +66,10 @@ GMIN = 1e-12  # ngspice's default gmin across every junction
 RSHUNT = 1e10
 VT = 1.380649e-23 * 300.15 / 1.602176634e-19  # thermal voltage at TNOM = 27 C
 
-# The two runs of the issue: forced test (film #4 on 430 kOhm, shaker 8.6 Hz at 60 mm) and an
-# LCO in the wind tunnel (750 kOhm). The energy-consistent inertia term has no bounded LCO at
-# 23 m/s for this model (the CLI reports divergence at t = 1.86 s), so the LCO run uses
-# nonlinear.inertia=off, as spec section 7 suggests.
+# The paper's two cases: forced test (film #4 on 430 kOhm, shaker 8.6 Hz at 60 mm) and an
+# LCO in the wind tunnel (750 kOhm). The LCO case sets nonlinear.inertia=off, a switch of the
+# cubic model (structure.kinematics = "cubic"): with its energy-consistent inertia term that
+# model has no bounded LCO at 23 m/s (docs/model.md section 3).
 # The patch pairs keep the model file's wiring: top and bottom in series, the bottom reversed so
 # the two add. In current-port mode such a string is, seen from its terminals, a Norton source in
 # parallel with C_eq = 1/sum(1/C_m) (C/2 for a pair), which is the port[k].C read below and put
@@ -432,8 +432,8 @@ def run_python_bridge(flag, resistances, stop, h=2e-5):
 
 # ------------------------------------------------------- built-in Shockley bridge (stand-alone)
 def shockley_load(resistance):
-    """The model-file load for the same circuit (the same diode; spec defaults are the
-    DF04S-like junction above, RS included): `kind = "shockley_bridge"`."""
+    """The model-file load for the same circuit (the same diode; the model file's defaults
+    are the DF04S-like junction above, RS included): `kind = "shockley_bridge"`."""
     return ("{kind=\"shockley_bridge\",capacitance=%r,resistance=%r,saturation_current=%r,"
             "emission_coefficient=%r,series_resistance=%r}"
             % (C0, resistance, DIODE["IS"], DIODE["N"], DIODE["RS"]))

@@ -1,6 +1,8 @@
-//! Classical checks of the discrete-time vortex lattice (spec §4) and of its fast stepping.
+//! Classical checks of the discrete-time vortex lattice (docs/model.md §5) and of its fast
+//! stepping.
 //!
-//! Reference values: spec §4 (Theodorsen C(k), Wagner φ(s), converged 3-D C_Lα).
+//! Reference values: Theodorsen C(k), Wagner φ(s) (compared from s ≥ 1; R.T. Jones's fit is off
+//! by about 1 %), converged 3-D C_Lα of rectangular flat wings (slender-wing limit πAR/2).
 
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 

@@ -479,7 +479,8 @@ fn cli_flutter_and_sweep_contract() {
     }
 }
 
-/// An unbounded point (consistent inertia, spec §7: no bounded response above flutter) is
+/// An unbounded point (the cubic model with the consistent inertia has no bounded response above
+/// flutter, docs/model.md §3) is
 /// reported with its divergence, the upward leg stops there (the higher speeds are listed as
 /// skipped) and the downward leg restarts from the last bounded state at the speeds below it
 /// (10 × 4 lattice, U_f = 20.37 m/s: 18:26:2 gives 18, 20 bounded, 22 unbounded, down 18).

@@ -379,7 +379,7 @@ fn bridge_dc_voltage_matches_the_charge_balance() {
 
 #[test]
 fn shockley_bridge_converges_with_the_step_and_balances_energy() {
-    // The same shaken film on a bridge of four DF04S-like Shockley diodes (the spec defaults)
+    // The same shaken film on a bridge of four DF04S-like Shockley diodes (the model file's defaults)
     // charging 4.7 µF across 4.3 MΩ. The stiff bridge network is split around each RK4 step
     // (Strang), so V_dc after 20 s must converge at second order in the step; the default
     // 1 ms step must be within 1e-4 of the converged value; and the energy ledger (RK4 part

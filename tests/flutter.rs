@@ -1,4 +1,4 @@
-//! Linear flutter of the fully covered flag (spec §6).
+//! Linear flutter of the fully covered flag (docs/model.md §11).
 
 #![allow(clippy::needless_range_loop)] // index loops mirror the formulas
 
@@ -292,7 +292,7 @@ fn flutter_speed_converges_with_lattice() {
 /// rows gives 21.32 m/s). The frequency is within 10 % of the paper's theory (6.53 Hz, −0.4 %);
 /// the speed is **not** within 10 % of the paper's theoretical 18.8 m/s (+13.3 %) but is within
 /// 10 % of its measured 20.36 m/s (+4.6 %), which is what is asserted. Not tuned. (A 2-D strip
-/// lattice of the same plate flutters at 7.86 m/s, "well under half", as spec §4 says.)
+/// lattice of the same plate flutters at 7.86 m/s, well under half: the lattice must be 3-D.)
 #[test]
 fn partly_covered_example_flutter() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/partly_covered.toml");

@@ -1,4 +1,4 @@
-//! The harvesting study, short versions: the physics that must hold (issue 5 item 4).
+//! The harvesting study, short versions: the physics that must hold.
 //!
 //! Partly covered model (examples/partly_covered.toml). Tolerances are stated per assertion.
 use piezoflag::analysis::study::{
@@ -124,7 +124,8 @@ fn forced_dc_through_the_shockley_bridge_grows_and_keeps_its_books() {
 
 #[test]
 fn resistance_optimum_is_one_over_omega_c_for_a_weakly_coupled_film() {
-    // forced vibration (4 N at 8.6 Hz) and an LCO at U = 23 m/s (inertia off, spec §7)
+    // forced vibration (4 N at 8.6 Hz) and an LCO at U = 23 m/s (cubic model, inertia off:
+    // docs/model.md §3)
     for (sets, duration) in [
         (vec!["shaker.amplitude=4", "initial.tip_deflection=0"], 5.0),
         (
@@ -140,7 +141,7 @@ fn resistance_optimum_is_one_over_omega_c_for_a_weakly_coupled_film() {
         let r = spaced(3e5, 3e7, 11, true);
         let s = load_sweep(&def, "film8", &r, &timing(duration)).unwrap();
         assert!(s.points.iter().all(|p| p.bounded));
-        // the issue's criterion: within 10 % of 1/(ωC)
+        // criterion: within 10 % of 1/(ωC)
         assert!(
             s.relative_difference.abs() < 0.10,
             "{sets:?}: optimum {} Ω vs 1/(ωC) = {} Ω",

@@ -4,7 +4,7 @@
 use piezoflag::spec::ModelDefinition;
 use piezoflag::structure::fem::{Beam, Element};
 
-/// β_n L of the clamped-free uniform beam (spec §1).
+/// β_n L of the clamped-free uniform beam (docs/model.md §1).
 pub const BETA_L: [f64; 5] = [
     1.875104068711961,
     4.694091132974175,
@@ -13,10 +13,10 @@ pub const BETA_L: [f64; 5] = [
     14.137_168_391_046_47,
 ];
 
-/// Paper's fully covered model frequencies (Hz), spec §1.
+/// Paper's fully covered model frequencies (Hz) (Tang, Dowell et al.; docs/model.md §1).
 pub const FULLY_COVERED_HZ: [f64; 5] = [1.44, 9.02, 25.27, 49.5, 81.86];
 
-/// Paper's partly covered model frequencies (Hz), spec §1.
+/// Paper's partly covered model frequencies (Hz) (Tang, Dowell et al.).
 pub const PARTLY_COVERED_HZ: [f64; 5] = [1.74, 8.67, 22.85, 45.53, 73.73];
 
 /// Single-mode nonlinear coefficients (∫φ² = L, L = m = EI = 1): (α₁, α₂) of modes 1 and 2.

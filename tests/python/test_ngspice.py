@@ -1,4 +1,4 @@
-"""Short ngspice co-simulation checks (issue 5): the FMU (current ports) with the paper's
+"""Short ngspice co-simulation checks: the FMU (current ports) with the paper's
 harvesting circuit in ngspice against the fmpy + pure-Python diode-bridge co-simulation of the
 same FMU and the same diode equations, and both against the model's built-in Shockley-diode
 bridge run stand-alone (`piezoflag simulate`, same circuit: V_DC within 0.5 %).
@@ -20,7 +20,7 @@ import ngspice_bridge as nb  # noqa: E402
 
 OUT = sys.argv[1] if len(sys.argv) > 1 else os.path.join(nb.REPO, "target", "ngspice-test")
 os.makedirs(OUT, exist_ok=True)
-TOL = 0.02  # the issue's 2 % on the DC voltage
+TOL = 0.02  # 2 % on the DC voltage
 results = []
 _fmus = {}
 
