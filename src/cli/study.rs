@@ -447,8 +447,8 @@ dc_bounded,total_dc_power_w,best_dc_port,best_dc_share\n",
     let bounded: Vec<&PowerRow> = rows.iter().filter(|r| r.bounded).collect();
     if bounded.is_empty() {
         return Err(format!(
-            "--speeds: no run stayed bounded ({} speeds); the energy-consistent inertia term \
-has no bounded LCO, try --set nonlinear.inertia=off (tables written, no plot)",
+            "--speeds: no run stayed bounded ({} speeds) (tables written, no plot); the cubic \
+model has bounded LCOs only with --set nonlinear.inertia=off, see docs/model.md",
             rows.len()
         ));
     }
