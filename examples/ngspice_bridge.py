@@ -430,8 +430,8 @@ def run_python_bridge(flag, resistances, stop, h=2e-5):
 
 # ------------------------------------------------------- built-in Shockley bridge (stand-alone)
 def shockley_load(resistance):
-    """The model-file load for the same circuit (the same diode; spec defaults are the
-    DF04S-like junction above, RS included): `kind = "shockley_bridge"`."""
+    """The model-file load for the same circuit (the same diode; the model file's defaults
+    are the DF04S-like junction above, RS included): `kind = "shockley_bridge"`."""
     return ("{kind=\"shockley_bridge\",capacitance=%r,resistance=%r,saturation_current=%r,"
             "emission_coefficient=%r,series_resistance=%r}"
             % (C0, resistance, DIODE["IS"], DIODE["N"], DIODE["RS"]))
