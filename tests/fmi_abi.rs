@@ -880,3 +880,76 @@ fn fmu_gives_the_numbers_of_the_cli_engine() {
     }
     unsafe { (a.free)(c) };
 }
+
+#[test]
+fn stepping_past_a_defined_stop_time_is_an_error() {
+    let i = Inst::new(false);
+    unsafe {
+        assert_eq!((i.api.setup)(i.c, 0, 0.0, 0.0, 1, 0.01), OK);
+        assert_eq!((i.api.enter)(i.c), OK);
+        assert_eq!((i.api.exit)(i.c), OK);
+        // Ten steps of 1 ms summed by the host end a few ulps from 0.01: accepted.
+        let mut t = 0.0;
+        for _ in 0..10 {
+            assert_eq!((i.api.do_step)(i.c, t, 1e-3, 0), OK, "t = {t}");
+            t += 1e-3;
+        }
+        assert!((t - 0.01).abs() < 1e-15 && t != 0.01, "t = {t:e}");
+        assert_eq!((i.api.do_step)(i.c, t, 0.005, 0), ERROR);
+    }
+    assert!(
+        i.log
+            .contains("fmi2DoStep: currentCommunicationPoint + communicationStepSize")
+            && i.log.contains("is past stopTime = 1e-2 s"),
+        "{}",
+        i.log.text()
+    );
+    // One step straight past it, and one that ends on it.
+    let j = Inst::new(false);
+    unsafe {
+        assert_eq!((j.api.setup)(j.c, 0, 0.0, 0.0, 1, 0.01), OK);
+        assert_eq!((j.api.enter)(j.c), OK);
+        assert_eq!((j.api.exit)(j.c), OK);
+        assert_eq!((j.api.do_step)(j.c, 0.0, 0.02, 0), ERROR);
+        // fmi2Reset forgets the experiment: without a stop time any step is allowed.
+        assert_eq!((j.api.reset)(j.c), OK);
+        j.api.init(j.c);
+        assert_eq!((j.api.do_step)(j.c, 0.0, 0.02, 0), OK, "{}", j.log.text());
+        assert_eq!((j.api.reset)(j.c), OK);
+        assert_eq!((j.api.setup)(j.c, 0, 0.0, 0.0, 1, 0.01), OK);
+        assert_eq!((j.api.enter)(j.c), OK);
+        assert_eq!((j.api.exit)(j.c), OK);
+        assert_eq!((j.api.do_step)(j.c, 0.0, 0.01, 0), OK, "{}", j.log.text());
+    }
+}
+
+#[test]
+fn set_boolean_accepts_only_fmi2_true_and_fmi2_false() {
+    let f = fmu();
+    let vr = f.vr("nonlinear.stiffness");
+    let set_b = |i: &Inst, v: i32| unsafe {
+        let sb: libloading::Symbol<
+            unsafe extern "C" fn(Comp, *const u32, usize, *const i32) -> i32,
+        > = i.api.lib.get(b"fmi2SetBoolean\0").unwrap();
+        sb(i.c, &vr, 1, &v)
+    };
+    for v in [2, -1, i32::MAX, i32::MIN] {
+        let i = Inst::new(false);
+        assert_eq!(set_b(&i, v), ERROR, "{v}");
+        assert!(
+            i.log.contains(&format!(
+                "fmi2SetBoolean: nonlinear.stiffness (vr {vr}) = {v}: expected fmi2True (1) or fmi2False (0)"
+            )),
+            "{v}: {}",
+            i.log.text()
+        );
+    }
+    for v in [0, 1] {
+        let i = Inst::new(false);
+        assert_eq!(set_b(&i, v), OK, "{v}: {}", i.log.text());
+        i.api.init(i.c);
+        let mut got = -7;
+        unsafe { assert_eq!((i.api.get_boolean)(i.c, &vr, 1, &mut got), OK) };
+        assert_eq!(got, v);
+    }
+}

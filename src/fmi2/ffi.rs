@@ -491,11 +491,8 @@ pub mod generic {
         unsafe {
             with::<S>(c, Call::SetBoolean, |b| {
                 let vrs = slice(vr, n, Call::SetBoolean, "vr")?;
-                let vals: Vec<bool> = slice(v, n, Call::SetBoolean, "value")?
-                    .iter()
-                    .map(|&x| x != 0)
-                    .collect();
-                Ok(b.inst.set_boolean(vrs, &vals))
+                let vals = slice(v, n, Call::SetBoolean, "value")?;
+                Ok(b.inst.set_boolean_c(vrs, vals))
             })
         }
     }

@@ -81,6 +81,20 @@ pub enum Fmi2Error {
         /// got − expected.
         diff: f64,
     },
+    /// `fmi2DoStep` would compute past the stop time of `fmi2SetupExperiment`.
+    #[error(
+        "fmi2DoStep: currentCommunicationPoint + communicationStepSize = {t:e} + {h:e} = {end:e} s is past stopTime = {stop:e} s (fmi2SetupExperiment)"
+    )]
+    PastStopTime {
+        /// currentCommunicationPoint.
+        t: f64,
+        /// communicationStepSize.
+        h: f64,
+        /// t + h.
+        end: f64,
+        /// The stop time.
+        stop: f64,
+    },
     /// A capability the FMU does not declare.
     #[error("{function}: not supported: {reason}")]
     Unsupported {
@@ -124,7 +138,28 @@ pub struct FmuState<S: Slave> {
     bytes: Option<Vec<u8>>,
 }
 
+/// Serialized FMU states start with this magic.
 const STATE_MAGIC: &[u8; 8] = b"FMI2CS\x00\x01";
+/// Format of the envelope after the magic. 2: format version, state code, payload length,
+/// payload, CRC-32 of everything before it.
+const STATE_FORMAT: u32 = 2;
+/// Magic, format version, state code, payload length.
+const STATE_HEADER: usize = 8 + 4 + 1 + 8;
+
+/// The states a serialized FMU state may restore into: those in which `fmi2GetFMUstate` is
+/// allowed and which this FMU enters (steps are synchronous, so never `stepInProgress` or
+/// `stepCanceled`; never `fatal`).
+pub const RESTORABLE: [Phase; 6] = [
+    Phase::Instantiated,
+    Phase::InitializationMode,
+    Phase::StepComplete,
+    Phase::StepFailed,
+    Phase::Terminated,
+    Phase::Error,
+];
+
+/// Relative tolerance of the time checks of `fmi2DoStep` (round-off of host clocks).
+const TIME_TOLERANCE: f64 = 1e-9;
 
 /// One instance.
 pub struct Instance<S: Slave> {
@@ -132,6 +167,8 @@ pub struct Instance<S: Slave> {
     phase: Phase,
     sink: Box<dyn LogSink>,
     filter: LogFilter,
+    /// The stop time given to `fmi2SetupExperiment` (stopTimeDefined = fmi2True).
+    stop: Option<f64>,
     slave: S,
 }
 
@@ -151,6 +188,7 @@ impl<S: Slave> Instance<S> {
                     phase: Phase::Instantiated,
                     sink,
                     filter,
+                    stop: None,
                     slave,
                 };
                 inst.debug("logCalls", || "fmi2Instantiate: OK".to_string());
@@ -305,7 +343,9 @@ impl<S: Slave> Instance<S> {
                 .map_err(|source| Fmi2Error::Model {
                     function: f,
                     source,
-                })
+                })?;
+            self.stop = stop;
+            Ok(())
         });
         self.finish(r)
     }
@@ -349,9 +389,13 @@ impl<S: Slave> Instance<S> {
     pub fn terminate(&mut self) -> Status {
         self.transition(Call::Terminate, Phase::Terminated, |_| Ok(()))
     }
-    /// `fmi2Reset`.
+    /// `fmi2Reset` (also forgets the experiment's stop time).
     pub fn reset(&mut self) -> Status {
-        self.transition(Call::Reset, Phase::Instantiated, |s| s.reset())
+        let st = self.transition(Call::Reset, Phase::Instantiated, |s| s.reset());
+        if st == Status::Ok {
+            self.stop = None;
+        }
+        st
     }
 
     fn lookup(&self, call: Call, ty: VarType, vr: u32) -> Result<(), Fmi2Error> {
@@ -475,6 +519,28 @@ impl<S: Slave> Instance<S> {
             s.set_boolean(vr, v)
         })
     }
+    /// `fmi2SetBoolean` with the C values: an `fmi2Boolean` is `fmi2True` (1) or `fmi2False`
+    /// (0) (FMI 2.0.4 §2.1.2, fmi2TypesPlatform.h); any other value is refused, naming the
+    /// variable and the value.
+    pub fn set_boolean_c(&mut self, vrs: &[u32], vals: &[i32]) -> Status {
+        self.set_generic(Call::SetBoolean, VarType::Boolean, vrs, vals, |s, vr, v| {
+            let value = match v {
+                0 => false,
+                1 => true,
+                _ => {
+                    let name = s
+                        .variable(VarType::Boolean, vr)
+                        .map_or_else(|| format!("vr {vr}"), |i| i.name.clone());
+                    return Err(SlaveError::InvalidValue {
+                        name: format!("{name} (vr {vr})"),
+                        value: v.to_string(),
+                        expected: "fmi2True (1) or fmi2False (0)".into(),
+                    });
+                }
+            };
+            s.set_boolean(vr, value)
+        })
+    }
     /// `fmi2SetString`.
     pub fn set_string(&mut self, vrs: &[u32], vals: &[&str]) -> Status {
         self.set_generic(Call::SetString, VarType::String, vrs, vals, |s, vr, v| {
@@ -482,7 +548,8 @@ impl<S: Slave> Instance<S> {
         })
     }
 
-    /// `fmi2DoStep`: checks t against the FMU's time (tolerance 1e-9·max(1, |t|)) and h > 0.
+    /// `fmi2DoStep`: checks t against the FMU's time (tolerance 1e-9·max(1, |t|)), h > 0, and
+    /// that t + h does not pass a defined stop time (relative tolerance 1e-9).
     pub fn do_step(&mut self, t: f64, h: f64) -> Status {
         self.debug("logCalls", || format!("fmi2DoStep(t={t}, h={h})"));
         if let Err(e) = self.check(Call::DoStep) {
@@ -498,12 +565,22 @@ impl<S: Slave> Instance<S> {
             });
         }
         let now = self.slave.time();
-        if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
+        if !t.is_finite() || (t - now).abs() > TIME_TOLERANCE * now.abs().max(1.0) {
             return self.fail(Fmi2Error::TimeMismatch {
                 got: t,
                 expected: now,
                 diff: t - now,
             });
+        }
+        // FMI 2.0.4 §2.1.6, fmi2SetupExperiment: with stopTimeDefined = fmi2True, "if the
+        // environment tries to compute past stopTime the FMU has to return fmi2Status =
+        // fmi2Error". A host clock's round-off (t + h a few ulps past stopTime) is not a step
+        // past it.
+        if let Some(stop) = self.stop {
+            let end = t + h;
+            if end - stop > TIME_TOLERANCE * stop.abs().max(h) {
+                return self.fail(Fmi2Error::PastStopTime { t, h, end, stop });
+            }
         }
         match self.slave.do_step(t, h) {
             Ok(()) => {
@@ -577,11 +654,19 @@ impl<S: Slave> Instance<S> {
         }
     }
 
+    /// The envelope: magic, format version, state code, payload length, the model's bytes,
+    /// CRC-32 (IEEE) of everything before it. All integers little-endian.
     fn bytes_of<'a>(&self, s: &'a mut FmuState<S>) -> &'a [u8] {
         s.bytes.get_or_insert_with(|| {
-            let mut b = STATE_MAGIC.to_vec();
+            let payload = self.slave.serialize(&s.snapshot);
+            let mut b = Vec::with_capacity(STATE_HEADER + payload.len() + 4);
+            b.extend_from_slice(STATE_MAGIC);
+            b.extend_from_slice(&STATE_FORMAT.to_le_bytes());
             b.push(s.phase.code());
-            b.extend(self.slave.serialize(&s.snapshot));
+            b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+            b.extend_from_slice(&payload);
+            let crc = crc32fast::hash(&b);
+            b.extend_from_slice(&crc.to_le_bytes());
             b
         })
     }
@@ -626,14 +711,42 @@ impl<S: Slave> Instance<S> {
                     expected: what.to_string(),
                 },
             };
-            if bytes.len() < STATE_MAGIC.len() + 1 || &bytes[..STATE_MAGIC.len()] != STATE_MAGIC {
+            if bytes.len() < STATE_HEADER + 4 || &bytes[..STATE_MAGIC.len()] != STATE_MAGIC {
                 return Err(bad("bytes written by fmi2SerializeFMUstate of this FMU"));
             }
-            let phase = Phase::from_code(bytes[STATE_MAGIC.len()])
-                .ok_or_else(|| bad("a valid state code"))?;
+            let format = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
+            if format != STATE_FORMAT {
+                return Err(bad(&format!(
+                    "envelope format {STATE_FORMAT}, not {format} (another FMU version)"
+                )));
+            }
+            let len = u64::from_le_bytes(bytes[13..21].try_into().expect("8 bytes"));
+            if len != (bytes.len() - STATE_HEADER - 4) as u64 {
+                return Err(bad(&format!(
+                    "a payload of {len} bytes as its header says, not {} (truncated or extended)",
+                    bytes.len() - STATE_HEADER - 4
+                )));
+            }
+            let (body, tail) = bytes.split_at(bytes.len() - 4);
+            let crc = u32::from_le_bytes(tail.try_into().expect("4 bytes"));
+            let computed = crc32fast::hash(body);
+            if crc != computed {
+                return Err(bad(&format!(
+                    "a checksum that matches the bytes (stored CRC-32 {crc:08x}, computed {computed:08x}: the bytes were changed)"
+                )));
+            }
+            let code = bytes[12];
+            let phase = Phase::from_code(code)
+                .filter(|p| RESTORABLE.contains(p))
+                .ok_or_else(|| {
+                    bad(&format!(
+                        "a state code of one of {} (not {code})",
+                        RESTORABLE.map(|p| p.name()).join(", ")
+                    ))
+                })?;
             let snapshot = self
                 .slave
-                .deserialize(&bytes[STATE_MAGIC.len() + 1..])
+                .deserialize(&body[STATE_HEADER..])
                 .map_err(|source| Fmi2Error::Model {
                     function: f,
                     source,
