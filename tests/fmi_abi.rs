@@ -881,6 +881,79 @@ fn fmu_gives_the_numbers_of_the_cli_engine() {
     unsafe { (a.free)(c) };
 }
 
+/// Run `f` on a thread and wait at most `secs`: a call that does not return fails the test
+/// instead of hanging it.
+fn within<T: Send + 'static>(secs: u64, what: &str, f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(secs))
+        .unwrap_or_else(|_| panic!("{what} did not return within {secs} s"))
+}
+
+#[test]
+fn a_tiny_max_time_step_is_refused_and_one_step_has_bounded_work() {
+    let f = fmu();
+    let vr = f.vr("simulation.max_time_step");
+    // Declared in the description…
+    let decl = &f.xml[f.xml.find("name=\"simulation.max_time_step\"").unwrap()..];
+    let decl = &decl[..decl.find("</ScalarVariable>").unwrap()];
+    assert!(decl.contains("min=\"1e-7\""), "{decl}");
+    // …and enforced by fmi2SetReal, naming the variable and the value.
+    for (v, text) in [
+        (1e-300, "simulation.max_time_step = 1e-300"),
+        (5e-8, "simulation.max_time_step = 5e-8"),
+        (0.0, "simulation.max_time_step = 0"),
+    ] {
+        let i = Inst::new(false);
+        assert_eq!(i.api.set(i.c, vr, v), ERROR, "{v}: {}", i.log.text());
+        assert!(
+            i.log.contains(&format!("fmi2SetReal: {text}")) && i.log.contains("min = 1e-7"),
+            "{v}: {}",
+            i.log.text()
+        );
+    }
+    // The smallest allowed step with a 10-s communication step would be 1e8 RK4 steps: refused
+    // before it starts, with the numbers.
+    let i = Inst::new(false);
+    assert_eq!(i.api.set(i.c, vr, 1e-7), OK);
+    i.api.init(i.c);
+    let (api, c) = (Api::load(&f.lib), i.c as usize);
+    let st = within(
+        20,
+        "fmi2DoStep(0, 10) at max_time_step = 1e-7",
+        move || unsafe { (api.do_step)(c as Comp, 0.0, 10.0, 0) },
+    );
+    assert_eq!(st, ERROR, "{}", i.log.text());
+    assert!(
+        i.log.contains("fmi2DoStep: communicationStepSize = 10 s")
+            && i.log.contains("internal steps")
+            && i.log.contains("max_time_step = 1e-7 s"),
+        "{}",
+        i.log.text()
+    );
+    // A short step at that time step is fine.
+    unsafe { assert_eq!((i.api.reset)(i.c), OK) };
+    assert_eq!(i.api.set(i.c, vr, 1e-7), OK);
+    i.api.init(i.c);
+    unsafe { assert_eq!((i.api.do_step)(i.c, 0.0, 1e-4, 0), OK) };
+    // A huge flow speed makes the lattice update every Δx/U: bounded the same way.
+    let j = Inst::new(false);
+    j.api.init(j.c);
+    assert_eq!(j.api.set(j.c, f.vr("U"), 1e12), OK);
+    let (api, c) = (Api::load(&f.lib), j.c as usize);
+    let st = within(20, "fmi2DoStep(0, 1e-3) at U = 1e12", move || unsafe {
+        (api.do_step)(c as Comp, 0.0, 1e-3, 0)
+    });
+    assert_eq!(st, ERROR, "{}", j.log.text());
+    assert!(
+        j.log.contains("internal steps") && j.log.contains("U = 1e12 m/s"),
+        "{}",
+        j.log.text()
+    );
+}
+
 #[test]
 fn stepping_past_a_defined_stop_time_is_an_error() {
     let i = Inst::new(false);
@@ -952,4 +1025,226 @@ fn set_boolean_accepts_only_fmi2_true_and_fmi2_false() {
         unsafe { assert_eq!((i.api.get_boolean)(i.c, &vr, 1, &mut got), OK) };
         assert_eq!(got, v);
     }
+}
+
+/// Serialize the current state of `i`.
+fn state_bytes(i: &Inst) -> Vec<u8> {
+    let mut s: *mut c_void = std::ptr::null_mut();
+    let mut n = 0;
+    unsafe {
+        assert_eq!((i.api.get_state)(i.c, &mut s), OK);
+        assert_eq!((i.api.state_size)(i.c, s, &mut n), OK);
+        let mut b = vec![0u8; n];
+        assert_eq!((i.api.serialize)(i.c, s, b.as_mut_ptr(), n), OK);
+        (i.api.free_state)(i.c, &mut s);
+        b
+    }
+}
+
+/// Deserialize `bytes` into `i`: the status, and the state freed again.
+fn deserialize_status(i: &Inst, bytes: &[u8]) -> i32 {
+    let mut s: *mut c_void = std::ptr::null_mut();
+    unsafe {
+        let st = (i.api.deserialize)(i.c, bytes.as_ptr(), bytes.len(), &mut s);
+        assert_eq!(st == OK, !s.is_null(), "a state only with fmi2OK");
+        (i.api.free_state)(i.c, &mut s);
+        st
+    }
+}
+
+/// Recompute the envelope's length and checksum after an edit of the payload, so that only the
+/// field checks stand between the bytes and the instance.
+fn reseal(mut b: Vec<u8>) -> Vec<u8> {
+    b.truncate(b.len() - 4);
+    let len = (b.len() - 21) as u64;
+    b[13..21].copy_from_slice(&len.to_le_bytes());
+    let crc = crc32fast::hash(&b);
+    b.extend_from_slice(&crc.to_le_bytes());
+    b
+}
+
+#[test]
+fn serialized_states_are_checked_byte_for_byte_and_field_by_field() {
+    let i = Inst::new(false);
+    i.api.init(i.c);
+    i.api.run(i.c, 0.0, &[1e-3; 20], &[]);
+    let good = state_bytes(&i);
+    let j = Inst::new(false);
+    assert_eq!(deserialize_status(&j, &good), OK, "{}", j.log.text());
+    assert_eq!(reseal(good.clone()), good, "reseal leaves good bytes alone");
+    let mut cases: Vec<(String, Vec<u8>)> = Vec::new();
+    // One flipped bit anywhere (every byte, a different bit each time).
+    for k in 0..good.len() {
+        let mut b = good.clone();
+        b[k] ^= 1 << (k % 8);
+        cases.push((format!("bit {} of byte {k} flipped", k % 8), b));
+    }
+    // The flip that moved an instance from stepComplete (2) back to instantiated (0).
+    let mut b = good.clone();
+    assert_eq!(b[12], 2, "state code of stepComplete");
+    b[12] = 0;
+    cases.push(("state code 2 -> 0".into(), b));
+    // Poked bytes, NaN injected, truncated, extended, random bytes of the right size.
+    for k in (21..good.len() - 12).step_by(good.len() / 37 + 1) {
+        let mut b = good.clone();
+        b[k] = b[k].wrapping_add(0x5a);
+        cases.push((format!("byte {k} poked"), b));
+        let mut b = good.clone();
+        b[k..k + 8].copy_from_slice(&f64::NAN.to_le_bytes());
+        cases.push((format!("NaN at byte {k}"), b));
+    }
+    for n in [
+        0,
+        1,
+        8,
+        20,
+        21,
+        25,
+        good.len() / 2,
+        good.len() - 4,
+        good.len() - 1,
+    ] {
+        cases.push((format!("truncated to {n} bytes"), good[..n].to_vec()));
+    }
+    for extra in [1usize, 4, 8, 1000] {
+        let mut b = good.clone();
+        b.extend(std::iter::repeat_n(0u8, extra));
+        cases.push((format!("{extra} bytes appended"), b));
+    }
+    let mut seed = 0x9e3779b97f4a7c15u64;
+    let random: Vec<u8> = (0..good.len())
+        .map(|_| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed as u8
+        })
+        .collect();
+    cases.push(("random bytes of the declared size".into(), random));
+    let mut b = good[..8].to_vec();
+    b.extend(std::iter::repeat_n(0u8, good.len() - 8));
+    cases.push(("the magic and zeros".into(), b));
+    // Valid checksum, invalid fields: what a checksum cannot catch.
+    for code in [3u8, 5, 8, 9, 255] {
+        let mut b = good.clone();
+        b[12] = code;
+        cases.push((format!("sealed state code {code}"), reseal(b)));
+    }
+    let guid_len = u64::from_le_bytes(good[31..39].try_into().unwrap()) as usize;
+    let time_at = 21 + 10 + 8 + guid_len;
+    for (what, v) in [("NaN", f64::NAN), ("inf", f64::INFINITY), ("-1", -1.0)] {
+        let mut b = good.clone();
+        b[time_at..time_at + 8].copy_from_slice(&v.to_le_bytes());
+        cases.push((format!("sealed time {what}"), reseal(b)));
+    }
+    let mut b = good.clone();
+    b[time_at + 16] = 7;
+    cases.push(("sealed rebuild flag 7".into(), reseal(b)));
+    let mut b = good.clone();
+    b.truncate(b.len() - 4);
+    b.extend([1, 2, 3]);
+    b.extend([0; 4]);
+    cases.push((
+        "sealed, bytes after the simulator's state".into(),
+        reseal(b),
+    ));
+    for (what, bytes) in &cases {
+        j.log.clear();
+        assert_eq!(deserialize_status(&j, bytes), ERROR, "{what} was accepted");
+        assert!(
+            j.log.contains("fmi2DeSerializeFMUstate: serialized"),
+            "{what}: {}",
+            j.log.text()
+        );
+        // The instance stays usable: fmi2Reset and the good bytes work.
+        unsafe { assert_eq!((j.api.reset)(j.c), OK) };
+    }
+    assert_eq!(deserialize_status(&j, &good), OK, "{}", j.log.text());
+    assert!(cases.len() > good.len(), "{} cases", cases.len());
+}
+
+#[test]
+fn a_state_of_another_model_served_by_the_same_library_is_refused() {
+    let other = export_unpacked(
+        &ModelDefinition::from_toml_with_overrides(
+            piezoflag::spec::DEFAULT_MODEL_TOML,
+            &["mesh.elements=30".to_string()],
+        )
+        .unwrap(),
+        PortMode::Voltage,
+        &scratch(&format!("abi_other_lib_{}", std::process::id())),
+    );
+    // The other model's resources, instantiated through this FMU's library.
+    let i = Inst::new(false);
+    let log = Log::default();
+    let cb = callbacks(&log);
+    let c = i
+        .api
+        .instantiate_with("o", &other.guid, &other.resource_uri(), &cb, false);
+    assert!(!c.is_null(), "{}", log.text());
+    i.api.init(c);
+    let mut s: *mut c_void = std::ptr::null_mut();
+    unsafe {
+        assert_eq!((i.api.get_state)(c, &mut s), OK);
+        assert_eq!((i.api.set_state)(i.c, s), ERROR);
+        assert!(
+            i.log
+                .contains("fmi2SetFMUstate: FMUstate = a state of the FMU with GUID"),
+            "{}",
+            i.log.text()
+        );
+        (i.api.free_state)(c, &mut s);
+        (i.api.free)(c);
+    }
+}
+
+#[test]
+fn get_real_never_rebuilds_the_model() {
+    let f = fmu();
+    let i = Inst::new(true);
+    let vrs = [
+        f.vr("port[1].C"),
+        f.vr("f[1]"),
+        f.vr("tip.acceleration"),
+        f.vr("port[1].v"),
+    ];
+    assert_eq!(i.api.set(i.c, f.vr("modal_damping"), 0.03), OK);
+    assert_eq!(i.api.set(i.c, f.vr("initial.tip_deflection"), 0.01), OK);
+    unsafe {
+        assert_eq!((i.api.setup)(i.c, 0, 0.0, 0.0, 0, 0.0), OK);
+        i.log.clear();
+        assert_eq!((i.api.enter)(i.c), OK);
+    }
+    assert!(
+        i.log.contains("model rebuilt"),
+        "the parameters take effect in fmi2EnterInitializationMode: {}",
+        i.log.text()
+    );
+    let timed_get = |what: &str| {
+        i.log.clear();
+        let t0 = std::time::Instant::now();
+        let v = i.api.get(i.c, &vrs);
+        let dt = t0.elapsed();
+        println!("fmi2GetReal {what}: {:.1} us", dt.as_secs_f64() * 1e6);
+        assert!(
+            !i.log.contains("model rebuilt"),
+            "{what}: fmi2GetReal rebuilt the model: {}",
+            i.log.text()
+        );
+        v
+    };
+    let a = timed_get("in initialization mode");
+    assert_eq!(a[3], 0.0);
+    // A fixed parameter set in initialization mode: the rebuild is in fmi2SetReal, and what is
+    // read next reflects it.
+    i.log.clear();
+    assert_eq!(i.api.set(i.c, f.vr("initial.tip_deflection"), 0.02), OK);
+    assert!(i.log.contains("model rebuilt"), "{}", i.log.text());
+    let w = i.api.get(i.c, &[f.vr("tip.deflection")]);
+    assert_eq!(w[0], 0.02);
+    timed_get("after a fixed parameter set in initialization mode");
+    unsafe { assert_eq!((i.api.exit)(i.c), OK) };
+    timed_get("after fmi2ExitInitializationMode");
+    unsafe { assert_eq!((i.api.do_step)(i.c, 0.0, 1e-3, 0), OK) };
+    timed_get("after a step");
 }

@@ -1,8 +1,23 @@
 //! The exported model: a [`Slave`] that wraps the coupled [`Simulator`]. Parameters of
-//! variability `fixed` edit a copy of the [`ModelDefinition`]; the model is rebuilt (lazily) when
-//! one of them changed, at the latest when leaving initialization mode.
+//! variability `fixed` edit a copy of the [`ModelDefinition`].
+//!
+//! # When the model is rebuilt
+//! Changing a fixed parameter changes the modes, the coefficients or the lattice, so the
+//! [`CoupledModel`] is rebuilt (10–100 ms for the default flag). This happens at defined points
+//! only, never inside a getter or a step:
+//! - parameters set after `fmi2Instantiate` (or `fmi2Reset`) take effect in
+//!   `fmi2EnterInitializationMode`, which builds the model once for all of them;
+//! - a fixed parameter set in initialization mode rebuilds the model in that `fmi2SetXXX`
+//!   call, so that what `fmi2GetXXX` reads next is consistent with it;
+//! - `fmi2ExitInitializationMode` only checks that the model is built.
+//!
+//! `fmi2GetXXX` and `fmi2DoStep` therefore cost what reading the state and marching cost.
+//!
+//! # Bounded work per step
+//! `fmi2DoStep` refuses, before starting, a step whose internal RK4 steps and aerodynamic
+//! updates would exceed [`MAX_INTERNAL_STEPS`] (see [`internal_step_bound`]).
 
-use super::table::{Binding, VariableTable, inertia_code, inertia_from_code};
+use super::table::{Binding, MIN_TIME_STEP, VariableTable, inertia_code, inertia_from_code};
 use super::xml::{DescriptionInfo, model_description};
 use super::{ExportSettings, build_id};
 use crate::fmi2::{InstantiateArgs, Slave, SlaveError, VarType, VariableInfo};
@@ -30,6 +45,16 @@ pub struct Exported {
 impl Exported {
     /// Build everything the description needs from a definition and settings.
     pub fn new(def: ModelDefinition, settings: ExportSettings) -> Result<Self, SlaveError> {
+        let h = def.simulation.max_time_step;
+        if !(h.is_finite() && h >= MIN_TIME_STEP) {
+            return Err(SlaveError::Failed {
+                message: format!(
+                    "model \"{}\": simulation.max_time_step = {}: the FMU needs a step >= {MIN_TIME_STEP:e} s",
+                    def.name,
+                    num(h)
+                ),
+            });
+        }
         let model = CoupledModel::new(&def).map_err(|e| SlaveError::Failed {
             message: format!("cannot build model \"{}\": {e}", def.name),
         })?;
@@ -95,6 +120,24 @@ impl Values {
         sim.set_shaker(self.shaker_amplitude, self.shaker_frequency)
     }
 
+    /// The checks `fmi2SetReal` applies, on all values at once.
+    fn check(&self) -> Result<(), String> {
+        let fin = |v: &f64| v.is_finite();
+        let nonneg = |v: &f64| v.is_finite() && *v >= 0.0;
+        let checks = [
+            ("U", nonneg(&self.u)),
+            ("force", fin(&self.force)),
+            ("shaker.amplitude", nonneg(&self.shaker_amplitude)),
+            ("shaker.frequency", nonneg(&self.shaker_frequency)),
+            ("port inputs", self.port_input.iter().all(fin)),
+            ("port resistances", self.resistance.iter().all(nonneg)),
+        ];
+        match checks.iter().find(|(_, ok)| !ok) {
+            Some((name, _)) => Err(format!("valid host values ({name} out of range)")),
+            None => Ok(()),
+        }
+    }
+
     fn to_vec(&self) -> Vec<f64> {
         let mut v = vec![
             self.u,
@@ -129,25 +172,52 @@ struct Outputs {
 /// A full copy of an instance's state (`fmi2FMUstate`).
 #[derive(Debug, Clone)]
 pub struct FlagSnapshot {
+    /// The GUID of the FMU the state belongs to (checked on restore).
+    guid: Arc<str>,
     def: ModelDefinition,
     values: Values,
     sim: Simulator,
     time: f64,
     start: f64,
     dirty: bool,
+    initializing: bool,
 }
 
 /// The FMU's slave.
 pub struct FlagSlave {
     exported: Arc<Exported>,
+    guid: Arc<str>,
     def: ModelDefinition,
     values: Values,
     sim: Simulator,
     time: f64,
     start: f64,
+    /// A fixed parameter changed since the model was built (only between `fmi2Instantiate` /
+    /// `fmi2Reset` and `fmi2EnterInitializationMode`).
     dirty: bool,
+    /// In initialization mode: a fixed parameter set now rebuilds the model at once.
+    initializing: bool,
     cache: Outputs,
     events: Vec<String>,
+}
+
+/// Largest number of internal steps (RK4 steps plus aerodynamic updates) one `fmi2DoStep` may
+/// take: about 30 s of CPU for the default flag at 3 µs per step. A longer communication step
+/// is refused before it starts, naming the step, the internal step and the count.
+pub const MAX_INTERNAL_STEPS: f64 = 1e7;
+
+/// An upper bound on the internal steps the simulator takes to advance by `h` (s) with largest
+/// RK4 step `hmax` (s), flow speed `u` (m/s) and lattice ring length `dx` (m). In still air the
+/// simulator takes ⌈h/hmax⌉ equal steps; with flow it updates the lattice every Δt = dx/u and
+/// cuts each interval into ⌈Δt/hmax⌉ equal RK4 sub-steps, so at most (h/Δt + 2) intervals
+/// (the first and the last may be partial) of ⌈Δt/hmax⌉ + 1 steps each.
+pub fn internal_step_bound(h: f64, hmax: f64, u: f64, dx: f64) -> f64 {
+    if u > 0.0 {
+        let dt = dx / u;
+        (h / dt + 2.0) * ((dt / hmax).ceil() + 1.0)
+    } else {
+        (h / hmax).ceil()
+    }
 }
 
 fn sim_error(e: SimError) -> SlaveError {
@@ -178,6 +248,16 @@ fn invalid(name: &str, value: impl ToString, expected: &str) -> SlaveError {
     }
 }
 
+/// A number as a message shows it: plain for ordinary magnitudes, in exponent form for tiny and
+/// huge ones (`1e-300`, not three hundred zeros).
+fn num(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
+}
+
 fn read_resource(dir: &std::path::Path, file: &str) -> Result<String, SlaveError> {
     let p = dir.join(file);
     std::fs::read_to_string(&p).map_err(|e| SlaveError::Failed {
@@ -194,12 +274,14 @@ impl FlagSlave {
         values.apply(&mut sim).map_err(sim_error)?;
         Ok(FlagSlave {
             def: exported.def.clone(),
+            guid: exported.guid.as_str().into(),
             exported,
             values,
             sim,
             time: 0.0,
             start: 0.0,
             dirty: false,
+            initializing: false,
             cache: Outputs::default(),
             events: Vec::new(),
         })
@@ -261,13 +343,53 @@ impl FlagSlave {
         Ok(*self.cache.ports[k].get_or_insert_with(|| self.sim.port(k)))
     }
 
-    fn set_fixed(&mut self, name: &str, f: impl FnOnce(&mut ModelDefinition)) {
+    /// Change a fixed parameter. Before initialization the change is recorded and takes
+    /// effect in `fmi2EnterInitializationMode`; in initialization mode the model is rebuilt at
+    /// once (and the change undone if the model cannot be built with it).
+    fn set_fixed(
+        &mut self,
+        name: &str,
+        f: impl FnOnce(&mut ModelDefinition),
+    ) -> Result<(), SlaveError> {
         let before = self.def.clone();
         f(&mut self.def);
-        if self.def != before {
-            self.dirty = true;
-            self.events.push(format!("fixed parameter {name} changed"));
+        if self.def == before {
+            return Ok(());
         }
+        let was_dirty = self.dirty;
+        self.dirty = true;
+        self.events.push(format!("fixed parameter {name} changed"));
+        if self.initializing
+            && let Err(e) = self.ensure_built()
+        {
+            self.def = before;
+            self.dirty = was_dirty;
+            return Err(e);
+        }
+        Ok(())
+    }
+
+    /// Refuse a communication step whose internal work exceeds [`MAX_INTERNAL_STEPS`].
+    fn check_work(&self, h: f64) -> Result<(), SlaveError> {
+        let def = self.sim.model().definition();
+        let hmax = def.simulation.max_time_step;
+        let u = self.sim.flow_speed();
+        let dx = self.sim.model().aero().lattice().dx;
+        let steps = internal_step_bound(h, hmax, u, dx);
+        if steps > MAX_INTERNAL_STEPS || steps.is_nan() {
+            return Err(SlaveError::InvalidValue {
+                name: "communicationStepSize".into(),
+                value: format!("{} s", num(h)),
+                expected: format!(
+                    "a step the FMU can take in at most {MAX_INTERNAL_STEPS:e} internal steps; with simulation.max_time_step = {} s, U = {} m/s (lattice update every {} s) it needs up to {:.3e}: use shorter communication steps",
+                    num(hmax),
+                    num(u),
+                    if u > 0.0 { num(dx / u) } else { "-".into() },
+                    steps.ceil()
+                ),
+            });
+        }
+        Ok(())
     }
 }
 
@@ -275,7 +397,7 @@ fn positive(name: &str, v: f64) -> Result<f64, SlaveError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
     } else {
-        Err(invalid(name, v, "a finite number > 0"))
+        Err(invalid(name, num(v), "a finite number > 0"))
     }
 }
 
@@ -283,7 +405,7 @@ fn nonneg(name: &str, v: f64) -> Result<f64, SlaveError> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
-        Err(invalid(name, v, "a finite number ≥ 0"))
+        Err(invalid(name, num(v), "a finite number ≥ 0"))
     }
 }
 
@@ -291,7 +413,60 @@ fn switch(b: bool) -> Switch {
     if b { Switch::On } else { Switch::Off }
 }
 
-const STATE_MAGIC: &[u8; 10] = b"PZFLAGFMU\x01";
+/// Magic and format version of the model's part of a serialized state (2: the initialization
+/// flag after the rebuild flag).
+const STATE_MAGIC: &[u8; 10] = b"PZFLAGFMU\x02";
+
+/// `exported` with the FMU's fixed parameters taken from `def`: equal to `def` exactly when
+/// `def` differs from `exported` in those parameters only.
+fn with_parameters_of(exported: &ModelDefinition, def: &ModelDefinition) -> ModelDefinition {
+    let mut d = exported.clone();
+    d.flow.density = def.flow.density;
+    d.modes.damping = def.modes.damping;
+    d.modes.count = def.modes.count;
+    d.nonlinear = def.nonlinear.clone();
+    d.shaker.position = def.shaker.position;
+    d.initial.tip_deflection = def.initial.tip_deflection;
+    d.simulation = def.simulation.clone();
+    d
+}
+
+/// The checks `fmi2SetXXX` applies to the fixed parameters, on a whole definition.
+fn check_parameters(d: &ModelDefinition, max_modes: usize) -> Result<(), String> {
+    let l = d.substrate.length;
+    let checks = [
+        (
+            "air_density",
+            d.flow.density.is_finite() && d.flow.density > 0.0,
+        ),
+        (
+            "modal_damping",
+            d.modes.damping.is_finite() && (0.0..1.0).contains(&d.modes.damping),
+        ),
+        ("modes", (1..=max_modes).contains(&d.modes.count)),
+        (
+            "shaker.position",
+            d.shaker.position.is_finite() && (0.0..=l).contains(&d.shaker.position),
+        ),
+        (
+            "initial.tip_deflection",
+            d.initial.tip_deflection.is_finite(),
+        ),
+        (
+            "simulation.max_time_step",
+            d.simulation.max_time_step.is_finite() && d.simulation.max_time_step >= MIN_TIME_STEP,
+        ),
+        (
+            "simulation.max_tip_deflection_ratio",
+            d.simulation.max_tip_deflection_ratio.is_finite()
+                && d.simulation.max_tip_deflection_ratio > 0.0,
+        ),
+    ];
+    if let Some((name, _)) = checks.iter().find(|(_, ok)| !ok) {
+        return Err(format!("{name} out of range"));
+    }
+    d.validate().map_err(|e| e.to_string())
+}
 
 struct Reader<'a> {
     b: &'a [u8],
@@ -378,11 +553,16 @@ impl Slave for FlagSlave {
     }
 
     fn enter_initialization(&mut self) -> Result<(), SlaveError> {
+        // The one rebuild for the parameters set since instantiation (see the module docs).
+        self.ensure_built()?;
+        self.initializing = true;
         Ok(())
     }
 
     fn exit_initialization(&mut self) -> Result<(), SlaveError> {
-        self.ensure_built()
+        self.ensure_built()?;
+        self.initializing = false;
+        Ok(())
     }
 
     fn time(&self) -> f64 {
@@ -391,6 +571,7 @@ impl Slave for FlagSlave {
 
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), SlaveError> {
         self.ensure_built()?;
+        self.check_work(h)?;
         let target = t + h;
         self.cache = Outputs::default();
         match self.sim.advance_to(target - self.start) {
@@ -502,6 +683,26 @@ impl Slave for FlagSlave {
             .expect("checked");
         let name = var.info.name.clone();
         let name = name.as_str();
+        // The bounds declared in modelDescription.xml hold for every Real.
+        let (min, max) = (var.min, var.max);
+        if let Some(min) = min
+            && v < min
+        {
+            return Err(invalid(
+                name,
+                num(v),
+                &format!("a value >= min = {} (modelDescription.xml)", num(min)),
+            ));
+        }
+        if let Some(max) = max
+            && v > max
+        {
+            return Err(invalid(
+                name,
+                num(v),
+                &format!("a value <= max = {} (modelDescription.xml)", num(max)),
+            ));
+        }
         self.cache = Outputs::default();
         match var.binding {
             Binding::FlowSpeed => {
@@ -546,34 +747,42 @@ impl Slave for FlagSlave {
             }
             Binding::AirDensity => {
                 positive(name, v)?;
-                self.set_fixed(name, |d| d.flow.density = v);
+                self.set_fixed(name, |d| d.flow.density = v)?;
             }
             Binding::ModalDamping => {
                 if !(v.is_finite() && (0.0..1.0).contains(&v)) {
                     return Err(invalid(name, v, "a damping ratio in [0, 1)"));
                 }
-                self.set_fixed(name, |d| d.modes.damping = v);
+                self.set_fixed(name, |d| d.modes.damping = v)?;
             }
             Binding::ShakerPosition => {
                 let l = self.def.substrate.length;
                 if !(v.is_finite() && (0.0..=l).contains(&v)) {
                     return Err(invalid(name, v, &format!("a position in [0, L = {l}] m")));
                 }
-                self.set_fixed(name, |d| d.shaker.position = v);
+                self.set_fixed(name, |d| d.shaker.position = v)?;
             }
             Binding::InitialTip => {
                 if !v.is_finite() {
                     return Err(invalid(name, v, "a finite deflection in m"));
                 }
-                self.set_fixed(name, |d| d.initial.tip_deflection = v);
+                self.set_fixed(name, |d| d.initial.tip_deflection = v)?;
             }
             Binding::MaxTimeStep => {
-                positive(name, v)?;
-                self.set_fixed(name, |d| d.simulation.max_time_step = v);
+                if !(v.is_finite() && v >= MIN_TIME_STEP) {
+                    return Err(invalid(
+                        name,
+                        num(v),
+                        &format!(
+                            "a finite step >= min = {MIN_TIME_STEP:e} s (modelDescription.xml)"
+                        ),
+                    ));
+                }
+                self.set_fixed(name, |d| d.simulation.max_time_step = v)?;
             }
             Binding::MaxTipRatio => {
                 positive(name, v)?;
-                self.set_fixed(name, |d| d.simulation.max_tip_deflection_ratio = v);
+                self.set_fixed(name, |d| d.simulation.max_tip_deflection_ratio = v)?;
             }
             _ => return Err(invalid(name, v, "a variable that can be set")),
         }
@@ -607,12 +816,12 @@ impl Slave for FlagSlave {
                 if !(1..=max).contains(&v) {
                     return Err(invalid(&name, v, &format!("an integer in 1..={max}")));
                 }
-                self.set_fixed(&name, |d| d.modes.count = v as usize);
+                self.set_fixed(&name, |d| d.modes.count = v as usize)?;
             }
             Binding::NonlinearInertia => {
                 let variant = inertia_from_code(v)
                     .ok_or_else(|| invalid(&name, v, "0 (off), 1 (consistent) or 2 (printed)"))?;
-                self.set_fixed(&name, |d| d.nonlinear.inertia = variant);
+                self.set_fixed(&name, |d| d.nonlinear.inertia = variant)?;
             }
             _ => return Err(invalid(&name, v, "a variable that can be set")),
         }
@@ -643,10 +852,10 @@ impl Slave for FlagSlave {
         let name = var.info.name.clone();
         match var.binding {
             Binding::NonlinearStiffness => {
-                self.set_fixed(&name, |d| d.nonlinear.stiffness = switch(v))
+                self.set_fixed(&name, |d| d.nonlinear.stiffness = switch(v))?
             }
             Binding::NonlinearElectric => {
-                self.set_fixed(&name, |d| d.nonlinear.electric = switch(v))
+                self.set_fixed(&name, |d| d.nonlinear.electric = switch(v))?
             }
             _ => return Err(invalid(&name, v, "a variable that can be set")),
         }
@@ -664,32 +873,44 @@ impl Slave for FlagSlave {
 
     fn snapshot(&self) -> FlagSnapshot {
         FlagSnapshot {
+            guid: self.guid.clone(),
             def: self.def.clone(),
             values: self.values.clone(),
             sim: self.sim.clone(),
             time: self.time,
             start: self.start,
             dirty: self.dirty,
+            initializing: self.initializing,
         }
     }
 
     fn restore(&mut self, s: &FlagSnapshot) -> Result<(), SlaveError> {
+        // One library may serve several models: a state of another one must not get in.
+        if s.guid != self.guid {
+            return Err(invalid(
+                "FMUstate",
+                format!("a state of the FMU with GUID {}", s.guid),
+                &format!("a state of this FMU (GUID {})", self.guid),
+            ));
+        }
         self.def = s.def.clone();
         self.values = s.values.clone();
         self.sim = s.sim.clone();
         self.time = s.time;
         self.start = s.start;
         self.dirty = s.dirty;
+        self.initializing = s.initializing;
         self.cache = Outputs::default();
         Ok(())
     }
 
     fn serialize(&self, s: &FlagSnapshot) -> Vec<u8> {
         let mut out = STATE_MAGIC.to_vec();
-        put_bytes(&mut out, self.exported.guid.as_bytes());
+        put_bytes(&mut out, s.guid.as_bytes());
         out.extend(s.time.to_bits().to_le_bytes());
         out.extend(s.start.to_bits().to_le_bytes());
         out.push(s.dirty as u8);
+        out.push(s.initializing as u8);
         put_bytes(&mut out, s.def.to_toml().as_bytes());
         put_bytes(&mut out, s.sim.model().definition().to_toml().as_bytes());
         let vals = s.values.to_vec();
@@ -701,6 +922,10 @@ impl Slave for FlagSlave {
         out
     }
 
+    /// Every field is checked: the GUID, the flags, the times, that both definitions differ
+    /// from this FMU's only in its fixed parameters and hold valid values for them, the host
+    /// values, the simulator's own state (its format, model hash, lengths, finiteness), that
+    /// its time and flow speed agree with the FMU's, and that no byte is left over.
     fn deserialize(&self, bytes: &[u8]) -> Result<FlagSnapshot, SlaveError> {
         let bad = |why: &str| SlaveError::InvalidValue {
             name: "serialized FMU state".into(),
@@ -725,13 +950,49 @@ impl Slave for FlagSlave {
         }
         let time = r.f64().ok_or_else(trunc)?;
         let start = r.f64().ok_or_else(trunc)?;
-        let dirty = r.take(1).ok_or_else(trunc)?[0] != 0;
-        let parse = |t: &str| {
-            ModelDefinition::from_toml(t)
-                .map_err(|e| bad(&format!("a valid model definition ({e})")))
+        if !(time.is_finite() && start.is_finite() && time >= start) {
+            return Err(bad(&format!(
+                "finite times with t >= startTime (t = {}, startTime = {})",
+                num(time),
+                num(start)
+            )));
+        }
+        let flag = |r: &mut Reader, what: &str| match r.take(1).map(|b| b[0]) {
+            Some(0) => Ok(false),
+            Some(1) => Ok(true),
+            Some(b) => Err(bad(&format!("{what} flag 0 or 1, not {b}"))),
+            None => Err(trunc()),
         };
-        let def = parse(r.str().ok_or_else(trunc)?)?;
-        let sim_def = parse(r.str().ok_or_else(trunc)?)?;
+        let dirty = flag(&mut r, "rebuild")?;
+        let initializing = flag(&mut r, "initialization")?;
+        if dirty && initializing {
+            return Err(bad(
+                "a consistent state (parameters pending a rebuild in initialization mode)",
+            ));
+        }
+        let exported = &self.exported.def;
+        let parse = |t: &str, what: &str| {
+            let d =
+                ModelDefinition::from_toml(t).map_err(|e| bad(&format!("a valid {what} ({e})")))?;
+            if with_parameters_of(exported, &d) != d {
+                return Err(bad(&format!(
+                    "a {what} that differs from this FMU's only in its parameters"
+                )));
+            }
+            check_parameters(&d, self.exported.table.modes)
+                .map_err(|e| bad(&format!("a {what} with valid parameters ({e})")))?;
+            Ok(d)
+        };
+        let def = parse(r.str().ok_or_else(trunc)?, "model definition")?;
+        let sim_def = parse(
+            r.str().ok_or_else(trunc)?,
+            "model definition of the simulator",
+        )?;
+        if !dirty && sim_def != def {
+            return Err(bad(
+                "a consistent state (the simulator's model is not built from the parameters)",
+            ));
+        }
         let n = r.u64().ok_or_else(trunc)? as usize;
         let mut vals = Vec::with_capacity(n.min(1 << 16));
         for _ in 0..n {
@@ -739,7 +1000,14 @@ impl Slave for FlagSlave {
         }
         let values = Values::from_slice(&vals, self.exported.table.ports)
             .ok_or_else(|| bad("values for this FMU's ports"))?;
+        values.check().map_err(|e| bad(&e))?;
         let sim_bytes = r.bytes().ok_or_else(trunc)?;
+        if !r.b.is_empty() {
+            return Err(bad(&format!(
+                "no bytes after the simulator's state ({} left over)",
+                r.b.len()
+            )));
+        }
         let model = if sim_def == *self.sim.model().definition() {
             self.sim.model().clone()
         } else if sim_def == self.exported.def {
@@ -750,14 +1018,37 @@ impl Slave for FlagSlave {
             })?)
         };
         let mut sim = Simulator::new(model, self.mode()).map_err(sim_error)?;
-        sim.deserialize_state(sim_bytes).map_err(sim_error)?;
+        sim.deserialize_state(sim_bytes)
+            .map_err(|e| match sim_error(e) {
+                SlaveError::Failed { message } | SlaveError::Discard { message } => {
+                    bad(&format!("a valid simulator state ({message})"))
+                }
+                other => other,
+            })?;
+        let st = sim.time();
+        if !(st.is_finite() && (time - start - st).abs() <= 1e-9 * time.abs().max(1.0)) {
+            return Err(bad(&format!(
+                "the simulator at t - startTime = {} s, not at {} s",
+                num(time - start),
+                num(st)
+            )));
+        }
+        if sim.flow_speed().to_bits() != values.u.to_bits() {
+            return Err(bad(&format!(
+                "the simulator's flow speed ({} m/s) equal to U = {} m/s",
+                num(sim.flow_speed()),
+                num(values.u)
+            )));
+        }
         Ok(FlagSnapshot {
+            guid: self.guid.clone(),
             def,
             values,
             sim,
             time,
             start,
             dirty,
+            initializing,
         })
     }
 

@@ -247,6 +247,12 @@ impl Builder {
 
 const POS: (Option<f64>, Option<f64>) = (Some(0.0), None);
 
+/// Smallest `simulation.max_time_step` the FMU accepts, s (declared as its `min`). The flag's
+/// fastest dynamics (the highest retained mode, the aerodynamic update Δx/U) need steps of
+/// 1e-5 s and more; a step of 1e-7 s already costs about 3 s of CPU per simulated second, and a
+/// smaller one would make a single `fmi2DoStep` run for hours.
+pub const MIN_TIME_STEP: f64 = 1e-7;
+
 impl VariableTable {
     /// Build the table of `model` for port mode `mode`.
     pub fn build(model: &CoupledModel, mode: PortMode) -> Self {
@@ -535,9 +541,9 @@ impl VariableTable {
             Fixed,
             Binding::MaxTimeStep,
             "s",
-            "Largest internal RK4 step",
+            "Largest internal RK4 step (>= 1e-7 s)",
             def.simulation.max_time_step,
-            POS,
+            (Some(MIN_TIME_STEP), None),
         );
         b.param(
             "simulation.max_tip_deflection_ratio",
