@@ -1248,3 +1248,31 @@ fn get_real_never_rebuilds_the_model() {
     unsafe { assert_eq!((i.api.do_step)(i.c, 0.0, 1e-3, 0), OK) };
     timed_get("after a step");
 }
+
+#[test]
+fn an_illegal_call_is_reported_as_such_whatever_its_arguments() {
+    let f = fmu();
+    let i = Inst::new(false);
+    let vr = f.vr("tip.deflection");
+    unsafe {
+        // fmi2GetReal is not allowed before initialization; the NULL array does not matter.
+        assert_eq!((i.api.get_real)(i.c, &vr, 1, std::ptr::null_mut()), ERROR);
+        assert!(
+            i.log
+                .contains("fmi2GetReal: illegal call sequence (state instantiated)"),
+            "{}",
+            i.log.text()
+        );
+        assert!(!i.log.contains("is NULL"), "{}", i.log.text());
+        // Nothing changed: the instance is still instantiated.
+        assert_eq!(
+            (i.api.setup)(i.c, 0, 0.0, 0.0, 0, 0.0),
+            OK,
+            "{}",
+            i.log.text()
+        );
+        assert_eq!((i.api.enter)(i.c), OK);
+        assert_eq!((i.api.exit)(i.c), OK);
+        assert_eq!((i.api.do_step)(i.c, 0.0, 1e-3, 0), OK);
+    }
+}

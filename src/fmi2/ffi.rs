@@ -97,9 +97,15 @@ pub mod generic {
         }
         // SAFETY: guaranteed by the caller (the host passes back what fmi2Instantiate returned).
         let b = unsafe { &mut *(c as *mut InstanceBox<S>) };
-        let r = catch_unwind(AssertUnwindSafe(|| match f(b) {
-            Ok(s) => s,
+        // The state table comes first: a call that is not allowed now is an illegal call
+        // sequence whatever its arguments, and changes nothing (a NULL array checked first
+        // moved the instance to the error state).
+        let r = catch_unwind(AssertUnwindSafe(|| match b.inst.check(call) {
             Err(e) => b.inst.fail(e),
+            Ok(()) => match f(b) {
+                Ok(s) => s,
+                Err(e) => b.inst.fail(e),
+            },
         }));
         match r {
             Ok(s) => ret(s),
