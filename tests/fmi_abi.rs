@@ -938,17 +938,27 @@ fn a_tiny_max_time_step_is_refused_and_one_step_has_bounded_work() {
     assert_eq!(i.api.set(i.c, vr, 1e-7), OK);
     i.api.init(i.c);
     unsafe { assert_eq!((i.api.do_step)(i.c, 0.0, 1e-4, 0), OK) };
-    // A huge flow speed makes the lattice update every Δx/U: bounded the same way.
+    // A flow speed beyond the declared max is refused; at the fastest allowed one the lattice
+    // updates every Δx/U: the bound counts those updates too.
     let j = Inst::new(false);
+    assert_eq!(j.api.set(j.c, f.vr("U"), 1e12), ERROR);
+    assert!(
+        j.log
+            .contains("fmi2SetReal: U = 1e12: expected a value <= max = 340"),
+        "{}",
+        j.log.text()
+    );
+    let j = Inst::new(false);
+    assert_eq!(j.api.set(j.c, vr, 1e-7), OK);
     j.api.init(j.c);
-    assert_eq!(j.api.set(j.c, f.vr("U"), 1e12), OK);
+    assert_eq!(j.api.set(j.c, f.vr("U"), 300.0), OK, "{}", j.log.text());
     let (api, c) = (Api::load(&f.lib), j.c as usize);
-    let st = within(20, "fmi2DoStep(0, 1e-3) at U = 1e12", move || unsafe {
-        (api.do_step)(c as Comp, 0.0, 1e-3, 0)
+    let st = within(20, "fmi2DoStep(0, 10) at U = 300", move || unsafe {
+        (api.do_step)(c as Comp, 0.0, 10.0, 0)
     });
     assert_eq!(st, ERROR, "{}", j.log.text());
     assert!(
-        j.log.contains("internal steps") && j.log.contains("U = 1e12 m/s"),
+        j.log.contains("internal steps") && j.log.contains("U = 300 m/s (lattice update every"),
         "{}",
         j.log.text()
     );
@@ -1275,4 +1285,50 @@ fn an_illegal_call_is_reported_as_such_whatever_its_arguments() {
         assert_eq!((i.api.exit)(i.c), OK);
         assert_eq!((i.api.do_step)(i.c, 0.0, 1e-3, 0), OK);
     }
+}
+
+#[test]
+fn values_that_make_the_outputs_overflow_are_refused() {
+    let f = fmu();
+    for (name, v, text) in [
+        (
+            "port[1].R",
+            5e-324,
+            "port[1].R = 5e-324: expected 0 (open) or a resistance >= 1e-3 Ohm",
+        ),
+        ("port[1].R", 1e-300, "port[1].R = 1e-300: expected 0 (open)"),
+        (
+            "port[1].i",
+            1e300,
+            "port[1].i = 1e300: expected a value <= max = 1e6",
+        ),
+        (
+            "port[1].i",
+            -1e300,
+            "port[1].i = -1e300: expected a value >= min = -1e6",
+        ),
+        ("force", 1e300, "force = 1e300: expected a value <= max"),
+        ("shaker.amplitude", 1e300, "shaker.amplitude = 1e300"),
+        (
+            "initial.tip_deflection",
+            1e300,
+            "initial.tip_deflection = 1e300",
+        ),
+        ("U", 1e4, "U = 10000: expected a value <= max = 340"),
+    ] {
+        let i = Inst::new(false);
+        assert_eq!(i.api.set(i.c, f.vr(name), v), ERROR, "{name} = {v:e}");
+        assert!(
+            i.log.contains(&format!("fmi2SetReal: {text}")),
+            "{name} = {v:e}: {}",
+            i.log.text()
+        );
+    }
+    // At the bounds the outputs stay finite.
+    let i = Inst::new(false);
+    assert_eq!(i.api.set(i.c, f.vr("port[1].R"), 1e-3), OK);
+    assert_eq!(i.api.set(i.c, f.vr("port[1].i"), 1e6), OK);
+    i.api.init(i.c);
+    let v = i.api.get(i.c, &outputs(f));
+    assert!(v.iter().all(|x| x.is_finite()), "{v:?}");
 }

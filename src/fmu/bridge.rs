@@ -17,7 +17,10 @@
 //! `fmi2DoStep` refuses, before starting, a step whose internal RK4 steps and aerodynamic
 //! updates would exceed [`MAX_INTERNAL_STEPS`] (see [`internal_step_bound`]).
 
-use super::table::{Binding, MIN_TIME_STEP, VariableTable, inertia_code, inertia_from_code};
+use super::table::{
+    Binding, MAX_FLOW_SPEED, MAX_FORCE, MAX_PORT_INPUT, MAX_SHAKER_FREQUENCY, MIN_TIME_STEP,
+    VariableTable, inertia_code, inertia_from_code,
+};
 use super::xml::{DescriptionInfo, model_description};
 use super::{ExportSettings, build_id};
 use crate::fmi2::{InstantiateArgs, Slave, SlaveError, VarType, VariableInfo};
@@ -52,6 +55,16 @@ impl Exported {
                     "model \"{}\": simulation.max_time_step = {}: the FMU needs a step >= {MIN_TIME_STEP:e} s",
                     def.name,
                     num(h)
+                ),
+            });
+        }
+        let u = def.flow.speed;
+        if !(u.is_finite() && (0.0..=MAX_FLOW_SPEED).contains(&u)) {
+            return Err(SlaveError::Failed {
+                message: format!(
+                    "model \"{}\": flow.speed = {}: the FMU takes 0 <= U <= {MAX_FLOW_SPEED} m/s",
+                    def.name,
+                    num(u)
                 ),
             });
         }
@@ -122,15 +135,30 @@ impl Values {
 
     /// The checks `fmi2SetReal` applies, on all values at once.
     fn check(&self) -> Result<(), String> {
-        let fin = |v: &f64| v.is_finite();
-        let nonneg = |v: &f64| v.is_finite() && *v >= 0.0;
+        let within = |v: &f64, lo: f64, hi: f64| v.is_finite() && (lo..=hi).contains(v);
         let checks = [
-            ("U", nonneg(&self.u)),
-            ("force", fin(&self.force)),
-            ("shaker.amplitude", nonneg(&self.shaker_amplitude)),
-            ("shaker.frequency", nonneg(&self.shaker_frequency)),
-            ("port inputs", self.port_input.iter().all(fin)),
-            ("port resistances", self.resistance.iter().all(nonneg)),
+            ("U", within(&self.u, 0.0, MAX_FLOW_SPEED)),
+            ("force", within(&self.force, -MAX_FORCE, MAX_FORCE)),
+            (
+                "shaker.amplitude",
+                within(&self.shaker_amplitude, 0.0, MAX_FORCE),
+            ),
+            (
+                "shaker.frequency",
+                within(&self.shaker_frequency, 0.0, MAX_SHAKER_FREQUENCY),
+            ),
+            (
+                "port inputs",
+                self.port_input
+                    .iter()
+                    .all(|v| within(v, -MAX_PORT_INPUT, MAX_PORT_INPUT)),
+            ),
+            (
+                "port resistances",
+                self.resistance
+                    .iter()
+                    .all(|r| *r == 0.0 || (r.is_finite() && *r >= MIN_RESISTANCE)),
+            ),
         ];
         match checks.iter().find(|(_, ok)| !ok) {
             Some((name, _)) => Err(format!("valid host values ({name} out of range)")),
@@ -393,6 +421,10 @@ impl FlagSlave {
     }
 }
 
+/// Smallest built-in resistor, Ohm (0 means none). Below it 1/R overflows (a subnormal R gave
+/// NaN powers at once); no piezo sheet is ever loaded with less.
+pub const MIN_RESISTANCE: f64 = 1e-3;
+
 fn positive(name: &str, v: f64) -> Result<f64, SlaveError> {
     if v.is_finite() && v > 0.0 {
         Ok(v)
@@ -450,7 +482,7 @@ fn check_parameters(d: &ModelDefinition, max_modes: usize) -> Result<(), String>
         ),
         (
             "initial.tip_deflection",
-            d.initial.tip_deflection.is_finite(),
+            d.initial.tip_deflection.is_finite() && d.initial.tip_deflection.abs() <= l,
         ),
         (
             "simulation.max_time_step",
@@ -726,6 +758,13 @@ impl Slave for FlagSlave {
             }
             Binding::PortResistance(k) => {
                 nonneg(name, v)?;
+                if v > 0.0 && v < MIN_RESISTANCE {
+                    return Err(invalid(
+                        name,
+                        num(v),
+                        &format!("0 (open) or a resistance >= {MIN_RESISTANCE:e} Ohm"),
+                    ));
+                }
                 self.sim
                     .set_port_resistance(k, (v > 0.0).then_some(v))
                     .map_err(sim_error)?;

@@ -253,6 +253,18 @@ const POS: (Option<f64>, Option<f64>) = (Some(0.0), None);
 /// smaller one would make a single `fmi2DoStep` run for hours.
 pub const MIN_TIME_STEP: f64 = 1e-7;
 
+/// Largest flow speed U, m/s (declared as its `max`): the speed of sound in air at 15 °C; the
+/// incompressible vortex lattice means nothing at or beyond it.
+pub const MAX_FLOW_SPEED: f64 = 340.0;
+/// Largest |force| and shaker amplitude, N (declared): far beyond what bends the flag out of
+/// the model's range, and small enough that forces and powers stay finite.
+pub const MAX_FORCE: f64 = 1e6;
+/// Largest |port[k].i| (A, voltage ports) or |port[k].v| (V, current ports) a host may impose
+/// (declared): a host value of 1e300 made the powers overflow to ±∞.
+pub const MAX_PORT_INPUT: f64 = 1e6;
+/// Largest shaker frequency, Hz (declared).
+pub const MAX_SHAKER_FREQUENCY: f64 = 1e6;
+
 impl VariableTable {
     /// Build the table of `model` for port mode `mode`.
     pub fn build(model: &CoupledModel, mode: PortMode) -> Self {
@@ -274,7 +286,7 @@ impl VariableTable {
             "m/s",
             "Flow speed (finite, >= 0; 0 = still air); may change at any communication point",
             Some(def.flow.speed),
-            POS,
+            (Some(0.0), Some(MAX_FLOW_SPEED)),
         );
         b.real(
             "force",
@@ -287,7 +299,7 @@ impl VariableTable {
                 def.shaker.position
             ),
             Some(0.0),
-            (None, None),
+            (Some(-MAX_FORCE), Some(MAX_FORCE)),
         );
         for (k, p) in ports.iter().enumerate() {
             let (name, unit, d) = match mode {
@@ -319,7 +331,7 @@ impl VariableTable {
                 unit,
                 d,
                 Some(0.0),
-                (None, None),
+                (Some(-MAX_PORT_INPUT), Some(MAX_PORT_INPUT)),
             );
         }
         // Outputs.
@@ -492,7 +504,7 @@ impl VariableTable {
                 Binding::PortResistance(k),
                 "Ohm",
                 format!(
-                    "Built-in resistor across port {} ({}); 0 = none (open)",
+                    "Built-in resistor across port {} ({}); 0 = none (open), else >= 1e-3 Ohm",
                     k + 1,
                     p.name
                 ),
@@ -507,7 +519,7 @@ impl VariableTable {
             "N",
             "Shaker force amplitude F0 of F0 sin(2 pi f t)",
             def.shaker.amplitude,
-            POS,
+            (Some(0.0), Some(MAX_FORCE)),
         );
         b.param(
             "shaker.frequency",
@@ -516,7 +528,7 @@ impl VariableTable {
             "Hz",
             "Shaker frequency f",
             def.shaker.frequency,
-            POS,
+            (Some(0.0), Some(MAX_SHAKER_FREQUENCY)),
         );
         b.param(
             "shaker.position",
@@ -534,7 +546,7 @@ impl VariableTable {
             "m",
             "Initial tip deflection given to the first mode (seeds flutter)",
             def.initial.tip_deflection,
-            (None, None),
+            (Some(-def.substrate.length), Some(def.substrate.length)),
         );
         b.param(
             "simulation.max_time_step",
