@@ -183,6 +183,29 @@ pub struct Api {
     pub deserialize: unsafe extern "C" fn(Comp, *const u8, usize, *mut *mut c_void) -> c_int,
     pub get_real_status: unsafe extern "C" fn(Comp, c_int, *mut f64) -> c_int,
     pub set_debug_logging: unsafe extern "C" fn(Comp, c_int, usize, *const *const c_char) -> c_int,
+    pub get_types_platform: unsafe extern "C" fn() -> *const c_char,
+    pub get_version: unsafe extern "C" fn() -> *const c_char,
+    pub get_string: unsafe extern "C" fn(Comp, *const u32, usize, *mut *const c_char) -> c_int,
+    pub set_boolean: unsafe extern "C" fn(Comp, *const u32, usize, *const c_int) -> c_int,
+    pub set_string: unsafe extern "C" fn(Comp, *const u32, usize, *const *const c_char) -> c_int,
+    pub get_directional_derivative: unsafe extern "C" fn(
+        Comp,
+        *const u32,
+        usize,
+        *const u32,
+        usize,
+        *const f64,
+        *mut f64,
+    ) -> c_int,
+    pub set_real_input_derivatives:
+        unsafe extern "C" fn(Comp, *const u32, usize, *const c_int, *const f64) -> c_int,
+    pub get_real_output_derivatives:
+        unsafe extern "C" fn(Comp, *const u32, usize, *const c_int, *mut f64) -> c_int,
+    pub cancel_step: unsafe extern "C" fn(Comp) -> c_int,
+    pub get_status: unsafe extern "C" fn(Comp, c_int, *mut c_int) -> c_int,
+    pub get_integer_status: unsafe extern "C" fn(Comp, c_int, *mut c_int) -> c_int,
+    pub get_boolean_status: unsafe extern "C" fn(Comp, c_int, *mut c_int) -> c_int,
+    pub get_string_status: unsafe extern "C" fn(Comp, c_int, *mut *const c_char) -> c_int,
 }
 
 pub const ALL_FUNCTIONS: [&str; 34] = [
@@ -253,6 +276,19 @@ impl Api {
             deserialize: sym!(lib, "fmi2DeSerializeFMUstate"),
             get_real_status: sym!(lib, "fmi2GetRealStatus"),
             set_debug_logging: sym!(lib, "fmi2SetDebugLogging"),
+            get_types_platform: sym!(lib, "fmi2GetTypesPlatform"),
+            get_version: sym!(lib, "fmi2GetVersion"),
+            get_string: sym!(lib, "fmi2GetString"),
+            set_boolean: sym!(lib, "fmi2SetBoolean"),
+            set_string: sym!(lib, "fmi2SetString"),
+            get_directional_derivative: sym!(lib, "fmi2GetDirectionalDerivative"),
+            set_real_input_derivatives: sym!(lib, "fmi2SetRealInputDerivatives"),
+            get_real_output_derivatives: sym!(lib, "fmi2GetRealOutputDerivatives"),
+            cancel_step: sym!(lib, "fmi2CancelStep"),
+            get_status: sym!(lib, "fmi2GetStatus"),
+            get_integer_status: sym!(lib, "fmi2GetIntegerStatus"),
+            get_boolean_status: sym!(lib, "fmi2GetBooleanStatus"),
+            get_string_status: sym!(lib, "fmi2GetStringStatus"),
             lib,
         }
     }
