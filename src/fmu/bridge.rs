@@ -329,7 +329,9 @@ impl FlagSlave {
         self.exported.settings.port_mode
     }
 
-    /// Rebuild the model and simulator if a fixed parameter changed.
+    /// Rebuild the model and simulator if a fixed parameter changed. Called where the module
+    /// docs say; the getters and `do_step` call it too, but find nothing to do: outside
+    /// `instantiated` no change is ever pending.
     fn ensure_built(&mut self) -> Result<(), SlaveError> {
         if !self.dirty {
             return Ok(());

@@ -259,7 +259,7 @@ pub const MAX_FLOW_SPEED: f64 = 340.0;
 /// Largest |force| and shaker amplitude, N (declared): far beyond what bends the flag out of
 /// the model's range, and small enough that forces and powers stay finite.
 pub const MAX_FORCE: f64 = 1e6;
-/// Largest |port[k].i| (A, voltage ports) or |port[k].v| (V, current ports) a host may impose
+/// Largest |`port[k].i`| (A, voltage ports) or |`port[k].v`| (V, current ports) a host may impose
 /// (declared): a host value of 1e300 made the powers overflow to ±∞.
 pub const MAX_PORT_INPUT: f64 = 1e6;
 /// Largest shaker frequency, Hz (declared).
