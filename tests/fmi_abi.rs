@@ -366,6 +366,48 @@ fn fixed_parameter_before_initialization_rebuilds_the_model() {
     unsafe { assert_eq!((i.api.set_integer)(i.c, &vr, 1, &9), ERROR) };
 }
 
+/// The physics parameters: the cubic beam with its inertia switch is accepted; the exact beam
+/// refuses the cubic model's switch when the model is rebuilt (initialization), naming it.
+#[test]
+fn kinematics_parameters_switch_the_physics() {
+    let f = fmu();
+    let (kin, inertia, aero) = (
+        f.vr("structure.kinematics"),
+        f.vr("nonlinear.inertia"),
+        f.vr("aero.kinematics"),
+    );
+    let i = Inst::new(true);
+    // the exact beam is the declared default
+    assert!(f.xml.contains("name=\"structure.kinematics\""));
+    unsafe {
+        assert_eq!((i.api.set_integer)(i.c, &kin, 1, &0), OK);
+        assert_eq!((i.api.set_integer)(i.c, &inertia, 1, &0), OK);
+        assert_eq!((i.api.setup)(i.c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!((i.api.enter)(i.c), OK, "{}", i.log.text());
+        assert_eq!((i.api.exit)(i.c), OK);
+    }
+    let mut v = -1;
+    unsafe { assert_eq!((i.api.get_integer)(i.c, &kin, 1, &mut v), OK) };
+    assert_eq!(v, 0);
+    let k = Inst::new(true);
+    k.api.init(k.c);
+    unsafe { assert_eq!((k.api.get_integer)(k.c, &kin, 1, &mut v), OK) };
+    assert_eq!(v, 1, "the exact beam is the default");
+    let j = Inst::new(true);
+    unsafe {
+        assert_eq!((j.api.set_integer)(j.c, &inertia, 1, &0), OK);
+        assert_eq!((j.api.setup)(j.c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!((j.api.enter)(j.c), ERROR, "{}", j.log.text());
+        // out of range codes
+        assert_eq!((i.api.set_integer)(i.c, &aero, 1, &7), ERROR);
+    }
+    assert!(
+        j.log.contains("nonlinear.inertia") && j.log.contains("cubic"),
+        "{}",
+        j.log.text()
+    );
+}
+
 #[test]
 fn diverging_run_discards_and_stays_usable() {
     let f = fmu();
@@ -1027,8 +1069,11 @@ fn set_boolean_accepts_only_fmi2_true_and_fmi2_false() {
             i.log.text()
         );
     }
+    // the switch belongs to the cubic beam (the exact beam refuses a changed one)
+    let kin = f.vr("structure.kinematics");
     for v in [0, 1] {
         let i = Inst::new(false);
+        unsafe { assert_eq!((i.api.set_integer)(i.c, &kin, 1, &0), OK) };
         assert_eq!(set_b(&i, v), OK, "{v}: {}", i.log.text());
         i.api.init(i.c);
         let mut got = -7;

@@ -19,12 +19,12 @@
 
 use super::table::{
     Binding, MAX_FLOW_SPEED, MAX_FORCE, MAX_PORT_INPUT, MAX_SHAKER_FREQUENCY, MIN_TIME_STEP,
-    VariableTable, inertia_code, inertia_from_code,
+    VariableTable, aero_kinematics_code, inertia_code, inertia_from_code, kinematics_code,
 };
 use super::xml::{DescriptionInfo, model_description};
 use super::{ExportSettings, build_id};
 use crate::fmi2::{InstantiateArgs, Slave, SlaveError, VarType, VariableInfo};
-use crate::spec::{ModelDefinition, Switch};
+use crate::spec::{AeroKinematics, BeamKinematics, ModelDefinition, Switch};
 use crate::system::{CoupledModel, PortMode, PortOutputs, SimError, Simulator, TipOutputs};
 use std::sync::Arc;
 
@@ -655,6 +655,15 @@ impl Slave for FlagSlave {
             Binding::InitialTip => d.initial.tip_deflection,
             Binding::MaxTimeStep => d.simulation.max_time_step,
             Binding::MaxTipRatio => d.simulation.max_tip_deflection_ratio,
+            Binding::DragCoefficient => d.drag_coefficient(),
+            Binding::MaxRotation => d.aero.max_rotation,
+            Binding::InitialShape(i) => d
+                .structure
+                .initial_shape
+                .modal
+                .get(i)
+                .copied()
+                .unwrap_or(0.0),
             Binding::PortCapacitance(k) => {
                 self.ensure_built()?;
                 self.sim.model().ports()[k].capacitance
@@ -705,7 +714,9 @@ impl Slave for FlagSlave {
             Binding::ModeCount
             | Binding::NonlinearStiffness
             | Binding::NonlinearElectric
-            | Binding::NonlinearInertia => unreachable!("not a Real"),
+            | Binding::NonlinearInertia
+            | Binding::StructureKinematics
+            | Binding::AeroKinematics => unreachable!("not a Real"),
         })
     }
 
@@ -825,6 +836,35 @@ impl Slave for FlagSlave {
                 positive(name, v)?;
                 self.set_fixed(name, |d| d.simulation.max_tip_deflection_ratio = v)?;
             }
+            Binding::DragCoefficient => {
+                if !(v.is_finite() && (0.0..=10.0).contains(&v)) {
+                    return Err(invalid(name, v, "a drag coefficient in [0, 10]"));
+                }
+                self.set_fixed(name, |d| d.aero.normal_drag_coefficient = Some(v))?;
+            }
+            Binding::MaxRotation => {
+                if !(v.is_finite() && (1e-3..=std::f64::consts::PI).contains(&v)) {
+                    return Err(invalid(name, v, "an angle in [1e-3, π] rad"));
+                }
+                self.set_fixed(name, |d| d.aero.max_rotation = v)?;
+            }
+            Binding::InitialShape(i) => {
+                let half = 0.5 * self.def.substrate.length;
+                if !(v.is_finite() && v.abs() <= half) {
+                    return Err(invalid(
+                        name,
+                        v,
+                        &format!("a tip offset in m with |d| ≤ L/2 = {half}"),
+                    ));
+                }
+                self.set_fixed(name, |d| {
+                    let modal = &mut d.structure.initial_shape.modal;
+                    if modal.len() <= i {
+                        modal.resize(i + 1, 0.0);
+                    }
+                    modal[i] = v;
+                })?;
+            }
             _ => return Err(invalid(name, v, "a variable that can be set")),
         }
         Ok(())
@@ -840,6 +880,8 @@ impl Slave for FlagSlave {
         Ok(match b {
             Binding::ModeCount => self.def.modes.count as i32,
             Binding::NonlinearInertia => inertia_code(self.def.nonlinear.inertia),
+            Binding::StructureKinematics => kinematics_code(self.def.structure.kinematics),
+            Binding::AeroKinematics => aero_kinematics_code(self.def.aero.kinematics),
             _ => unreachable!("not an Integer"),
         })
     }
@@ -863,6 +905,29 @@ impl Slave for FlagSlave {
                 let variant = inertia_from_code(v)
                     .ok_or_else(|| invalid(&name, v, "0 (off), 1 (consistent) or 2 (printed)"))?;
                 self.set_fixed(&name, |d| d.nonlinear.inertia = variant)?;
+            }
+            Binding::StructureKinematics => {
+                let k = match v {
+                    0 => BeamKinematics::Cubic,
+                    1 => BeamKinematics::Exact,
+                    _ => return Err(invalid(&name, v, "0 (cubic) or 1 (exact)")),
+                };
+                self.set_fixed(&name, |d| d.structure.kinematics = k)?;
+            }
+            Binding::AeroKinematics => {
+                let k = match v {
+                    0 => None,
+                    1 => Some(AeroKinematics::Linear),
+                    2 => Some(AeroKinematics::Exact),
+                    _ => {
+                        return Err(invalid(
+                            &name,
+                            v,
+                            "0 (the beam's default), 1 (linear) or 2 (exact)",
+                        ));
+                    }
+                };
+                self.set_fixed(&name, |d| d.aero.kinematics = k)?;
             }
             _ => return Err(invalid(&name, v, "a variable that can be set")),
         }

@@ -3,7 +3,7 @@
 //! GUID.
 
 use crate::fmi2::{Causality, Initial, VarType, Variability, VariableInfo};
-use crate::spec::{InertiaVariant, ModelDefinition, Switch};
+use crate::spec::{AeroKinematics, BeamKinematics, InertiaVariant, ModelDefinition, Switch};
 use crate::system::{CoupledModel, PortMode};
 
 /// What a variable is bound to in the model. Port and mode indices are 0-based here; names are
@@ -48,6 +48,16 @@ pub enum Binding {
     NonlinearElectric,
     /// Fixed parameter: nonlinear inertia variant (0 off, 1 consistent, 2 printed).
     NonlinearInertia,
+    /// Fixed parameter: beam kinematics (0 cubic, 1 exact).
+    StructureKinematics,
+    /// Fixed parameter: aerodynamic coupling (0 the beam's default, 1 linear, 2 exact).
+    AeroKinematics,
+    /// Fixed parameter: cross-flow drag coefficient C_d.
+    DragCoefficient,
+    /// Fixed parameter: the flat lattice's range, largest |θ| at a collocation station.
+    MaxRotation,
+    /// Fixed parameter: tip offset of the stress-free shape in mode i.
+    InitialShape(usize),
     /// Tunable parameter: built-in resistor of port k (0 = open).
     PortResistance(usize),
     /// Tunable parameter: shaker amplitude.
@@ -497,6 +507,65 @@ impl VariableTable {
             Some(Start::Integer(inertia_code(def.nonlinear.inertia))),
             (Some(0.0), Some(2.0)),
         );
+        b.add(
+            "structure.kinematics".into(),
+            VarType::Integer,
+            Parameter,
+            Fixed,
+            Some(Initial::Exact),
+            Binding::StructureKinematics,
+            None,
+            "Beam kinematics: 0 = cubic (the source paper's expansion; nonlinear.* apply), 1 = geometrically exact (nonlinear.* must keep their defaults)"
+                .into(),
+            Some(Start::Integer(kinematics_code(def.structure.kinematics))),
+            (Some(0.0), Some(1.0)),
+        );
+        b.add(
+            "aero.kinematics".into(),
+            VarType::Integer,
+            Parameter,
+            Fixed,
+            Some(Initial::Exact),
+            Binding::AeroKinematics,
+            None,
+            "Aerodynamic coupling: 0 = the beam's default (exact with the exact beam, linear with the cubic), 1 = linear (small slopes), 2 = exact (normal wash and forces on the deformed plate; exact beam only)"
+                .into(),
+            Some(Start::Integer(aero_kinematics_code(def.aero.kinematics))),
+            (Some(0.0), Some(2.0)),
+        );
+        b.param(
+            "aero.normal_drag_coefficient",
+            Fixed,
+            Binding::DragCoefficient,
+            "1",
+            "Cross-flow drag coefficient C_d of the sections, f = -1/2 rho C_d b |v_n| v_n n (0 = off)",
+            def.drag_coefficient(),
+            (Some(0.0), Some(10.0)),
+        );
+        b.param(
+            "aero.max_rotation",
+            Fixed,
+            Binding::MaxRotation,
+            "rad",
+            "Range of the flat vortex lattice: largest |theta| at a collocation station; beyond it the step is discarded (no physical response)",
+            def.aero.max_rotation,
+            (Some(1e-3), Some(std::f64::consts::PI)),
+        );
+        let half = 0.5 * def.substrate.length;
+        for i in 0..n {
+            b.param(
+                &format!("structure.initial_shape.modal[{}]", i + 1),
+                Fixed,
+                Binding::InitialShape(i),
+                "m",
+                format!(
+                    "Tip offset of the stress-free shape in mode {} (a planeity defect along the length; exact beam: bending energy 1/2 int EI (theta' - theta0')^2)",
+                    i + 1
+                ),
+                def.structure.initial_shape.modal.get(i).copied().unwrap_or(0.0),
+                (Some(-half), Some(half)),
+            );
+        }
         for (k, p) in ports.iter().enumerate() {
             b.param(
                 &format!("port[{}].R", k + 1),
@@ -699,6 +768,23 @@ pub fn inertia_code(v: InertiaVariant) -> i32 {
         InertiaVariant::Off => 0,
         InertiaVariant::Consistent => 1,
         InertiaVariant::Printed => 2,
+    }
+}
+
+/// Integer code of the beam kinematics (0 cubic, 1 exact).
+pub fn kinematics_code(v: BeamKinematics) -> i32 {
+    match v {
+        BeamKinematics::Cubic => 0,
+        BeamKinematics::Exact => 1,
+    }
+}
+
+/// Integer code of the aerodynamic coupling (0 the beam's default, 1 linear, 2 exact).
+pub fn aero_kinematics_code(v: Option<AeroKinematics>) -> i32 {
+    match v {
+        None => 0,
+        Some(AeroKinematics::Linear) => 1,
+        Some(AeroKinematics::Exact) => 2,
     }
 }
 
