@@ -110,7 +110,7 @@ pub struct Variable {
     pub max: Option<f64>,
 }
 
-/// Units used, with their SI base-unit exponents (kg, m, s, A) and factor.
+/// Units used, with their SI base-unit exponents (kg, m, s, A); "rad" has the rad exponent 1.
 pub const UNITS: &[(&str, [i32; 4])] = &[
     ("1", [0, 0, 0, 0]),
     ("m", [0, 1, 0, 0]),
@@ -126,6 +126,7 @@ pub const UNITS: &[(&str, [i32; 4])] = &[
     ("Hz", [0, 0, -1, 0]),
     ("kg/m3", [1, -3, 0, 0]),
     ("s", [0, 0, 1, 0]),
+    ("rad", [0, 0, 0, 0]), // the BaseUnit's rad exponent is 1 (xml.rs)
 ];
 
 /// The table of one exported model.

@@ -94,6 +94,8 @@ struct BaseUnit {
     s: i32,
     #[serde(rename = "@A", skip_serializing_if = "is_zero")]
     a: i32,
+    #[serde(rename = "@rad", skip_serializing_if = "is_zero")]
+    rad: i32,
 }
 
 fn is_zero(v: &i32) -> bool {
@@ -348,6 +350,7 @@ pub fn description(
                         m: *m,
                         s: *s,
                         a: *a,
+                        rad: i32::from(*name == "rad"),
                     },
                 })
                 .collect(),
