@@ -50,6 +50,9 @@ pub struct History {
     pub port_power: Vec<Vec<f64>>,
     /// DC voltage across C₀ of bridge loads, per port, V (0 without a bridge).
     pub port_dc_voltage: Vec<Vec<f64>>,
+    /// Samples recorded and since dropped from the front (a run that keeps only its last
+    /// seconds, [`Recording::keep`]); the history starts `dropped`·`dt` after the run.
+    pub dropped: usize,
 }
 
 /// Summary of one port.
@@ -171,13 +174,121 @@ pub enum RunError {
     /// The simulator rejected an input.
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// The samples a run has to keep do not fit in [`HISTORY_BUDGET_BYTES`].
+    #[error(
+        "keeping {seconds} s of history at {dt} s sampling is {samples} samples of {channels} \
+channels ({mib:.0} MiB), more than the {budget_mib} MiB history budget"
+    )]
+    TooLarge {
+        /// Seconds of history to keep.
+        seconds: f64,
+        /// Sampling interval, s.
+        dt: f64,
+        /// Samples to keep.
+        samples: f64,
+        /// Recorded channels (time, tip, modal, port) plus the spectrum's work space.
+        channels: usize,
+        /// Memory needed, MiB.
+        mib: f64,
+        /// The budget, MiB.
+        budget_mib: usize,
+    },
+    /// More samples than [`MAX_RUN_SAMPLES`].
+    #[error("{duration} s at {dt} s sampling is {samples} samples, more than {limit}")]
+    TooManySamples {
+        /// Duration, s.
+        duration: f64,
+        /// Sampling interval, s.
+        dt: f64,
+        /// Samples the run would take.
+        samples: f64,
+        /// [`MAX_RUN_SAMPLES`].
+        limit: usize,
+    },
+    /// The sample sink failed (e.g. writing a CSV file).
+    #[error("{0}")]
+    Sink(String),
+}
+
+/// Memory the kept histories of a run may take, bytes (2 GiB), checked before allocating.
+pub const HISTORY_BUDGET_BYTES: usize = 2 << 30;
+
+/// Most samples one run may take (10⁸: 10⁵ s at the default 1 ms).
+pub const MAX_RUN_SAMPLES: usize = 100_000_000;
+
+/// Bytes per kept sample and channel: 8 for the f64, times 5/4 for the slack of dropping old
+/// samples in blocks ([`Recording::keep`]).
+const BYTES_PER_VALUE: f64 = 10.0;
+
+/// Work space of the spectrum (8× zero-padded complex FFT, rounded up to a power of two),
+/// counted as channels.
+const SPECTRUM_CHANNELS: usize = 32;
+
+/// Channels of a history of `modes` modes and `ports` ports (time, tip deflection, velocity,
+/// acceleration, q and q̈ per mode, voltage, power and DC voltage per port) plus the spectrum's
+/// work space.
+pub fn history_channels(modes: usize, ports: usize) -> usize {
+    4 + 2 * modes + 3 * ports + SPECTRUM_CHANNELS
+}
+
+/// Check that `seconds` of history sampled every `dt` seconds fits in [`HISTORY_BUDGET_BYTES`]
+/// for `channels` ([`history_channels`]); returns the number of samples to keep.
+pub fn check_history(seconds: f64, dt: f64, channels: usize) -> Result<usize, RunError> {
+    let samples = (seconds / dt).ceil() + 1.0;
+    let bytes = samples * channels as f64 * BYTES_PER_VALUE;
+    if !(bytes.is_finite() && bytes <= HISTORY_BUDGET_BYTES as f64) {
+        return Err(RunError::TooLarge {
+            seconds,
+            dt,
+            samples,
+            channels,
+            mib: bytes / (1 << 20) as f64,
+            budget_mib: HISTORY_BUDGET_BYTES >> 20,
+        });
+    }
+    Ok(samples as usize)
+}
+
+/// The default sampling interval of a model: 1 ms, or finer so that the shaker frequency has
+/// ≥ 40 samples per period.
+pub fn default_sample_interval(shaker_frequency: f64) -> f64 {
+    let f = shaker_frequency.max(1.0);
+    (1e-3_f64).min(1.0 / (40.0 * f))
+}
+
+/// A consumer of every recorded sample: called with the history and the index of the new
+/// sample in it; an error ends the run with [`RunError::Sink`].
+pub type SampleSink<'a> = &'a mut dyn FnMut(&History, usize) -> Result<(), String>;
+
+/// What a run keeps in memory and where else its samples go.
+#[derive(Default)]
+pub struct Recording<'a> {
+    /// Keep only the samples of the last `keep` seconds (`None`: every sample); older samples
+    /// are dropped in blocks, so memory follows `keep`, not the duration.
+    pub keep: Option<f64>,
+    /// Called after every recorded sample (e.g. to stream rows to a CSV file).
+    pub sink: Option<SampleSink<'a>>,
 }
 
 /// March `sim` for `opts.duration` seconds, recording histories; `progress(fraction)` is called
 /// now and then. Divergence ends the run early and is reported, not returned as an error.
+/// Keeps every sample; [`run_with`] keeps only the last seconds and streams samples.
 pub fn run(
     sim: &mut Simulator,
     opts: &RunOptions,
+    progress: impl FnMut(f64),
+) -> Result<(History, Option<Divergence>), RunError> {
+    run_with(sim, opts, Recording::default(), progress)
+}
+
+/// [`run`] with a [`Recording`]: the samples older than `recording.keep` seconds are dropped and
+/// every sample is handed to `recording.sink`. The samples to keep are checked against
+/// [`HISTORY_BUDGET_BYTES`] and the run's samples against [`MAX_RUN_SAMPLES`] before anything
+/// is allocated.
+pub fn run_with(
+    sim: &mut Simulator,
+    opts: &RunOptions,
+    mut recording: Recording<'_>,
     mut progress: impl FnMut(f64),
 ) -> Result<(History, Option<Divergence>), RunError> {
     if !(opts.duration.is_finite() && opts.duration > 0.0) {
@@ -197,26 +308,54 @@ pub fn run(
                 expected: "a finite interval > 0 s".into(),
             });
         }
-        None => {
-            let f = def.shaker.frequency.max(1.0);
-            (1e-3_f64).min(1.0 / (40.0 * f))
-        }
+        None => default_sample_interval(def.shaker.frequency),
     };
     let n = sim.model().mode_count();
     let np = sim.model().ports().len();
-    let samples = (opts.duration / dt).round().max(1.0) as usize;
+    let total = (opts.duration / dt).round().max(1.0);
+    if total > MAX_RUN_SAMPLES as f64 {
+        return Err(RunError::TooManySamples {
+            duration: opts.duration,
+            dt,
+            samples: total,
+            limit: MAX_RUN_SAMPLES,
+        });
+    }
+    let samples = total as usize;
+    let kept = match recording.keep {
+        Some(k) if k.is_finite() && k > 0.0 => k.min(opts.duration),
+        Some(k) => {
+            return Err(RunError::Invalid {
+                name: "kept history".into(),
+                value: k,
+                expected: "a finite time > 0 s".into(),
+            });
+        }
+        None => opts.duration,
+    };
+    let keep = check_history(kept, dt, history_channels(n, np))?.min(samples + 1);
+    // drop old samples in blocks of a quarter of what is kept
+    let capacity = if keep > samples {
+        samples + 1
+    } else {
+        (keep + keep / 4 + 1).min(samples + 1)
+    };
     let mut h = History {
         dt,
-        modal: vec![Vec::with_capacity(samples + 1); n],
-        modal_acceleration: vec![Vec::with_capacity(samples + 1); n],
-        port_voltage: vec![Vec::with_capacity(samples + 1); np],
-        port_power: vec![Vec::with_capacity(samples + 1); np],
-        port_dc_voltage: vec![Vec::with_capacity(samples + 1); np],
-        ..Default::default()
+        time: Vec::with_capacity(capacity),
+        tip_deflection: Vec::with_capacity(capacity),
+        tip_velocity: Vec::with_capacity(capacity),
+        tip_acceleration: Vec::with_capacity(capacity),
+        modal: vec![Vec::with_capacity(capacity); n],
+        modal_acceleration: vec![Vec::with_capacity(capacity); n],
+        port_voltage: vec![Vec::with_capacity(capacity); np],
+        port_power: vec![Vec::with_capacity(capacity); np],
+        port_dc_voltage: vec![Vec::with_capacity(capacity); np],
+        dropped: 0,
     };
     let t0 = sim.time();
     let mut qdd = vec![0.0; n];
-    let mut record = |sim: &mut Simulator, h: &mut History| {
+    let mut record = |sim: &mut Simulator, h: &mut History| -> Result<(), RunError> {
         sim.modal_accelerations(&mut qdd);
         let q = sim.modal_coordinates();
         let qd = sim.modal_velocities();
@@ -234,14 +373,21 @@ pub fn run(
             h.port_power[k].push(p.load_power + p.host_power);
             h.port_dc_voltage[k].push(p.dc_voltage);
         }
+        if let Some(sink) = recording.sink.as_mut() {
+            sink(h, h.time.len() - 1).map_err(RunError::Sink)?;
+        }
+        if h.time.len() >= capacity {
+            h.drop_front(h.time.len() - keep);
+        }
+        Ok(())
     };
-    record(sim, &mut h);
+    record(sim, &mut h)?;
     let mut divergence = None;
     let report_every = (samples / 100).max(1);
     for s in 1..=samples {
         let t = t0 + s as f64 * dt;
         match sim.advance_to(t) {
-            Ok(()) => record(sim, &mut h),
+            Ok(()) => record(sim, &mut h)?,
             Err(SimError::Diverged {
                 time,
                 tip_ratio,
@@ -344,6 +490,12 @@ impl History {
     /// Keep only the samples at and after time `t`.
     fn keep_from(&mut self, t: f64) {
         let k = self.time.partition_point(|&x| x < t - 1e-9 * self.dt);
+        self.drop_front(k);
+    }
+
+    /// Drop the first `k` samples of every channel.
+    fn drop_front(&mut self, k: usize) {
+        self.dropped += k.min(self.time.len());
         let cut = |v: &mut Vec<f64>| {
             v.drain(..k.min(v.len()));
         };
@@ -368,6 +520,19 @@ pub fn run_steady(
     sim: &mut Simulator,
     opts: &SteadyOptions,
     sample_interval: Option<f64>,
+    progress: impl FnMut(f64),
+) -> Result<(History, Option<Divergence>, SteadyOutcome), RunError> {
+    run_steady_with(sim, opts, sample_interval, None, progress)
+}
+
+/// [`run_steady`] handing every sample of the march to `sink` once (the first sample of a
+/// window repeats the last one of the previous window and is not handed on again). At most
+/// three windows are held in memory, checked against [`HISTORY_BUDGET_BYTES`] first.
+pub fn run_steady_with(
+    sim: &mut Simulator,
+    opts: &SteadyOptions,
+    sample_interval: Option<f64>,
+    mut sink: Option<SampleSink<'_>>,
     mut progress: impl FnMut(f64),
 ) -> Result<(History, Option<Divergence>, SteadyOutcome), RunError> {
     for (name, v) in [
@@ -390,6 +555,10 @@ pub fn run_steady(
             expected: "a finite ratio ≥ 0".into(),
         });
     }
+    let dt = sample_interval
+        .unwrap_or_else(|| default_sample_interval(sim.model().definition().shaker.frequency));
+    let channels = history_channels(sim.model().mode_count(), sim.model().ports().len());
+    check_history(3.0 * opts.window.min(opts.max_duration), dt, channels)?;
     let l = sim.model().definition().substrate.length;
     let t_start = sim.time();
     let mut hist = History::default();
@@ -407,12 +576,21 @@ pub fn run_steady(
             break;
         }
         let t_win = sim.time();
-        let (h, div) = run(
+        let first = out.windows == 0;
+        let mut pass = |h: &History, i: usize| match sink.as_mut() {
+            Some(sink) if first || i > 0 => sink(h, i),
+            _ => Ok(()),
+        };
+        let (h, div) = run_with(
             sim,
             &RunOptions {
                 duration: len,
                 sample_interval,
                 window: None,
+            },
+            Recording {
+                keep: None,
+                sink: Some(&mut pass),
             },
             |f| progress((done + f * len) / opts.max_duration),
         )?;
@@ -456,7 +634,8 @@ pub fn summarise(
     let model = sim.model();
     let def = model.definition();
     let len = h.time.len();
-    let duration = h.time.last().copied().unwrap_or(0.0) - h.time.first().copied().unwrap_or(0.0);
+    let duration = h.time.last().copied().unwrap_or(0.0) - h.time.first().copied().unwrap_or(0.0)
+        + h.dropped as f64 * h.dt;
     let win = window.unwrap_or(0.4 * duration).min(duration);
     let nwin = ((win / h.dt).round() as usize).clamp(2.min(len), len);
     let a = len - nwin;
@@ -487,13 +666,17 @@ pub fn summarise(
         .iter()
         .enumerate()
         .map(|(k, p)| {
-            let v = tail(&h.port_voltage[k]);
+            // a history without samples (a steady march shorter than a step) has no channels
+            fn of(g: &[Vec<f64>], k: usize, a: usize) -> &[f64] {
+                g.get(k).map_or(&[], |x| &x[a.min(x.len())..])
+            }
+            let v = of(&h.port_voltage, k, a);
             PortReport {
                 name: p.name.clone(),
-                voltage_amplitude_v: amplitude(&v),
-                voltage_rms_v: rms(&v),
-                mean_power_w: mean(&h.port_power[k][a..]),
-                dc_voltage_v: mean(&h.port_dc_voltage[k][a..]),
+                voltage_amplitude_v: amplitude(v),
+                voltage_rms_v: rms(v),
+                mean_power_w: mean(of(&h.port_power, k, a)),
+                dc_voltage_v: mean(of(&h.port_dc_voltage, k, a)),
             }
         })
         .collect();
@@ -526,42 +709,80 @@ pub fn summarise(
     }
 }
 
-/// Write histories as CSV: time, tip deflection/velocity/acceleration, q_i, port voltages, and
-/// the DC voltage across C₀ of each port with `bridged[k]` (a diode-bridge load).
+/// Histories as CSV, one row per sample, streamed as the samples come (quoted fields, so
+/// port names with commas or quotes stay one column): time, tip deflection/velocity/acceleration,
+/// q_i, port voltages, and the DC voltage across C₀ of each port with `bridged[k]` (a
+/// diode-bridge load).
+pub struct HistoryCsv<W: std::io::Write> {
+    out: csv::Writer<W>,
+    dc: Vec<usize>,
+}
+
+impl<W: std::io::Write> HistoryCsv<W> {
+    /// Write the header for `modes` modes and the ports `port_names`.
+    pub fn new(
+        out: W,
+        modes: usize,
+        port_names: &[String],
+        bridged: &[bool],
+    ) -> std::io::Result<Self> {
+        let mut out = csv::Writer::from_writer(out);
+        let mut head = vec![
+            "time_s".to_string(),
+            "tip_deflection_m".into(),
+            "tip_velocity_m_s".into(),
+            "tip_acceleration_m_s2".into(),
+        ];
+        head.extend((1..=modes).map(|i| format!("q{i}_m")));
+        head.extend(port_names.iter().map(|n| format!("{n}_voltage_v")));
+        let dc: Vec<usize> = (0..port_names.len())
+            .filter(|&k| bridged.get(k) == Some(&true))
+            .collect();
+        head.extend(
+            dc.iter()
+                .map(|&k| format!("{}_dc_voltage_v", port_names[k])),
+        );
+        out.write_record(&head)?;
+        Ok(HistoryCsv { out, dc })
+    }
+
+    /// Write sample `s` of `h`.
+    pub fn row(&mut self, h: &History, s: usize) -> std::io::Result<()> {
+        let mut field = |v: f64| self.out.write_field(format!("{v:.9e}"));
+        field(h.time[s])?;
+        field(h.tip_deflection[s])?;
+        field(h.tip_velocity[s])?;
+        field(h.tip_acceleration[s])?;
+        for q in &h.modal {
+            field(q[s])?;
+        }
+        for v in &h.port_voltage {
+            field(v[s])?;
+        }
+        for &k in &self.dc {
+            self.out
+                .write_field(format!("{:.9e}", h.port_dc_voltage[k][s]))?;
+        }
+        self.out.write_record(None::<&[u8]>)?;
+        Ok(())
+    }
+
+    /// Flush the rows to the writer.
+    pub fn finish(mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}
+
+/// Write a whole history as CSV (see [`HistoryCsv`]).
 pub fn write_csv(
     h: &History,
     port_names: &[String],
     bridged: &[bool],
     out: &mut impl std::io::Write,
 ) -> std::io::Result<()> {
-    let mut head = vec![
-        "time_s".to_string(),
-        "tip_deflection_m".into(),
-        "tip_velocity_m_s".into(),
-        "tip_acceleration_m_s2".into(),
-    ];
-    head.extend((1..=h.modal.len()).map(|i| format!("q{i}_m")));
-    head.extend(port_names.iter().map(|n| format!("{n}_voltage_v")));
-    let dc: Vec<usize> = (0..port_names.len())
-        .filter(|&k| bridged.get(k) == Some(&true))
-        .collect();
-    head.extend(
-        dc.iter()
-            .map(|&k| format!("{}_dc_voltage_v", port_names[k])),
-    );
-    writeln!(out, "{}", head.join(","))?;
+    let mut w = HistoryCsv::new(out, h.modal.len(), port_names, bridged)?;
     for s in 0..h.time.len() {
-        let mut row = vec![
-            h.time[s],
-            h.tip_deflection[s],
-            h.tip_velocity[s],
-            h.tip_acceleration[s],
-        ];
-        row.extend(h.modal.iter().map(|q| q[s]));
-        row.extend(h.port_voltage.iter().map(|v| v[s]));
-        row.extend(dc.iter().map(|&k| h.port_dc_voltage[k][s]));
-        let txt: Vec<String> = row.iter().map(|v| format!("{v:.9e}")).collect();
-        writeln!(out, "{}", txt.join(","))?;
+        w.row(h, s)?;
     }
-    Ok(())
+    w.finish()
 }
