@@ -92,6 +92,17 @@ pub enum FlutterError {
     /// The eigenvalue solver failed.
     #[error("the eigenvalue solver failed at U = {speed} m/s")]
     Eigen { speed: f64 },
+    /// The speed grid has more points than [`MAX_FLUTTER_SPEEDS`].
+    #[error(
+        "flutter speeds {u_min}:{u_max} m/s in steps of {u_step} m/s are {count} points, more than {limit}"
+    )]
+    TooManySpeeds {
+        u_min: f64,
+        u_max: f64,
+        u_step: f64,
+        count: f64,
+        limit: usize,
+    },
     /// The structure has fewer oscillatory eigenvalues than modes to start branches from.
     #[error(
         "the structure has {found} oscillatory eigenvalues, {expected} needed to start branches"
@@ -286,6 +297,13 @@ pub fn eigenvalues_at(
     ))
 }
 
+/// Most speeds of the sweep grid of [`flutter_analysis`] (one eigenvalue problem each).
+pub const MAX_FLUTTER_SPEEDS: usize = 10_000;
+
+/// Most bisection steps of a crossing (the bracket halves each step; floating point stops
+/// halving long before).
+const MAX_BISECTIONS: usize = 200;
+
 /// Speed range and refinement of the analysis.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -447,6 +465,17 @@ pub fn flutter_analysis(
     if !(tolerance.is_finite() && tolerance > 0.0) {
         return Err(FlutterError::InvalidTolerance { tolerance });
     }
+    let steps = ((u_max - u_min) / u_step).round().max(1.0);
+    if steps + 1.0 > MAX_FLUTTER_SPEEDS as f64 {
+        return Err(FlutterError::TooManySpeeds {
+            u_min,
+            u_max,
+            u_step,
+            count: steps + 1.0,
+            limit: MAX_FLUTTER_SPEEDS,
+        });
+    }
+    let steps = steps as usize;
     let n = structure.n_modes;
     // Starting points: the structure's own oscillatory eigenvalues, lowest n frequencies.
     // round-off of an eigenvalue scales with ‖A‖ (stiff circuits make it large)
@@ -476,7 +505,6 @@ pub fn flutter_analysis(
         });
     }
     s0.truncate(n);
-    let steps = ((u_max - u_min) / u_step).round().max(1.0) as usize;
     let speeds: Vec<f64> = (0..=steps)
         .map(|k| (u_min + k as f64 * u_step).min(u_max))
         .collect();
@@ -506,7 +534,10 @@ pub fn flutter_analysis(
             }
             let (mut ua, mut ub) = (speeds[k - 1], speeds[k]);
             let (mut pa, mut pb) = (sa, sb);
-            while ub - ua > tolerance {
+            for _ in 0..MAX_BISECTIONS {
+                if ub - ua <= tolerance {
+                    break;
+                }
                 let um = 0.5 * (ua + ub);
                 let (eig, dt) = eigenvalues_at(structure, aero, um)?;
                 let pred = [(0.5 * (pa.0 + pb.0), 0.5 * (pa.1 + pb.1))];
