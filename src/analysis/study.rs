@@ -1,11 +1,11 @@
-//! The harvesting study of the paper (issue 5): forced vibration versus shaker force, power
+//! The harvesting study of the paper: forced vibration versus shaker force, power
 //! versus flow speed per sheet position, and the load-resistance sweep.
 //!
-//! Every study point is one time-domain [`run`] of the coupled model with built-in resistor
-//! loads, summarised over its steady-state window by [`summarise`]. Powers are *mean* powers
-//! over the window, P = ⟨V²⟩/R (what the built-in resistor dissipates); beside them the paper's
-//! "reference power" P_ref = V_AC,amplitude²/R (its lossless-converter figure, twice the mean
-//! power of a sinusoid).
+//! Every study point is one time-domain run ([`run_with`]) of the coupled model with built-in
+//! resistor loads, summarised over its steady-state window by [`summarise`]. Powers are *mean*
+//! powers over the window, P = ⟨V²⟩/R (what the built-in resistor dissipates); beside them the
+//! paper's "reference power" P_ref = V_AC,amplitude²/R (its lossless-converter figure, twice the
+//! mean power of a sinusoid).
 //!
 //! **DC numbers** (the paper's harvesting circuit, its Fig. 9): with [`DcOptions`] every point
 //! is run a second time with the port's resistor R replaced by the built-in bridge of four
@@ -21,7 +21,7 @@
 //! special switch by scaling every material's e₃₁ by ε = 10⁻⁶ (the back-force scales with ε²,
 //! the voltage with ε) and dividing the voltages by ε and the powers by ε².
 
-use super::run::{RunOptions, RunReport, run, summarise};
+use super::run::{Recording, RunOptions, RunReport, run_with, summarise};
 use crate::spec::{Load, ModelDefinition};
 use crate::system::{CoupledModel, PortMode, Simulator};
 use serde::Serialize;
@@ -85,6 +85,13 @@ impl Timing {
 
 fn port_index(def: &ModelDefinition, name: &str) -> Result<usize, StudyError> {
     let ports = def.effective_ports();
+    if ports.is_empty() {
+        return Err(invalid(
+            "port",
+            name,
+            "the model has no electric ports (no piezo sheets)",
+        ));
+    }
     ports.iter().position(|p| p.name == name).ok_or_else(|| {
         let names: Vec<&str> = ports.iter().map(|p| p.name.as_str()).collect();
         invalid(
@@ -233,7 +240,14 @@ pub fn run_point(
         sample_interval: None,
         window: timing.window,
     };
-    let (hist, div) = run(&mut sim, &opts, |_| {}).map_err(|e| StudyError::Model(e.to_string()))?;
+    // the summary needs the window and the one before it (steadiness), not the whole run
+    let window = timing.window.unwrap_or(0.4 * timing.duration);
+    let recording = Recording {
+        keep: Some(2.0 * window),
+        sink: None,
+    };
+    let (hist, div) = run_with(&mut sim, &opts, recording, |_| {})
+        .map_err(|e| StudyError::Model(e.to_string()))?;
     let mut r = summarise(&sim, &hist, div, timing.window);
     if !coupled {
         for p in &mut r.ports {
@@ -422,6 +436,13 @@ pub fn power_vs_speed(
         }
     }
     let rs = resistances(def);
+    if rs.is_empty() {
+        return Err(invalid(
+            "ports",
+            "none",
+            "expected a model with at least one electric port (a piezo sheet)",
+        ));
+    }
     let mut rows = Vec::new();
     for &u in speeds {
         let mut d = def.clone();
@@ -451,33 +472,29 @@ pub fn power_vs_speed(
         let dc_totals = dc_run.as_ref().map(|(_, bounded)| {
             let p = |q: &PortPower| q.dc.map_or(0.0, |d| d.dc_power_w);
             let total: f64 = ports.iter().map(p).sum();
-            let best = ports
-                .iter()
-                .max_by(|a, b| p(a).total_cmp(&p(b)))
-                .expect("a model has at least one port");
+            let best = ports.iter().max_by(|a, b| p(a).total_cmp(&p(b)));
             DcTotals {
                 bounded: *bounded,
                 total_dc_power_w: total,
-                best_port: best.name.clone(),
-                best_share: if total > 0.0 { p(best) / total } else { 0.0 },
+                best_port: best.map_or(String::new(), |b| b.name.clone()),
+                best_share: match best {
+                    Some(b) if total > 0.0 => p(b) / total,
+                    _ => 0.0,
+                },
             }
         });
         let total: f64 = ports.iter().map(|p| p.power_w).sum();
         let total_ref: f64 = ports.iter().map(|p| p.reference_power_w).sum();
-        let best = ports
-            .iter()
-            .max_by(|a, b| a.power_w.total_cmp(&b.power_w))
-            .expect("a model has at least one port");
+        let best = ports.iter().max_by(|a, b| a.power_w.total_cmp(&b.power_w));
         rows.push(PowerRow {
             speed_m_s: u,
             bounded: rep.bounded,
             tip_amplitude_over_length: rep.tip_amplitude_over_length,
             frequency_hz: rep.dominant_frequency_hz,
-            best_port: best.name.clone(),
-            best_share: if total > 0.0 {
-                best.power_w / total
-            } else {
-                0.0
+            best_port: best.map_or(String::new(), |b| b.name.clone()),
+            best_share: match best {
+                Some(b) if total > 0.0 => b.power_w / total,
+                _ => 0.0,
             },
             total_power_w: total,
             total_reference_power_w: total_ref,
@@ -570,7 +587,7 @@ pub fn load_sweep(
     }
     let best = (0..points.len())
         .max_by(|&a, &b| points[a].power_w.total_cmp(&points[b].power_w))
-        .expect("at least 3 points");
+        .unwrap_or(0); // at least 3 points (checked above)
     let i = best.clamp(1, points.len() - 2);
     let x: Vec<f64> = (i - 1..=i + 1)
         .map(|j| points[j].resistance_ohm.ln())
