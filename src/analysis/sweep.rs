@@ -325,9 +325,10 @@ pub fn sweep(
     })
 }
 
-/// Write the sweep table as CSV: direction, U, bounded, steady, w/L, frequency, acceleration,
-/// then per port its voltage amplitude and mean power.
+/// Write the sweep table as CSV (quoted fields): direction, U, bounded, steady, w/L,
+/// frequency, acceleration, then per port its voltage amplitude and mean power.
 pub fn write_csv(r: &SweepReport, out: &mut impl std::io::Write) -> std::io::Result<()> {
+    let mut w = csv::Writer::from_writer(out);
     let mut head: Vec<String> = [
         "direction",
         "speed_m_s",
@@ -346,7 +347,7 @@ pub fn write_csv(r: &SweepReport, out: &mut impl std::io::Write) -> std::io::Res
             head.push(format!("{}_mean_power_w", port.name));
         }
     }
-    writeln!(out, "{}", head.join(","))?;
+    w.write_record(&head)?;
     for p in &r.points {
         let mut row = vec![
             p.direction.as_str().to_string(),
@@ -361,9 +362,9 @@ pub fn write_csv(r: &SweepReport, out: &mut impl std::io::Write) -> std::io::Res
             row.push(format!("{:.6e}", port.voltage_amplitude_v));
             row.push(format!("{:.6e}", port.mean_power_w));
         }
-        writeln!(out, "{}", row.join(","))?;
+        w.write_record(&row)?;
     }
-    Ok(())
+    w.flush()
 }
 
 /// Two-panel PNG: tip amplitude w/L and LCO frequency vs U, upward and downward legs as separate
