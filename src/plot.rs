@@ -10,6 +10,12 @@
 use plotters::prelude::*;
 use std::path::Path;
 
+/// Smallest and largest figure side, px (the bitmap is allocated before drawing: 3 bytes per
+/// pixel, at most 300 MB).
+pub const MIN_SIDE: u32 = 100;
+/// See [`MIN_SIDE`].
+pub const MAX_SIDE: u32 = 10_000;
+
 static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 const FAMILY: &str = "sans-serif";
 
@@ -22,8 +28,13 @@ pub enum PlotError {
     /// Nothing finite to draw.
     #[error("plot {path}: panel {panel:?} has no finite points")]
     Empty { path: String, panel: String },
-    /// Zero-sized figure.
-    #[error("plot {path}: figure size {width} × {height} px is too small (min 100 × 100)")]
+    /// Values too large to lay out an axis (the padded range overflows).
+    #[error("plot {path}: panel {panel:?} has values too large to draw (beyond ±1e300)")]
+    Range { path: String, panel: String },
+    /// Figure too small or too large.
+    #[error(
+        "plot {path}: figure size {width} × {height} px, expected {MIN_SIDE} to {MAX_SIDE} px each way"
+    )]
     Size {
         path: String,
         width: u32,
@@ -93,19 +104,25 @@ const COLORS: [RGBColor; 12] = [
     RGBColor(128, 0, 64),
 ];
 
-fn range(v: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+/// Padded axis range of the values; `None` without values, `Some(Err(()))` when the values are
+/// too large to lay out.
+fn range(v: impl Iterator<Item = f64>) -> Option<Result<(f64, f64), ()>> {
     let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
         (a.min(x), b.max(x))
     });
     if !(lo.is_finite() && hi.is_finite()) {
         return None;
     }
-    let pad = if hi > lo {
+    if lo.abs().max(hi.abs()) > 1e300 {
+        return Some(Err(()));
+    }
+    // a span lost in round-off of the values themselves counts as a single value
+    let pad = if hi - lo > 1e-12 * lo.abs().max(hi.abs()) {
         0.05 * (hi - lo)
     } else {
         0.5 * lo.abs().max(1.0)
     };
-    Some((lo - pad, hi + pad))
+    Some(Ok((lo - pad, hi + pad)))
 }
 
 /// Draw `panels` stacked vertically into a PNG of `size` (width, height) px, with an optional
@@ -117,7 +134,7 @@ pub fn figure(
     size: (u32, u32),
 ) -> Result<(), PlotError> {
     let name = path.display().to_string();
-    if size.0 < 100 || size.1 < 100 {
+    if !(MIN_SIDE..=MAX_SIDE).contains(&size.0) || !(MIN_SIDE..=MAX_SIDE).contains(&size.1) {
         return Err(PlotError::Size {
             path: name,
             width: size.0,
@@ -151,6 +168,12 @@ pub fn figure(
             range(pts().map(|p| p.1).chain(panel.zero_line.then_some(0.0))),
         ) else {
             return Err(PlotError::Empty {
+                path: name.clone(),
+                panel: panel.title.clone(),
+            });
+        };
+        let (Ok(xr), Ok(yr)) = (xr, yr) else {
+            return Err(PlotError::Range {
                 path: name.clone(),
                 panel: panel.title.clone(),
             });
@@ -277,6 +300,30 @@ mod tests {
             line_plot(&dir.join("s.png"), &panels[0], (10, 300)),
             Err(PlotError::Size { .. })
         ));
+        assert!(matches!(
+            line_plot(&dir.join("s.png"), &panels[0], (400, MAX_SIDE + 1)),
+            Err(PlotError::Size { .. })
+        ));
+        let huge = Panel {
+            series: vec![Series {
+                name: "huge".into(),
+                points: vec![(0.0, -1.7e308), (1.0, 1.7e308)],
+            }],
+            ..Panel::default()
+        };
+        assert!(matches!(
+            line_plot(&dir.join("h.png"), &huge, (400, 300)),
+            Err(PlotError::Range { .. })
+        ));
+        // a span lost in round-off is drawn as one value, not an empty axis
+        let flat = Panel {
+            series: vec![Series {
+                name: "flat".into(),
+                points: vec![(0.0, 1e20), (1.0, 1e20 * (1.0 + f64::EPSILON))],
+            }],
+            ..Panel::default()
+        };
+        line_plot(&dir.join("f.png"), &flat, (400, 300)).unwrap();
         std::fs::remove_dir_all(&dir).ok();
     }
 }
