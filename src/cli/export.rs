@@ -1,6 +1,6 @@
 //! `piezoflag export`: write the model as an FMI 2.0 Co-Simulation FMU.
 
-use super::ModelArgs;
+use super::{ModelArgs, limits};
 use crate::fmu::{ExportOptions, export};
 use crate::system::PortMode;
 use clap::{Args, ValueEnum};
@@ -28,10 +28,11 @@ pub struct ExportArgs {
     /// Port causality.
     #[arg(long, value_enum, default_value_t = PortsArg::Voltage)]
     pub ports: PortsArg,
-    /// DefaultExperiment stop time, s (default 10).
+    /// DefaultExperiment stop time, s, above 0 and at most 1e5 (default 10).
     #[arg(long)]
     pub stop_time: Option<f64>,
-    /// DefaultExperiment communication step, s (default 1e-3).
+    /// DefaultExperiment communication step, s, 1e-6 to 1 and at most the stop time (default
+    /// 1e-3).
     #[arg(long)]
     pub step_size: Option<f64>,
     /// Package this shared library instead of the one built next to the executable.
@@ -44,6 +45,18 @@ pub struct ExportArgs {
 
 /// Run `export`.
 pub fn run(args: &ExportArgs) -> Result<(), String> {
+    let stop = limits::TIME.check_opt("--stop-time", args.stop_time)?;
+    let step = limits::SAMPLE.check_opt("--step-size", args.step_size)?;
+    let stop_or_default = stop.unwrap_or(10.0);
+    if let Some(h) = step
+        && h > stop_or_default
+    {
+        return Err(format!(
+            "--step-size {}: expected at most the stop time {} s",
+            limits::num(h),
+            limits::num(stop_or_default)
+        ));
+    }
     let def = args.model.load()?;
     let mode = match args.ports {
         PortsArg::Voltage => PortMode::Voltage,

@@ -1,15 +1,21 @@
 //! The `piezoflag` command line.
 
 pub mod export;
+pub mod limits;
 
 use crate::analysis::flutter::{
-    FlutterOptions, LinearStructure, flutter_analysis, plot_report, plot_root_locus,
+    FlutterOptions, LinearStructure, MAX_FLUTTER_SPEEDS, flutter_analysis, plot_report,
+    plot_root_locus,
 };
-use crate::analysis::run::{RunOptions, SteadyOptions, run, run_steady, summarise, write_csv};
+use crate::analysis::run::{
+    HistoryCsv, Recording, RunOptions, SampleSink, SteadyOptions, run_steady_with, run_with,
+    summarise,
+};
 use crate::analysis::sweep::{SweepOptions, SweepReport};
 use crate::spec::ModelDefinition;
 use crate::system::{CoupledModel, PortMode, Simulator};
 use clap::{Args, Parser, Subcommand};
+use limits::num;
 use serde::Serialize;
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -62,7 +68,8 @@ pub enum Command {
         /// Print one JSON object (keys: frequencies_hz, generalized_masses_kg, shapes, …).
         #[arg(long)]
         json: bool,
-        /// Number of stations for the printed mode shapes.
+        /// Number of stations for the printed mode shapes, evenly spaced from the clamp to the
+        /// tip: 2 to 10001.
         #[arg(long, default_value_t = 11)]
         points: usize,
     },
@@ -81,7 +88,8 @@ examples/partly_covered.toml -o partly_covered.fmu --stop-time 20\n  piezoflag e
     Simulate {
         #[command(flatten)]
         model: ModelArgs,
-        /// Simulated duration, s (default 10); with --steady the longest duration (default 60).
+        /// Simulated duration, s, above 0 and at most 1e5 (default 10); with --steady the
+        /// longest duration (default 60).
         #[arg(long)]
         duration: Option<f64>,
         /// Detect the steady state: march in windows of --window seconds (default 3) until the
@@ -89,16 +97,19 @@ examples/partly_covered.toml -o partly_covered.fmu --stop-time 20\n  piezoflag e
         /// w/L < 1e-5), up to --duration; the summary analyses the last window.
         #[arg(long)]
         steady: bool,
-        /// Flow speed U, m/s (overrides flow.speed).
+        /// Flow speed U, m/s, 0 to 100 (default: the model's flow.speed).
         #[arg(long)]
         u: Option<f64>,
-        /// Sampling interval of histories, s.
+        /// Sampling interval of histories, s, 1e-6 to 1 and at most --duration (default 1 ms,
+        /// or finer so that the shaker frequency has at least 40 samples per period).
         #[arg(long)]
         sample: Option<f64>,
-        /// Length of the analysed steady-state window at the end, s (default 40 % of the run).
+        /// Length of the analysed steady-state window at the end, s, above 0 and at most
+        /// --duration (default 40 % of the run; with --steady 3). Memory holds this window and
+        /// the one before it (at most 2 GiB of history).
         #[arg(long)]
         window: Option<f64>,
-        /// Write time histories to this CSV file.
+        /// Write the time histories to this CSV file, every sample, as the run goes.
         #[arg(long)]
         csv: Option<PathBuf>,
         /// Print the summary as one JSON object.
@@ -118,16 +129,17 @@ piezoflag flutter --plot flutter.png --locus locus.png --csv flutter.csv"
     Flutter {
         #[command(flatten)]
         model: ModelArgs,
-        /// Lowest speed, m/s.
+        /// Lowest speed, m/s, 0.1 to 100.
         #[arg(long, default_value_t = 2.0)]
         u_min: f64,
-        /// Highest speed, m/s.
+        /// Highest speed, m/s, above --u-min and at most 100.
         #[arg(long, default_value_t = 40.0)]
         u_max: f64,
-        /// Speed step of the branch tracking, m/s.
+        /// Speed step of the branch tracking, m/s, above 0; at most 10000 speeds from --u-min
+        /// to --u-max.
         #[arg(long, default_value_t = 0.5)]
         u_step: f64,
-        /// Width of the final bisection bracket of the flutter speed, m/s.
+        /// Width of the final bisection bracket of the flutter speed, m/s, 1e-6 to 10.
         #[arg(long, default_value_t = 0.01)]
         tolerance: f64,
         /// Purely mechanical structure (no circuit states).
@@ -158,26 +170,30 @@ piezoflag sweep examples/partly_covered.toml --u 15:25:2 --json --csv sweep.csv 
     Sweep {
         #[command(flatten)]
         model: ModelArgs,
-        /// Speeds START:STOP:STEP, m/s.
+        /// Speeds START:STOP:STEP, m/s: 0 ≤ START < STOP ≤ 100, STEP above 0, at most 10000
+        /// speeds (required).
         #[arg(long, value_name = "START:STOP:STEP")]
         u: String,
         /// After the upward leg, sweep back down (hysteresis).
         #[arg(long)]
         up_down: bool,
-        /// Longest simulated time per speed, s.
+        /// Longest simulated time per speed, s, above 0 and at most 1e5.
         #[arg(long, default_value_t = 20.0)]
         duration_per_point: f64,
-        /// Steady-state window, s: a point ends when its amplitude changes by less than
-        /// --tolerance between windows.
+        /// Steady-state window, s, above 0 and at most 1e5 (cut to --duration-per-point): a
+        /// point ends when its amplitude changes by less than --tolerance between windows.
         #[arg(long, default_value_t = 2.0)]
         window: f64,
-        /// Relative amplitude change between windows that counts as steady.
+        /// Relative amplitude change between windows that counts as steady, above 0 and at
+        /// most 1.
         #[arg(long, default_value_t = 0.01)]
         tolerance: f64,
-        /// Sampling interval of histories, s.
+        /// Sampling interval of histories, s, 1e-6 to 1 and at most the window (default 1 ms,
+        /// or finer so that the shaker frequency has at least 40 samples per period).
         #[arg(long)]
         sample: Option<f64>,
-        /// After a point that ended at rest, add SEED·L to q₁ before the next point (w/L; 0: off).
+        /// After a point that ended at rest, add SEED·L to q₁ before the next point, w/L, 0 to
+        /// 0.1 (0: off).
         #[arg(long, default_value_t = 1e-4)]
         seed: f64,
         /// Print one JSON object (keys: points[].speed_m_s, tip_amplitude_over_length, …).
@@ -286,9 +302,31 @@ fn build(def: &ModelDefinition) -> Result<CoupledModel, String> {
     CoupledModel::new(def).map_err(|e| e.to_string())
 }
 
+/// Pretty JSON of a report.
+pub(crate) fn to_json(value: &impl Serialize) -> Result<String, String> {
+    serde_json::to_string_pretty(value).map_err(|e| format!("JSON output: {e}"))
+}
+
+/// A CSV table in memory (quoted fields where needed), for writing in one piece.
+pub(crate) fn csv_table(
+    head: &[String],
+    rows: impl IntoIterator<Item = Vec<String>>,
+) -> Result<Vec<u8>, String> {
+    let err = |e: csv::Error| format!("CSV output: {e}");
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(head).map_err(err)?;
+    for r in rows {
+        w.write_record(&r).map_err(err)?;
+    }
+    w.into_inner().map_err(|e| format!("CSV output: {e}"))
+}
+
 fn modes(args: &ModelArgs, json: bool, points: usize) -> Result<(), String> {
-    if points < 2 {
-        return Err(format!("--points {points}: expected at least 2 stations"));
+    if !(2..=limits::MAX_POINTS).contains(&points) {
+        return Err(format!(
+            "--points {points}: expected 2 to {} stations",
+            limits::MAX_POINTS
+        ));
     }
     let def = args.load()?;
     let model = build(&def)?;
@@ -320,7 +358,7 @@ fn modes(args: &ModelArgs, json: bool, points: usize) -> Result<(), String> {
             .collect(),
     };
     if json {
-        println!("{}", serde_json::to_string_pretty(&report).unwrap());
+        println!("{}", to_json(&report)?);
         return Ok(());
     }
     println!(
@@ -386,13 +424,52 @@ fn simulate(
     csv: Option<PathBuf>,
     json: bool,
 ) -> Result<(), String> {
+    let duration = limits::TIME.check_opt("--duration", duration)?;
+    let window = limits::TIME.check_opt("--window", window)?;
+    let sample = limits::SAMPLE.check_opt("--sample", sample)?;
+    let u = limits::SPEED.check_opt("--u", u)?;
+    let steady_defaults = SteadyOptions::default();
+    let total = duration.unwrap_or(if steady {
+        steady_defaults.max_duration
+    } else {
+        10.0
+    });
+    for (name, v) in [("--window", window), ("--sample", sample)] {
+        if let Some(v) = v
+            && v > total
+        {
+            return Err(format!(
+                "{name} {}: expected at most --duration {} s",
+                num(v),
+                num(total)
+            ));
+        }
+    }
     let mut def = args.load()?;
     if let Some(u) = u {
-        if !(u.is_finite() && u >= 0.0) {
-            return Err(format!("--u {u}: expected a finite flow speed ≥ 0 m/s"));
-        }
         def.flow.speed = u;
     }
+    // what is kept in memory: the analysed window and the one before it (with --steady: the
+    // last two windows and the one being marched), never the whole run
+    let (keep, keep_what) = match (window, steady) {
+        (Some(w), false) => (2.0 * w, format!("--window {} s", num(w))),
+        (Some(w), true) => (3.0 * w, format!("--window {} s", num(w))),
+        (None, false) => (
+            0.8 * total,
+            format!("--duration {} s (window 40 % of it)", num(total)),
+        ),
+        (None, true) => (
+            3.0 * steady_defaults.window.min(total),
+            format!("the default --window of {} s", num(steady_defaults.window)),
+        ),
+    };
+    limits::check_run(&def, "--duration", total, sample, (keep, &keep_what))?;
+    limits::check_steps(
+        &def,
+        total,
+        def.flow.speed,
+        &format!("--duration {} s", num(total)),
+    )?;
     let model = Arc::new(build(&def)?);
     let mut sim = Simulator::new(model.clone(), PortMode::Voltage).map_err(|e| e.to_string())?;
     let tty = std::io::stderr().is_terminal();
@@ -401,41 +478,54 @@ fn simulate(
             eprint!("\rsimulating {:>5.1} %", 100.0 * f);
         }
     };
-    for (name, v) in [("--duration", duration), ("--window", window)] {
-        if let Some(v) = v
-            && !(v.is_finite() && v > 0.0)
-        {
-            return Err(format!("{name} {v}: expected a finite time > 0 s"));
+    let csv_err = |e: std::io::Error| {
+        format!(
+            "--csv {}: {e}",
+            csv.as_deref().unwrap_or(std::path::Path::new("")).display()
+        )
+    };
+    let mut table = match &csv {
+        Some(path) => {
+            let names: Vec<String> = model.ports().iter().map(|p| p.name.clone()).collect();
+            let bridged: Vec<bool> = model.ports().iter().map(|p| p.bridge.is_some()).collect();
+            let file = std::fs::File::create(path).map_err(csv_err)?;
+            let w = std::io::BufWriter::new(file);
+            Some(HistoryCsv::new(w, model.mode_count(), &names, &bridged).map_err(csv_err)?)
         }
-    }
+        None => None,
+    };
+    let mut rows = |h: &crate::analysis::run::History, i: usize| match table.as_mut() {
+        Some(t) => t.row(h, i).map_err(&csv_err),
+        None => Ok(()),
+    };
+    let sink: Option<SampleSink<'_>> = csv.is_some().then_some(&mut rows as SampleSink<'_>);
     let (hist, div, outcome, window) = if steady {
         let opts = SteadyOptions {
-            window: window.unwrap_or(SteadyOptions::default().window),
-            max_duration: duration.unwrap_or(SteadyOptions::default().max_duration),
-            ..SteadyOptions::default()
+            window: window.unwrap_or(steady_defaults.window),
+            max_duration: total,
+            ..steady_defaults
         };
-        let (h, d, o) = run_steady(&mut sim, &opts, sample, show).map_err(|e| e.to_string())?;
+        let (h, d, o) =
+            run_steady_with(&mut sim, &opts, sample, sink, show).map_err(|e| e.to_string())?;
         (h, d, Some(o), Some(opts.window))
     } else {
         let opts = RunOptions {
-            duration: duration.unwrap_or(10.0),
+            duration: total,
             sample_interval: sample,
             window,
         };
-        let (h, d) = run(&mut sim, &opts, show).map_err(|e| e.to_string())?;
+        let recording = Recording {
+            keep: Some(keep),
+            sink,
+        };
+        let (h, d) = run_with(&mut sim, &opts, recording, show).map_err(|e| e.to_string())?;
         (h, d, None, window)
     };
     if tty {
         eprintln!();
     }
-    if let Some(path) = &csv {
-        let names: Vec<String> = model.ports().iter().map(|p| p.name.clone()).collect();
-        let bridged: Vec<bool> = model.ports().iter().map(|p| p.bridge.is_some()).collect();
-        let file =
-            std::fs::File::create(path).map_err(|e| format!("--csv {}: {e}", path.display()))?;
-        let mut w = std::io::BufWriter::new(file);
-        write_csv(&hist, &names, &bridged, &mut w)
-            .map_err(|e| format!("--csv {}: {e}", path.display()))?;
+    if let Some(t) = table.take() {
+        t.finish().map_err(csv_err)?;
     }
     let mut r = summarise(&sim, &hist, div, window);
     if let Some(o) = outcome {
@@ -443,7 +533,7 @@ fn simulate(
         r.duration_s = sim.time();
     }
     if json {
-        println!("{}", serde_json::to_string_pretty(&r).unwrap());
+        println!("{}", to_json(&r)?);
         return Ok(());
     }
     println!(
@@ -516,6 +606,7 @@ fn flutter(
     json: bool,
     [plot, locus, csv]: [Option<PathBuf>; 3],
 ) -> Result<(), String> {
+    check_flutter_options(&opts)?;
     let def = args.load()?;
     let model = build(&def)?;
     let structure = if mechanical {
@@ -536,28 +627,35 @@ fn flutter(
         plot_root_locus(&r, p, (900, 700)).map_err(|e| format!("--locus {}: {e}", p.display()))?;
     }
     if let Some(p) = &csv {
-        let mut text =
-            String::from("branch,mode,speed_m_s,real_per_s,frequency_hz,damping_ratio\n");
-        for (k, b) in r.branches.iter().enumerate() {
-            for pt in &b.points {
-                text.push_str(&format!(
-                    "{},{},{},{:.9e},{:.9e},{:.9e}\n",
-                    k + 1,
-                    b.mode + 1,
-                    pt.speed_m_s,
-                    pt.real_per_s,
-                    pt.frequency_hz,
-                    pt.damping_ratio
-                ));
-            }
-        }
+        let head = [
+            "branch",
+            "mode",
+            "speed_m_s",
+            "real_per_s",
+            "frequency_hz",
+            "damping_ratio",
+        ]
+        .map(String::from);
+        let rows = r.branches.iter().enumerate().flat_map(|(k, b)| {
+            b.points.iter().map(move |pt| {
+                vec![
+                    (k + 1).to_string(),
+                    (b.mode + 1).to_string(),
+                    pt.speed_m_s.to_string(),
+                    format!("{:.9e}", pt.real_per_s),
+                    format!("{:.9e}", pt.frequency_hz),
+                    format!("{:.9e}", pt.damping_ratio),
+                ]
+            })
+        });
+        let text = csv_table(&head, rows)?;
         std::fs::write(p, text).map_err(|e| format!("--csv {}: {e}", p.display()))?;
     }
     if json {
-        let mut v = serde_json::to_value(&r).unwrap();
+        let mut v = serde_json::to_value(&r).map_err(|e| format!("JSON output: {e}"))?;
         v["model"] = serde_json::Value::from(def.name.clone());
         v["circuits"] = serde_json::Value::from(!mechanical);
-        println!("{}", serde_json::to_string_pretty(&v).unwrap());
+        println!("{}", to_json(&v)?);
         return Ok(());
     }
     let lat = &def.aero;
@@ -622,18 +720,79 @@ fn flutter(
     Ok(())
 }
 
-/// Parse START:STOP:STEP.
+/// The flutter options in their ranges (see the option help), before any model is built.
+fn check_flutter_options(o: &FlutterOptions) -> Result<(), String> {
+    limits::FLUTTER_SPEED.check("--u-min", o.u_min)?;
+    limits::SPEED.check("--u-max", o.u_max)?;
+    if o.u_max <= o.u_min {
+        return Err(format!(
+            "--u-max {}: expected a speed above --u-min {} m/s",
+            num(o.u_max),
+            num(o.u_min)
+        ));
+    }
+    if !(o.u_step.is_finite() && o.u_step > 0.0) {
+        return Err(format!(
+            "--u-step {}: expected a speed step above 0 m/s",
+            num(o.u_step)
+        ));
+    }
+    let count = ((o.u_max - o.u_min) / o.u_step).round().max(1.0) + 1.0;
+    if count > MAX_FLUTTER_SPEEDS as f64 {
+        return Err(format!(
+            "--u-step {}: {} to {} m/s is {} speeds, expected at most {MAX_FLUTTER_SPEEDS}",
+            num(o.u_step),
+            num(o.u_min),
+            num(o.u_max),
+            limits::count(count)
+        ));
+    }
+    limits::FLUTTER_TOLERANCE.check("--tolerance", o.tolerance)?;
+    Ok(())
+}
+
+/// Parse START:STOP:STEP (m/s) and check it: 0 ≤ START < STOP ≤ 100, STEP above 0, at most
+/// [`limits::MAX_SWEEP_POINTS`] speeds.
 fn parse_range(text: &str) -> Result<(f64, f64, f64), String> {
     let parts: Vec<&str> = text.split(':').collect();
-    let bad = || format!("--u {text}: expected START:STOP:STEP in m/s, e.g. 18:26:1");
+    let bad = |why: &str| format!("--u {text}: {why}");
     if parts.len() != 3 {
-        return Err(bad());
+        return Err(bad("expected START:STOP:STEP in m/s, e.g. 18:26:1"));
     }
-    let v: Vec<f64> = parts
-        .iter()
-        .map(|p| p.trim().parse::<f64>().map_err(|_| bad()))
-        .collect::<Result<_, _>>()?;
-    Ok((v[0], v[1], v[2]))
+    let mut v = [0.0; 3];
+    for (x, p) in v.iter_mut().zip(&parts) {
+        *x = p
+            .trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|x| x.is_finite())
+            .ok_or_else(|| bad(&format!("'{}' is not a finite number", p.trim())))?;
+    }
+    let [start, stop, step] = v;
+    for (name, x) in [("START", start), ("STOP", stop)] {
+        if !limits::SPEED.contains(x) {
+            return Err(bad(&format!(
+                "{name} {}: expected {}",
+                num(x),
+                limits::SPEED.expected()
+            )));
+        }
+    }
+    if stop <= start {
+        return Err(bad("expected START < STOP"));
+    }
+    if step <= 0.0 {
+        return Err(bad("expected STEP above 0 m/s"));
+    }
+    let count = ((stop - start) / step).ceil() + 1.0;
+    if count > limits::MAX_SWEEP_POINTS as f64 {
+        return Err(bad(&format!(
+            "{} speeds, expected at most {}",
+            limits::count(count),
+            limits::MAX_SWEEP_POINTS
+        )));
+    }
+    Ok((start, stop, step))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -651,6 +810,21 @@ fn sweep(
     plot: Option<PathBuf>,
 ) -> Result<(), String> {
     let (start, stop, step) = parse_range(u)?;
+    limits::TIME.check("--duration-per-point", duration_per_point)?;
+    limits::TIME.check("--window", window)?;
+    limits::RELATIVE_TOLERANCE.check("--tolerance", tolerance)?;
+    let sample = limits::SAMPLE.check_opt("--sample", sample)?;
+    limits::SEED.check("--seed", seed)?;
+    let point_window = window.min(duration_per_point);
+    if let Some(dt) = sample
+        && dt > point_window
+    {
+        return Err(format!(
+            "--sample {}: expected at most the window of {} s",
+            num(dt),
+            num(point_window)
+        ));
+    }
     let opts = SweepOptions {
         start,
         stop,
@@ -663,9 +837,40 @@ fn sweep(
         seed,
     };
     // validate the range before building the model
-    crate::analysis::sweep::speed_grid(start, stop, step).map_err(|e| format!("--u {u}: {e}"))?;
+    let points = crate::analysis::sweep::speed_grid(start, stop, step)
+        .map_err(|e| format!("--u {u}: {e}"))?
+        .len();
     let mut def = args.load()?;
     def.flow.speed = start;
+    let legs = if up_down { 2.0 } else { 1.0 };
+    limits::check_run(
+        &def,
+        "--duration-per-point",
+        duration_per_point,
+        sample,
+        (
+            3.0 * point_window,
+            &if window > duration_per_point {
+                format!(
+                    "--window {} s (cut to --duration-per-point {} s)",
+                    num(window),
+                    num(duration_per_point)
+                )
+            } else {
+                format!("--window {} s", num(window))
+            },
+        ),
+    )?;
+    limits::check_steps(
+        &def,
+        legs * points as f64 * duration_per_point,
+        stop,
+        &format!(
+            "--u {u} ({points} speeds{}) with --duration-per-point {} s",
+            if up_down { ", up and down" } else { "" },
+            num(duration_per_point)
+        ),
+    )?;
     let model = Arc::new(build(&def)?);
     let mut sim = Simulator::new(model.clone(), PortMode::Voltage).map_err(|e| e.to_string())?;
     let tty = std::io::stderr().is_terminal();
@@ -696,7 +901,7 @@ fn sweep(
             .map_err(|e| format!("--plot {}: {e}", p.display()))?;
     }
     if json {
-        println!("{}", serde_json::to_string_pretty(&r).unwrap());
+        println!("{}", to_json(&r)?);
         return Ok(());
     }
     print_sweep(&r);

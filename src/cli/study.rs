@@ -6,14 +6,16 @@
 //! Flutter damping/frequency versus U and LCO versus U (up and down) are the `flutter` and
 //! `sweep` commands, not repeated here.
 
-use super::ModelArgs;
+use super::limits::{self, Range, num};
+use super::{ModelArgs, csv_table, to_json};
 use crate::analysis::study::{
     DcOptions, ForcedOptions, ForcedRow, LoadSweep, PowerRow, Timing, forced_sweep, load_sweep,
     power_vs_speed, spaced,
 };
 use crate::plot::{Legend, Panel, Series, figure};
+use crate::spec::ModelDefinition;
+use crate::system::CoupledModel;
 use clap::{Args, Subcommand};
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The study subcommands.
@@ -27,12 +29,18 @@ pub enum StudyCommand {
     Forced {
         #[command(flatten)]
         model: ModelArgs,
-        /// Forces F₀ in N: LO:HI:N (N evenly spaced values) or a comma list.
+        /// Forces F₀ in N, each 0 to 1000: LO:HI:N (N evenly spaced values, 1 to 1000) or a
+        /// comma list of at most 1000.
         #[arg(long, default_value = "0.4:14.4:8")]
         forces: String,
-        /// Port whose voltage and power are reported.
-        #[arg(long, default_value = "film4")]
-        port: String,
+        /// Port whose voltage and power are reported; it needs a resistor load. Default: of the
+        /// ports with a resistor load, the one most strongly coupled to the linear forced
+        /// response at the shaker's frequency Ω and position x_f, the largest
+        /// |Σᵢ χᵢ φᵢ(x_f) / (Mᵢ (ωᵢ² − Ω² + 2iζωᵢΩ))| over the modes i (χᵢ the port's modal
+        /// coupling, φᵢ, Mᵢ, ωᵢ the mode shapes, generalised masses and natural frequencies, ζ
+        /// modes.damping); the first such port on a tie.
+        #[arg(long)]
+        port: Option<String>,
         /// Skip the runs without electric coupling.
         #[arg(long)]
         coupled_only: bool,
@@ -44,12 +52,14 @@ pub enum StudyCommand {
     /// Power versus flow speed U per port and in total, share of the best port, reference
     /// power V_AC²/R beside the mean power.
     #[command(
-        after_help = "Example (bounded LCOs need the inertia term off, spec §7):\n  piezoflag study power examples/partly_covered.toml --speeds 22:30:9 --set nonlinear.inertia=off -o study/power"
+        after_help = "Example (the energy-consistent inertia term has no bounded LCO: turn it off for \
+limit cycles):\n  piezoflag study power examples/partly_covered.toml --speeds 22:30:9 --set nonlinear.inertia=off -o study/power"
     )]
     Power {
         #[command(flatten)]
         model: ModelArgs,
-        /// Flow speeds in m/s: LO:HI:N or a comma list.
+        /// Flow speeds in m/s, each 0 to 100: LO:HI:N (N evenly spaced values, 1 to 1000) or a
+        /// comma list of at most 1000.
         #[arg(long, default_value = "22:30:9")]
         speeds: String,
         #[command(flatten)]
@@ -65,13 +75,15 @@ pub enum StudyCommand {
     Load {
         #[command(flatten)]
         model: ModelArgs,
-        /// Port to sweep.
+        /// Port to sweep (required).
         #[arg(long)]
         port: String,
-        /// Flow speed U, m/s (overrides flow.speed; use --set shaker.amplitude=… for a forced run).
+        /// Flow speed U, m/s, 0 to 100 (default: the model's flow.speed; use
+        /// --set shaker.amplitude=… for a forced run).
         #[arg(long)]
         u: Option<f64>,
-        /// Resistances in Ω: LO:HI:N (geometric) or a comma list.
+        /// Resistances in Ω, each 1 to 1e12: LO:HI:N (N geometric values, 3 to 1000) or a comma
+        /// list of 3 to 1000.
         #[arg(long, default_value = "1e5:1e8:16")]
         resistances: String,
         #[command(flatten)]
@@ -86,47 +98,116 @@ pub struct DcArgs {
     /// Skip the DC runs through the diode bridge.
     #[arg(long)]
     no_dc: bool,
-    /// Storage capacitance C₀ of the bridge, F.
+    /// Storage capacitance C₀ of the bridge, F, 1e-9 to 1.
     #[arg(long, default_value_t = 22e-6)]
     c0: f64,
-    /// Length of a DC run in time constants R·C₀ (C₀ charges to 1 − e^−N of its final value).
+    /// Length of a DC run in time constants R·C₀ (C₀ charges to 1 − e^−N of its final value),
+    /// above 0 and at most 100; the run, N·R·C₀ of the largest R, may take at most 1e5 s.
     #[arg(long, default_value_t = 6.0)]
     dc_settle: f64,
-    /// Averaging window of the DC voltage at the end of a DC run, s.
+    /// Averaging window of the DC voltage at the end of a DC run, s, above 0 and at most 1e5.
     #[arg(long, default_value_t = 1.0)]
     dc_window: f64,
 }
 
 impl DcArgs {
-    fn options(&self) -> Option<DcOptions> {
-        (!self.no_dc).then_some(DcOptions {
+    /// The DC options in their ranges, `None` with --no-dc. `resistance`: the largest load
+    /// resistance of the DC runs (Ω), which sets their length.
+    fn options(
+        &self,
+        def: &ModelDefinition,
+        resistance: Option<f64>,
+    ) -> Result<Option<DcOptions>, String> {
+        if self.no_dc {
+            return Ok(None);
+        }
+        limits::CAPACITANCE.check("--c0", self.c0)?;
+        limits::SETTLE.check("--dc-settle", self.dc_settle)?;
+        limits::TIME.check("--dc-window", self.dc_window)?;
+        let Some(r) = resistance else {
+            return Ok(None); // no resistor port: no DC run
+        };
+        let duration = (self.dc_settle * r * self.c0).max(self.dc_window);
+        let what = format!(
+            "--dc-settle {} with --c0 {} F and R = {} Ω",
+            num(self.dc_settle),
+            num(self.c0),
+            num(r)
+        );
+        if !limits::TIME.contains(duration) {
+            return Err(format!(
+                "{what}: a DC run of {} s, expected at most {} s (lower --c0 or --dc-settle, or \
+--no-dc)",
+                num(duration),
+                num(limits::TIME.hi)
+            ));
+        }
+        limits::check_run(
+            def,
+            &what,
+            duration,
+            None,
+            (
+                2.0 * self.dc_window,
+                &format!("--dc-window {} s", num(self.dc_window)),
+            ),
+        )?;
+        limits::check_steps(def, duration, def.flow.speed, &what)?;
+        Ok(Some(DcOptions {
             capacitance: self.c0,
             settle: self.dc_settle,
             window: self.dc_window,
-        })
+        }))
     }
 }
 
 /// Output and timing options of a study.
 #[derive(Debug, Args)]
 pub struct OutArgs {
-    /// Output prefix: writes PREFIX.csv, PREFIX.json and PREFIX.png.
+    /// Output prefix: writes PREFIX.csv, PREFIX.json and PREFIX.png (required).
     #[arg(short, long)]
     output: PathBuf,
-    /// Simulated time per point, s.
+    /// Simulated time per point, s, above 0 and at most 1e5.
     #[arg(long, default_value_t = 12.0)]
     duration: f64,
-    /// Steady-state window at the end of each run, s (default 40 % of the duration).
+    /// Steady-state window at the end of each run, s, above 0 and at most --duration (default
+    /// 40 % of the duration).
     #[arg(long)]
     window: Option<f64>,
 }
 
 impl OutArgs {
-    fn timing(&self) -> Timing {
-        Timing {
-            duration: self.duration,
-            window: self.window,
+    /// The timing in its ranges, for `points` runs of `def` at flow speeds up to `speed`.
+    fn timing(&self, def: &ModelDefinition, points: usize, speed: f64) -> Result<Timing, String> {
+        limits::TIME.check("--duration", self.duration)?;
+        let window = limits::TIME.check_opt("--window", self.window)?;
+        if let Some(w) = window
+            && w > self.duration
+        {
+            return Err(format!(
+                "--window {}: expected at most --duration {} s",
+                num(w),
+                num(self.duration)
+            ));
         }
+        let keep = match window {
+            Some(w) => (2.0 * w, format!("--window {} s", num(w))),
+            None => (
+                0.8 * self.duration,
+                format!("--duration {} s (window 40 % of it)", num(self.duration)),
+            ),
+        };
+        limits::check_run(def, "--duration", self.duration, None, (keep.0, &keep.1))?;
+        limits::check_steps(
+            def,
+            points as f64 * self.duration,
+            speed,
+            &format!("{points} runs of --duration {} s", num(self.duration)),
+        )?;
+        Ok(Timing {
+            duration: self.duration,
+            window,
+        })
     }
     fn path(&self, ext: &str) -> PathBuf {
         let mut s = self.output.as_os_str().to_owned();
@@ -135,19 +216,51 @@ impl OutArgs {
     }
 }
 
-/// Parse `LO:HI:N` (N values, geometric when `log`) or a comma list; `what` names the option.
-pub fn parse_values(what: &str, text: &str, log: bool) -> Result<Vec<f64>, String> {
+/// Parse `LO:HI:N` (N values, geometric when `log`) or a comma list; `what` names the option,
+/// every value must be in `range`, and the list must have `min_len` to [`limits::MAX_LIST`]
+/// entries (checked before any list is allocated).
+pub fn parse_values(
+    what: &str,
+    text: &str,
+    log: bool,
+    range: &Range,
+    min_len: usize,
+) -> Result<Vec<f64>, String> {
     let bad = |why: &str| format!("--{what} {text}: {why}");
     let num = |s: &str| {
-        s.trim()
+        let v = s
+            .trim()
             .parse::<f64>()
             .ok()
             .filter(|v| v.is_finite())
-            .ok_or_else(|| bad(&format!("'{s}' is not a finite number")))
+            .ok_or_else(|| bad(&format!("'{}' is not a finite number", s.trim())))?;
+        if range.contains(v) {
+            Ok(v)
+        } else {
+            Err(bad(&format!(
+                "{} is outside the range: expected {}",
+                limits::num(v),
+                range.expected()
+            )))
+        }
+    };
+    let count = |n: usize| {
+        if (min_len.max(1)..=limits::MAX_LIST).contains(&n) {
+            Ok(())
+        } else {
+            Err(bad(&format!(
+                "{n} values, expected {} to {}",
+                min_len.max(1),
+                limits::MAX_LIST
+            )))
+        }
     };
     let parts: Vec<&str> = text.split(':').collect();
     match parts.len() {
-        1 => text.split(',').map(num).collect(),
+        1 => {
+            count(text.split(',').count())?;
+            text.split(',').map(num).collect()
+        }
         3 => {
             let (lo, hi) = (num(parts[0])?, num(parts[1])?);
             let n: usize = parts[2]
@@ -156,6 +269,7 @@ pub fn parse_values(what: &str, text: &str, log: bool) -> Result<Vec<f64>, Strin
                 .ok()
                 .filter(|&n| n >= 1)
                 .ok_or_else(|| bad("N must be a whole number ≥ 1"))?;
+            count(n)?;
             if hi < lo {
                 return Err(bad("expected LO ≤ HI"));
             }
@@ -166,6 +280,59 @@ pub fn parse_values(what: &str, text: &str, log: bool) -> Result<Vec<f64>, Strin
         }
         _ => Err(bad("expected LO:HI:N or a comma list")),
     }
+}
+
+/// The resistance (Ω) of each port's built-in load, `None` when open or a bridge.
+fn port_resistances(def: &ModelDefinition) -> Vec<Option<f64>> {
+    def.effective_ports()
+        .iter()
+        .map(|p| p.load.unwrap_or(def.default_load).resistance())
+        .collect()
+}
+
+/// The default port of the forced study (see the `--port` help): of the ports with a resistor
+/// load, the one with the largest |Σᵢ χᵢ φᵢ(x_f) / (Mᵢ (ωᵢ² − Ω² + 2iζωᵢΩ))|, the first on a tie.
+fn default_forced_port(def: &ModelDefinition) -> Result<String, String> {
+    let ports = def.effective_ports();
+    if ports.is_empty() {
+        return Err(
+            "--port: the model has no electric ports (no piezo sheets), nothing to report".into(),
+        );
+    }
+    let rs = port_resistances(def);
+    let model = CoupledModel::new(def).map_err(|e| e.to_string())?;
+    let modes = model.modes();
+    let phi = modes.eval(def.shaker.position).phi;
+    let big_omega = 2.0 * std::f64::consts::PI * def.shaker.frequency;
+    let zeta = def.modes.damping;
+    let response = |k: usize| {
+        let chi = model.port_modal_coupling(k);
+        let (mut re, mut im) = (0.0, 0.0);
+        for (i, c) in chi.iter().enumerate() {
+            let w = modes.omegas[i];
+            let (a, b) = (w * w - big_omega * big_omega, 2.0 * zeta * w * big_omega);
+            // an undamped resonance: a vanishing denominator, floored to keep the ranking finite
+            let d = (a * a + b * b)
+                .max(1e-30 * w.powi(4))
+                .max(f64::MIN_POSITIVE);
+            let g = c * phi[i] / modes.generalized_masses[i];
+            re += g * a / d;
+            im -= g * b / d;
+        }
+        re.hypot(im)
+    };
+    let mut best: Option<(usize, f64)> = None;
+    for k in (0..ports.len()).filter(|&k| rs[k].is_some()) {
+        let x = response(k);
+        if best.is_none_or(|(_, b)| x > b) {
+            best = Some((k, x));
+        }
+    }
+    best.map(|(k, _)| ports[k].name.clone()).ok_or_else(|| {
+        "--port: the model has no port with a resistor load (set ports.NAME.load or \
+default_load to a resistor)"
+            .into()
+    })
 }
 
 /// Run a study subcommand.
@@ -179,13 +346,31 @@ pub fn main(cmd: StudyCommand) -> Result<(), String> {
             dc,
             out,
         } => {
+            let forces = parse_values("forces", &forces, false, &limits::FORCE, 1)?;
             let def = model.load()?;
+            let port = match port {
+                Some(p) => p,
+                None => {
+                    let p = default_forced_port(&def)?;
+                    println!(
+                        "port {p} (the default: most strongly coupled to the forced response)"
+                    );
+                    p
+                }
+            };
+            let runs = forces.len() * if coupled_only { 1 } else { 2 };
+            let timing = out.timing(&def, runs, 0.0)?;
+            let r = def
+                .effective_ports()
+                .iter()
+                .position(|p| p.name == port)
+                .and_then(|k| port_resistances(&def)[k]);
             let opts = ForcedOptions {
-                forces: parse_values("forces", &forces, false)?,
+                forces,
                 port,
                 uncoupled: !coupled_only,
-                timing: out.timing(),
-                dc: dc.options(),
+                timing,
+                dc: dc.options(&def, r)?,
             };
             let rows = forced_sweep(&def, &opts).map_err(|e| e.to_string())?;
             write_forced(&rows, &opts.port, &out)
@@ -196,10 +381,23 @@ pub fn main(cmd: StudyCommand) -> Result<(), String> {
             dc,
             out,
         } => {
+            let u = parse_values("speeds", &speeds, false, &limits::SPEED, 1)?;
             let def = model.load()?;
-            let u = parse_values("speeds", &speeds, false)?;
-            let rows = power_vs_speed(&def, &u, &out.timing(), dc.options().as_ref())
-                .map_err(|e| e.to_string())?;
+            if def.effective_ports().is_empty() {
+                return Err(
+                    "study power: the model has no electric ports (no piezo sheets), no power \
+to report"
+                        .into(),
+                );
+            }
+            let top = u.iter().copied().fold(0.0, f64::max);
+            let timing = out.timing(&def, u.len(), top)?;
+            let rmax = port_resistances(&def)
+                .into_iter()
+                .flatten()
+                .reduce(f64::max);
+            let dc = dc.options(&def, rmax)?;
+            let rows = power_vs_speed(&def, &u, &timing, dc.as_ref()).map_err(|e| e.to_string())?;
             write_power(&rows, &out)
         }
         StudyCommand::Load {
@@ -209,21 +407,20 @@ pub fn main(cmd: StudyCommand) -> Result<(), String> {
             resistances,
             out,
         } => {
+            let u = limits::SPEED.check_opt("--u", u)?;
+            let r = parse_values("resistances", &resistances, true, &limits::RESISTANCE, 3)?;
             let mut def = model.load()?;
             if let Some(u) = u {
-                if !(u.is_finite() && u >= 0.0) {
-                    return Err(format!("--u {u}: expected a finite flow speed ≥ 0 m/s"));
-                }
                 def.flow.speed = u;
             }
-            let r = parse_values("resistances", &resistances, true)?;
-            let s = load_sweep(&def, &port, &r, &out.timing()).map_err(|e| e.to_string())?;
+            let timing = out.timing(&def, r.len(), def.flow.speed)?;
+            let s = load_sweep(&def, &port, &r, &timing).map_err(|e| e.to_string())?;
             write_load(&s, &out)
         }
     }
 }
 
-fn write_file(path: &Path, text: &str) -> Result<(), String> {
+fn write_file(path: &Path, text: impl AsRef<[u8]>) -> Result<(), String> {
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| format!("--output {}: {e}", dir.display()))?;
     }
@@ -249,34 +446,42 @@ fn panel(title: &str, x: &str, y: &str, s: Vec<Series>) -> Panel {
 }
 
 fn write_forced(rows: &[ForcedRow], port: &str, out: &OutArgs) -> Result<(), String> {
-    let mut csv = String::from(
-        "force_n,coupled,bounded,tip_amplitude_over_length,tip_acceleration_g,frequency_hz,\
-port_voltage_amplitude_v,port_voltage_rms_v,port_power_w,reference_power_w,resistance_ohm,\
-dc_voltage_v,dc_power_w,dc_port_voltage_amplitude_v\n",
-    );
-    for r in rows {
-        let _ = writeln!(
-            csv,
-            "{},{},{},{:.6e},{:.6e},{:.6},{:.6e},{:.6e},{:.6e},{:.6e},{},{}",
-            r.force_n,
-            r.coupled,
-            r.bounded,
-            r.tip_amplitude_over_length,
-            r.tip_acceleration_g,
-            r.frequency_hz,
-            r.port_voltage_amplitude_v,
-            r.port_voltage_rms_v,
-            r.port_power_w,
-            r.reference_power_w,
-            r.resistance_ohm,
-            dc_cells(r.dc.as_ref())
-        );
-    }
-    write_file(&out.path("csv"), &csv)?;
-    write_file(
-        &out.path("json"),
-        &serde_json::to_string_pretty(rows).unwrap(),
-    )?;
+    let head = [
+        "force_n",
+        "coupled",
+        "bounded",
+        "tip_amplitude_over_length",
+        "tip_acceleration_g",
+        "frequency_hz",
+        "port_voltage_amplitude_v",
+        "port_voltage_rms_v",
+        "port_power_w",
+        "reference_power_w",
+        "resistance_ohm",
+        "dc_voltage_v",
+        "dc_power_w",
+        "dc_port_voltage_amplitude_v",
+    ]
+    .map(String::from);
+    let table = rows.iter().map(|r| {
+        let mut row = vec![
+            r.force_n.to_string(),
+            r.coupled.to_string(),
+            r.bounded.to_string(),
+            format!("{:.6e}", r.tip_amplitude_over_length),
+            format!("{:.6e}", r.tip_acceleration_g),
+            format!("{:.6}", r.frequency_hz),
+            format!("{:.6e}", r.port_voltage_amplitude_v),
+            format!("{:.6e}", r.port_voltage_rms_v),
+            format!("{:.6e}", r.port_power_w),
+            format!("{:.6e}", r.reference_power_w),
+            r.resistance_ohm.to_string(),
+        ];
+        row.extend(dc_cells(r.dc.as_ref()));
+        row
+    });
+    write_file(&out.path("csv"), csv_table(&head, table)?)?;
+    write_file(&out.path("json"), to_json(&rows)?)?;
     let set = |coupled: bool, f: &dyn Fn(&ForcedRow) -> f64| {
         rows.iter()
             .filter(|r| r.coupled == coupled)
@@ -379,12 +584,13 @@ dc_voltage_v,dc_power_w,dc_port_voltage_amplitude_v\n",
 }
 
 /// CSV cells of a DC result: V_DC, P_DC, AC amplitude with the bridge (empty when not run).
-fn dc_cells(dc: Option<&crate::analysis::study::DcPort>) -> String {
-    dc.map_or(",,".into(), |d| {
-        format!(
-            "{:.6e},{:.6e},{:.6e}",
-            d.dc_voltage_v, d.dc_power_w, d.port_voltage_amplitude_v
-        )
+fn dc_cells(dc: Option<&crate::analysis::study::DcPort>) -> [String; 3] {
+    dc.map_or(Default::default(), |d| {
+        [
+            format!("{:.6e}", d.dc_voltage_v),
+            format!("{:.6e}", d.dc_power_w),
+            format!("{:.6e}", d.port_voltage_amplitude_v),
+        ]
     })
 }
 
@@ -398,52 +604,78 @@ fn wrote(out: &OutArgs) {
 }
 
 fn write_power(rows: &[PowerRow], out: &OutArgs) -> Result<(), String> {
-    let names: Vec<&str> = rows[0].ports.iter().map(|p| p.name.as_str()).collect();
-    let mut csv = String::from("speed_m_s,bounded,tip_amplitude_over_length,frequency_hz");
+    let names: Vec<&str> = rows
+        .first()
+        .map_or(&[][..], |r| &r.ports[..])
+        .iter()
+        .map(|p| p.name.as_str())
+        .collect();
+    let mut head: Vec<String> = [
+        "speed_m_s",
+        "bounded",
+        "tip_amplitude_over_length",
+        "frequency_hz",
+    ]
+    .map(String::from)
+    .to_vec();
     for n in &names {
-        let _ = write!(
-            csv,
-            ",{n}_voltage_amplitude_v,{n}_power_w,{n}_reference_power_w,\
-{n}_dc_voltage_v,{n}_dc_power_w,{n}_dc_port_voltage_amplitude_v"
-        );
-    }
-    csv.push_str(
-        ",total_power_w,total_reference_power_w,best_port,best_share,\
-dc_bounded,total_dc_power_w,best_dc_port,best_dc_share\n",
-    );
-    for r in rows {
-        let _ = write!(
-            csv,
-            "{},{},{:.6e},{:.6}",
-            r.speed_m_s, r.bounded, r.tip_amplitude_over_length, r.frequency_hz
-        );
-        for p in &r.ports {
-            let _ = write!(
-                csv,
-                ",{:.6e},{:.6e},{:.6e},{}",
-                p.voltage_amplitude_v,
-                p.power_w,
-                p.reference_power_w,
-                dc_cells(p.dc.as_ref())
-            );
+        for field in [
+            "voltage_amplitude_v",
+            "power_w",
+            "reference_power_w",
+            "dc_voltage_v",
+            "dc_power_w",
+            "dc_port_voltage_amplitude_v",
+        ] {
+            head.push(format!("{n}_{field}"));
         }
-        let dc = r.dc.as_ref().map_or(",,,".into(), |d| {
-            format!(
-                "{},{:.6e},{},{:.5}",
-                d.bounded, d.total_dc_power_w, d.best_port, d.best_share
-            )
-        });
-        let _ = writeln!(
-            csv,
-            ",{:.6e},{:.6e},{},{:.5},{dc}",
-            r.total_power_w, r.total_reference_power_w, r.best_port, r.best_share
-        );
     }
-    write_file(&out.path("csv"), &csv)?;
-    write_file(
-        &out.path("json"),
-        &serde_json::to_string_pretty(rows).unwrap(),
-    )?;
+    head.extend(
+        [
+            "total_power_w",
+            "total_reference_power_w",
+            "best_port",
+            "best_share",
+            "dc_bounded",
+            "total_dc_power_w",
+            "best_dc_port",
+            "best_dc_share",
+        ]
+        .map(String::from),
+    );
+    let table = rows.iter().map(|r| {
+        let mut row = vec![
+            r.speed_m_s.to_string(),
+            r.bounded.to_string(),
+            format!("{:.6e}", r.tip_amplitude_over_length),
+            format!("{:.6}", r.frequency_hz),
+        ];
+        for p in &r.ports {
+            row.extend([
+                format!("{:.6e}", p.voltage_amplitude_v),
+                format!("{:.6e}", p.power_w),
+                format!("{:.6e}", p.reference_power_w),
+            ]);
+            row.extend(dc_cells(p.dc.as_ref()));
+        }
+        row.extend([
+            format!("{:.6e}", r.total_power_w),
+            format!("{:.6e}", r.total_reference_power_w),
+            r.best_port.clone(),
+            format!("{:.5}", r.best_share),
+        ]);
+        row.extend(r.dc.as_ref().map_or(Default::default(), |d| {
+            [
+                d.bounded.to_string(),
+                format!("{:.6e}", d.total_dc_power_w),
+                d.best_port.clone(),
+                format!("{:.5}", d.best_share),
+            ]
+        }));
+        row
+    });
+    write_file(&out.path("csv"), csv_table(&head, table)?)?;
+    write_file(&out.path("json"), to_json(&rows)?)?;
     let bounded: Vec<&PowerRow> = rows.iter().filter(|r| r.bounded).collect();
     if bounded.is_empty() {
         return Err(format!(
@@ -593,23 +825,27 @@ has no bounded LCO, try --set nonlinear.inertia=off (tables written, no plot)",
 }
 
 fn write_load(s: &LoadSweep, out: &OutArgs) -> Result<(), String> {
-    let mut csv = String::from(
-        "resistance_ohm,voltage_amplitude_v,voltage_rms_v,power_w,frequency_hz,bounded\n",
-    );
-    for p in &s.points {
-        let _ = writeln!(
-            csv,
-            "{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{}",
-            p.resistance_ohm,
-            p.voltage_amplitude_v,
-            p.voltage_rms_v,
-            p.power_w,
-            p.frequency_hz,
-            p.bounded
-        );
-    }
-    write_file(&out.path("csv"), &csv)?;
-    write_file(&out.path("json"), &serde_json::to_string_pretty(s).unwrap())?;
+    let head = [
+        "resistance_ohm",
+        "voltage_amplitude_v",
+        "voltage_rms_v",
+        "power_w",
+        "frequency_hz",
+        "bounded",
+    ]
+    .map(String::from);
+    let table = s.points.iter().map(|p| {
+        vec![
+            format!("{:.6e}", p.resistance_ohm),
+            format!("{:.6e}", p.voltage_amplitude_v),
+            format!("{:.6e}", p.voltage_rms_v),
+            format!("{:.6e}", p.power_w),
+            format!("{:.6}", p.frequency_hz),
+            p.bounded.to_string(),
+        ]
+    });
+    write_file(&out.path("csv"), csv_table(&head, table)?)?;
+    write_file(&out.path("json"), to_json(s)?)?;
     let pmax = s.optimum_power_w * 1e6;
     let vline =
         |name: &str, r: f64| series(name, [(r.log10(), 0.0), (r.log10(), pmax)].into_iter());
@@ -664,25 +900,39 @@ difference {:+.2} %",
 #[cfg(test)]
 mod tests {
     use super::parse_values;
+    use crate::cli::limits::{FORCE, RESISTANCE};
 
     #[test]
     fn value_lists() {
-        assert_eq!(parse_values("f", "1,2.5", false).unwrap(), vec![1.0, 2.5]);
-        assert_eq!(
-            parse_values("f", "0:1:3", false).unwrap(),
-            vec![0.0, 0.5, 1.0]
-        );
-        let e = parse_values("forces", "1:x:3", false).unwrap_err();
+        let f = |t: &str| parse_values("f", t, false, &FORCE, 1);
+        assert_eq!(f("1,2.5").unwrap(), vec![1.0, 2.5]);
+        assert_eq!(f("0:1:3").unwrap(), vec![0.0, 0.5, 1.0]);
+        let e = parse_values("forces", "1:x:3", false, &FORCE, 1).unwrap_err();
         assert_eq!(e, "--forces 1:x:3: 'x' is not a finite number");
+        let r = |t: &str| parse_values("r", t, true, &RESISTANCE, 3);
+        assert!(r("0:10:3").unwrap_err().contains("[1, 1e12] Ω"));
+        assert!(r("1:2:0").unwrap_err().contains("N must"));
         assert!(
-            parse_values("r", "0:10:3", true)
+            r("1:2:2")
                 .unwrap_err()
-                .contains("LO > 0")
+                .contains("2 values, expected 3 to 1000")
+        );
+        // sizes are checked before the list is built
+        assert!(
+            f("0:1:18446744073709551615")
+                .unwrap_err()
+                .contains("expected 1 to 1000")
         );
         assert!(
-            parse_values("r", "1:2:0", true)
+            f(&vec!["1"; 1001].join(","))
                 .unwrap_err()
-                .contains("N must")
+                .contains("1001 values")
         );
+        assert!(f("").unwrap_err().contains("'' is not a finite number"));
+        assert!(f("1,,2").is_err());
+        assert!(f("-1").unwrap_err().contains("outside the range"));
+        assert!(f("2e3").unwrap_err().contains("[0, 1000] N"));
+        assert!(f("NaN").is_err() && f("inf").is_err() && f("1:0:3").is_err());
+        assert!(f("1:2").is_err() && f("1:2:3:4").is_err());
     }
 }
