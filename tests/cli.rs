@@ -577,6 +577,11 @@ fn out_of_range_options_are_one_line_errors() {
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["simulate", "--u=150"], "--u 150"),
         (vec!["simulate", "--u=-1"], "--u -1"),
+        (vec!["simulate", "--u=1e-308"], "--u 1e-308"),
+        (
+            vec!["simulate", "--set", "flow.speed=2e-308"],
+            "flow.speed 2e-308",
+        ),
         (vec!["simulate", "--window", "20"], "--window 20"),
         (vec!["simulate", "--sample", "20"], "--sample 20"),
         (vec!["simulate", "--window=inf"], "--window inf"),
@@ -615,7 +620,7 @@ fn out_of_range_options_are_one_line_errors() {
         ),
         (
             vec!["study", "power", "--speeds", "500", "-o", o],
-            "[0, 100] m/s",
+            "[0.001, 100] m/s",
         ),
         (vec!["study", "power", "--c0", "0", "-o", o], "--c0 0"),
         (

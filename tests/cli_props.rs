@@ -130,7 +130,7 @@ fn wild() -> BoxedStrategy<String> {
         4 => pick(&[
             "NaN", "nan", "inf", "-inf", "infinity", "1e400", "-0", "0", "-1", "-1e-300",
             "1e308", "1.7976931348623157e308", "1e300", "1e-308", "4.9e-324", "1e12", "1e6",
-            "100001",
+            "100001", "1e-307", "2.2e-308", "1e-4",
         ]),
         1 => (-1e300f64..-1e-300).prop_map(|v| v.to_string()),
         1 => (1e6f64..1e300).prop_map(|v| format!("{v:e}")),
@@ -246,7 +246,7 @@ fn set_edit() -> BoxedStrategy<String> {
         ][..],
     );
     let invalid_value = pick(&[
-        "nan", "inf", "-inf", "-1", "0", "1e300", "1e-300", "NaN", "abc", "\"3\"", "[]",
+        "nan", "inf", "-inf", "-1", "0", "1e300", "1e-300", "1e-308", "NaN", "abc", "\"3\"", "[]",
     ]);
     let invalid = prop_oneof![
         (invalid_key, invalid_value).prop_map(|(k, v)| format!("{k}={v}")),

@@ -20,17 +20,21 @@ pub struct Range {
     pub hi: f64,
     /// The lower bound itself is excluded.
     pub lo_open: bool,
+    /// Zero is allowed besides the interval (e.g. still air below the slowest flow).
+    pub or_zero: bool,
     /// Unit, e.g. "m/s" (empty for ratios).
     pub unit: &'static str,
 }
 
-/// Flow speeds U, m/s: 0 to 100 (the vortex lattice is incompressible: Mach 0.3 is about
-/// 100 m/s).
+/// Flow speeds U, m/s: 0 (still air) or 0.001 to 100 (the vortex lattice is incompressible:
+/// Mach 0.3 is about 100 m/s; below 1 mm/s the aerodynamic step Δx/U is days long, and speeds
+/// near the smallest normal numbers make the march spin).
 pub const SPEED: Range = Range {
     what: "flow speed",
-    lo: 0.0,
+    lo: 1e-3,
     hi: 100.0,
     lo_open: false,
+    or_zero: true,
     unit: "m/s",
 };
 
@@ -41,6 +45,7 @@ pub const FLUTTER_SPEED: Range = Range {
     lo: 0.1,
     hi: 100.0,
     lo_open: false,
+    or_zero: false,
     unit: "m/s",
 };
 
@@ -51,6 +56,7 @@ pub const TIME: Range = Range {
     lo: 0.0,
     hi: 1e5,
     lo_open: true,
+    or_zero: false,
     unit: "s",
 };
 
@@ -60,6 +66,7 @@ pub const SAMPLE: Range = Range {
     lo: 1e-6,
     hi: 1.0,
     lo_open: false,
+    or_zero: false,
     unit: "s",
 };
 
@@ -69,6 +76,7 @@ pub const FLUTTER_TOLERANCE: Range = Range {
     lo: 1e-6,
     hi: 10.0,
     lo_open: false,
+    or_zero: false,
     unit: "m/s",
 };
 
@@ -78,6 +86,7 @@ pub const RELATIVE_TOLERANCE: Range = Range {
     lo: 0.0,
     hi: 1.0,
     lo_open: true,
+    or_zero: false,
     unit: "",
 };
 
@@ -87,6 +96,7 @@ pub const SEED: Range = Range {
     lo: 0.0,
     hi: 0.1,
     lo_open: false,
+    or_zero: false,
     unit: "",
 };
 
@@ -96,6 +106,7 @@ pub const FORCE: Range = Range {
     lo: 0.0,
     hi: 1000.0,
     lo_open: false,
+    or_zero: false,
     unit: "N",
 };
 
@@ -105,6 +116,7 @@ pub const RESISTANCE: Range = Range {
     lo: 1.0,
     hi: 1e12,
     lo_open: false,
+    or_zero: false,
     unit: "Ω",
 };
 
@@ -114,6 +126,7 @@ pub const CAPACITANCE: Range = Range {
     lo: 1e-9,
     hi: 1.0,
     lo_open: false,
+    or_zero: false,
     unit: "F",
 };
 
@@ -123,6 +136,7 @@ pub const SETTLE: Range = Range {
     lo: 0.0,
     hi: 100.0,
     lo_open: true,
+    or_zero: false,
     unit: "",
 };
 
@@ -158,7 +172,7 @@ pub fn count(v: f64) -> String {
 }
 
 impl Range {
-    /// "a flow speed in [0, 100] m/s".
+    /// "a time in (0, 1e5] s" ("0 or a flow speed in …" with `or_zero`).
     pub fn expected(&self) -> String {
         let unit = if self.unit.is_empty() {
             String::new()
@@ -166,7 +180,8 @@ impl Range {
             format!(" {}", self.unit)
         };
         format!(
-            "a {} in {}{}, {}]{unit}",
+            "{}a {} in {}{}, {}]{unit}",
+            if self.or_zero { "0 or " } else { "" },
             self.what,
             if self.lo_open { "(" } else { "[" },
             num(self.lo),
@@ -176,6 +191,9 @@ impl Range {
 
     /// The value is in the range.
     pub fn contains(&self, v: f64) -> bool {
+        if self.or_zero && v == 0.0 {
+            return true;
+        }
         v.is_finite()
             && (if self.lo_open {
                 v > self.lo
@@ -185,10 +203,10 @@ impl Range {
             && v <= self.hi
     }
 
-    /// `v`, or the error "OPTION VALUE: expected …".
+    /// `v` (−0 as 0), or the error "OPTION VALUE: expected …".
     pub fn check(&self, option: &str, v: f64) -> Result<f64, String> {
         if self.contains(v) {
-            Ok(v)
+            Ok(v + 0.0)
         } else {
             Err(format!("{option} {}: expected {}", num(v), self.expected()))
         }
@@ -312,8 +330,10 @@ mod tests {
         assert_eq!(SPEED.check("--u", 3.0), Ok(3.0));
         assert_eq!(
             SPEED.check("--u", f64::NAN).unwrap_err(),
-            "--u NaN: expected a flow speed in [0, 100] m/s"
+            "--u NaN: expected 0 or a flow speed in [0.001, 100] m/s"
         );
+        assert!(SPEED.check("--u", 0.0).is_ok() && SPEED.check("--u", -0.0).is_ok());
+        assert!(SPEED.check("--u", 1e-308).is_err());
         assert_eq!(
             TIME.check("--duration", 0.0).unwrap_err(),
             "--duration 0: expected a time in (0, 1e5] s"

@@ -170,8 +170,8 @@ piezoflag sweep examples/partly_covered.toml --u 15:25:2 --json --csv sweep.csv 
     Sweep {
         #[command(flatten)]
         model: ModelArgs,
-        /// Speeds START:STOP:STEP, m/s: 0 ≤ START < STOP ≤ 100, STEP above 0, at most 10000
-        /// speeds (required).
+        /// Speeds START:STOP:STEP, m/s: START < STOP, each 0 or 0.001 to 100, STEP above 0, at
+        /// most 10000 speeds (required).
         #[arg(long, value_name = "START:STOP:STEP")]
         u: String,
         /// After the upward leg, sweep back down (hysteresis).
@@ -446,8 +446,11 @@ fn simulate(
         }
     }
     let mut def = args.load()?;
-    if let Some(u) = u {
-        def.flow.speed = u;
+    match u {
+        Some(u) => def.flow.speed = u,
+        None => {
+            limits::SPEED.check("flow.speed", def.flow.speed)?;
+        }
     }
     // what is kept in memory: the analysed window and the one before it (with --steady: the
     // last two windows and the one being marched), never the whole run
@@ -751,8 +754,8 @@ fn check_flutter_options(o: &FlutterOptions) -> Result<(), String> {
     Ok(())
 }
 
-/// Parse START:STOP:STEP (m/s) and check it: 0 ≤ START < STOP ≤ 100, STEP above 0, at most
-/// [`limits::MAX_SWEEP_POINTS`] speeds.
+/// Parse START:STOP:STEP (m/s) and check it: START < STOP, each 0 or 0.001 to 100, STEP above
+/// 0, at most [`limits::MAX_SWEEP_POINTS`] speeds.
 fn parse_range(text: &str) -> Result<(f64, f64, f64), String> {
     let parts: Vec<&str> = text.split(':').collect();
     let bad = |why: &str| format!("--u {text}: {why}");
@@ -768,7 +771,7 @@ fn parse_range(text: &str) -> Result<(f64, f64, f64), String> {
             .filter(|x| x.is_finite())
             .ok_or_else(|| bad(&format!("'{}' is not a finite number", p.trim())))?;
     }
-    let [start, stop, step] = v;
+    let [start, stop, step] = v.map(|x| x + 0.0); // −0 as 0
     for (name, x) in [("START", start), ("STOP", stop)] {
         if !limits::SPEED.contains(x) {
             return Err(bad(&format!(

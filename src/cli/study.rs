@@ -235,7 +235,7 @@ pub fn parse_values(
             .filter(|v| v.is_finite())
             .ok_or_else(|| bad(&format!("'{}' is not a finite number", s.trim())))?;
         if range.contains(v) {
-            Ok(v)
+            Ok(v + 0.0) // −0 as 0
         } else {
             Err(bad(&format!(
                 "{} is outside the range: expected {}",
@@ -410,8 +410,11 @@ to report"
             let u = limits::SPEED.check_opt("--u", u)?;
             let r = parse_values("resistances", &resistances, true, &limits::RESISTANCE, 3)?;
             let mut def = model.load()?;
-            if let Some(u) = u {
-                def.flow.speed = u;
+            match u {
+                Some(u) => def.flow.speed = u,
+                None => {
+                    limits::SPEED.check("flow.speed", def.flow.speed)?;
+                }
             }
             let timing = out.timing(&def, r.len(), def.flow.speed)?;
             let s = load_sweep(&def, &port, &r, &timing).map_err(|e| e.to_string())?;
