@@ -3,6 +3,7 @@
 //! continuation (docs/model.md §10–§11).
 
 pub mod flutter;
+pub mod hysteresis;
 pub mod run;
 pub mod signal;
 pub mod study;

@@ -1,6 +1,7 @@
 //! The `piezoflag` command line.
 
 pub mod export;
+pub mod hysteresis;
 
 use crate::analysis::flutter::{
     FlutterOptions, LinearStructure, flutter_analysis, plot_report, plot_root_locus,

@@ -77,6 +77,8 @@ pub enum StudyCommand {
         #[command(flatten)]
         out: OutArgs,
     },
+    /// LCO onset and drop-out speeds (up-and-down sweeps) versus a planeity defect's size.
+    Hysteresis(super::hysteresis::HysteresisArgs),
 }
 
 /// The diode-bridge (DC) runs: each point again with the port's resistor R replaced by the
@@ -171,6 +173,7 @@ pub fn parse_values(what: &str, text: &str, log: bool) -> Result<Vec<f64>, Strin
 /// Run a study subcommand.
 pub fn main(cmd: StudyCommand) -> Result<(), String> {
     match cmd {
+        StudyCommand::Hysteresis(args) => super::hysteresis::run(&args),
         StudyCommand::Forced {
             model,
             forces,
