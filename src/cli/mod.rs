@@ -1,6 +1,7 @@
 //! The `piezoflag` command line.
 
 pub mod export;
+pub mod hysteresis;
 pub mod limits;
 
 use crate::analysis::flutter::{
