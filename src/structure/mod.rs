@@ -22,8 +22,10 @@
 //! Hermite elements.
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
 
+pub mod cubic;
 pub mod exact;
 pub mod fem;
+pub mod large_amplitude;
 
 use crate::spec::{ModelDefinition, Surface};
 use fem::{Beam, Element, hermite};
