@@ -1,0 +1,340 @@
+//! Time marching: the classical RK4 step, [`Simulator::advance_to`] with the lattice's event
+//! clock ([`AeroClock`]) and the aerodynamic update, the divergence checks, and the split steps
+//! of the diode bridges.
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
+
+use super::{PortMode, ResponseKind, SimError, Simulator};
+use crate::aero::AeroModel;
+
+/// The running lattice and its event clock: aerodynamic updates happen at
+/// t0 + k Δt, Δt = Δx/U; t0 restarts at the last update whenever U changes.
+#[derive(Debug, Clone)]
+pub(super) struct AeroClock {
+    pub(super) model: AeroModel,
+    pub(super) t0: f64,
+    pub(super) k: u64,
+}
+
+impl AeroClock {
+    pub(super) fn next_event(&self) -> f64 {
+        self.t0 + (self.k + 1) as f64 * self.model.time_step()
+    }
+    pub(super) fn last_event(&self) -> f64 {
+        self.t0 + self.k as f64 * self.model.time_step()
+    }
+}
+
+impl Simulator {
+    /// One classical RK4 step of length h.
+    fn rk4_step(&mut self, h: f64) {
+        let t = self.state.time;
+        let (dynamics, y, w, [k1, k2, k3, k4, yt]) = self.parts();
+        w.mass_failed = false;
+        let len = y.len();
+        dynamics.derivative(t, y, k1, w);
+        for i in 0..len {
+            yt[i] = y[i] + 0.5 * h * k1[i];
+        }
+        dynamics.derivative(t + 0.5 * h, yt, k2, w);
+        for i in 0..len {
+            yt[i] = y[i] + 0.5 * h * k2[i];
+        }
+        dynamics.derivative(t + 0.5 * h, yt, k3, w);
+        for i in 0..len {
+            yt[i] = y[i] + h * k3[i];
+        }
+        dynamics.derivative(t + h, yt, k4, w);
+        for i in 0..len {
+            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            // a response decaying at rest would reach subnormal numbers, whose arithmetic is
+            // ~100× slower: flush them (1e-250 of any unit is physically zero)
+            if y[i].abs() < 1e-250 {
+                y[i] = 0.0;
+            }
+        }
+        self.state.time = t + h;
+    }
+
+    /// Keep each bridge on its conduction constraint |V| ≤ V_dc + 2V_f: an overshoot left by a
+    /// step is the charge the ideal diodes pass at once into C₀ (charge conserving); the energy
+    /// that costs goes to the load's ledger.
+    fn project_bridges(&mut self) {
+        if self.mode != PortMode::Voltage {
+            return;
+        }
+        let n = self.n;
+        for k in 0..self.model.ports.len() {
+            let p = &self.model.ports[k];
+            let Some(bridge) = &p.bridge else {
+                continue;
+            };
+            let Some(vf) = bridge.forward_drop() else {
+                continue; // Shockley bridges: see relax_bridges
+            };
+            let c0 = bridge.storage_capacitance;
+            let base = 2 * n + self.offsets[k];
+            let dc = base + p.state_count() - 1;
+            let v = self.dynamics().port_voltage(&self.state.y, k);
+            let vdc = self.state.y[dc];
+            let excess = v.abs() - (vdc + 2.0 * vf);
+            if excess <= 0.0 {
+                continue;
+            }
+            let cp = p.capacitance;
+            let dq = cp * c0 / (cp + c0) * excess; // charge through the bridge
+            let sigma = v.signum();
+            let lo = 2 * n + self.ne;
+            let (dynamics, y, _, _) = self.parts();
+            let before = dynamics.port_electric_energy(y, k);
+            dynamics.add_port_charge(y, k, -sigma * dq);
+            y[dc] += dq / c0;
+            let after = dynamics.port_electric_energy(y, k);
+            y[lo + 1] += before - after;
+        }
+    }
+
+    /// Advance the network of every Shockley-diode bridge by `tau` seconds with the sheets'
+    /// and host's currents frozen out (they belong to the RK4 part): the stiff half of the
+    /// Strang splitting (see [`crate::electric::bridge`]). The charge the bridge takes from the
+    /// port is spread over series members like a current through all of them; the electric
+    /// energy the network loses (diodes and R) goes to the load's ledger.
+    fn relax_bridges(&mut self, tau: f64) -> Result<(), String> {
+        if self.mode != PortMode::Voltage || !self.has_shockley {
+            return Ok(());
+        }
+        let lo = 2 * self.n + self.ne;
+        let (dynamics, y, _, _) = self.parts();
+        for (k, p) in dynamics.model.ports.iter().enumerate() {
+            let Some(bridge) = p.bridge.as_ref().and_then(|b| b.shockley()) else {
+                continue;
+            };
+            let dc = 2 * dynamics.n + dynamics.offsets[k] + p.state_count() - 1;
+            let v = dynamics.port_voltage(y, k);
+            let vdc = y[dc];
+            let before = dynamics.port_electric_energy(y, k);
+            let (v_new, vdc_new) = bridge
+                .relax(p.capacitance, v, vdc, tau)
+                .map_err(|e| format!("port {}: {e}", p.name))?;
+            // the charge added at the terminals
+            dynamics.add_port_charge(y, k, p.capacitance * (v_new - v));
+            y[dc] = vdc_new;
+            let after = dynamics.port_electric_energy(y, k);
+            y[lo + 1] += before - after;
+        }
+        Ok(())
+    }
+
+    /// Advance the lattice (or start it) with the structure's state now and hold its
+    /// generalised forces: modal for the linear coupling; for the exact coupling the normal wash
+    /// (U − ẋ) sin θ + ẏ cos θ at the collocation stations in, the row forces along the deformed
+    /// normal projected on a_i(s) out. The exact coupling also checks the flat lattice's range
+    /// |θ| ≤ `aero.max_rotation` at the collocation stations.
+    pub(super) fn aero_update(&mut self, start: bool) -> Result<(), SimError> {
+        let n = self.n;
+        let t = self.state.time;
+        let u = self.state.inputs.flow_speed;
+        let tip_ratio = self.tip_ratio();
+        let model = &self.model;
+        let Some(clock) = &mut self.state.aero else {
+            return Ok(());
+        };
+        let (q, qd) = self.state.y.split_at(n);
+        let qd = &qd[..n];
+        let diverged = |reason: String, kind: ResponseKind| SimError::Diverged {
+            time: t,
+            tip_ratio,
+            reason,
+            kind,
+        };
+        let forces = &mut self.state.inputs.aero_force;
+        let beam = &model.beam;
+        match &model.stations {
+            Some(st) => {
+                let (col, load) = (&st.collocation, &st.load);
+                let w = &mut self.work;
+                beam.evaluate(q, qd, &mut w.beam);
+                let nc = col.count();
+                w.station_theta.resize(nc, 0.0);
+                w.station_velocity.resize(nc, [0.0; 2]);
+                w.downwash.resize(nc, 0.0);
+                beam.station_velocities(
+                    col,
+                    q,
+                    qd,
+                    &mut w.beam,
+                    &mut w.station_theta,
+                    &mut w.station_velocity,
+                );
+                let limit = model.def.aero.max_rotation;
+                if let Some((i, th)) = w
+                    .station_theta
+                    .iter()
+                    .enumerate()
+                    .find(|(_, th)| th.abs() > limit)
+                {
+                    return Err(diverged(
+                        format!(
+                            "|θ| = {:.4} rad at s = {:.4} m exceeds aero.max_rotation = {limit:.4} rad, the flat lattice's range",
+                            th.abs(),
+                            col.positions()[i]
+                        ),
+                        ResponseKind::Unphysical,
+                    ));
+                }
+                for r in 0..nc {
+                    let (s, c) = w.station_theta[r].sin_cos();
+                    let [vx, vy] = w.station_velocity[r];
+                    w.downwash[r] = (u - vx) * s + vy * c;
+                }
+                let rows = if start {
+                    clock.model.start_stations(&w.downwash)
+                } else {
+                    clock.model.advance_stations(&w.downwash)
+                }
+                .map_err(|e| diverged(e.to_string(), ResponseKind::Unbounded))?;
+                if rows.iter().any(|v| !v.is_finite()) {
+                    return Err(diverged(
+                        "aerodynamic forces not finite".into(),
+                        ResponseKind::Unbounded,
+                    ));
+                }
+                beam.project_station_forces(load, q, rows, &mut w.beam, forces);
+            }
+            None => {
+                let f = if start {
+                    clock.model.start(q, qd)
+                } else {
+                    clock.model.advance(q, qd)
+                };
+                if f.iter().any(|v| !v.is_finite()) {
+                    return Err(diverged(
+                        "aerodynamic forces not finite".into(),
+                        ResponseKind::Unbounded,
+                    ));
+                }
+                forces.copy_from_slice(f);
+            }
+        }
+        Ok(())
+    }
+
+    /// |w_tip|/L: the exact tip's vertical position, or Σ q_i for the cubic beam.
+    pub(super) fn tip_ratio(&self) -> f64 {
+        let n = self.n;
+        let l = self.model.def.substrate.length;
+        let mut scratch = self.output_scratch.borrow_mut();
+        let (q, qd) = (&self.state.y[..n], &self.state.y[n..2 * n]);
+        self.model
+            .beam
+            .tip_deflection(q, qd, &mut scratch.0.beam)
+            .abs()
+            / l
+    }
+
+    fn check(&self) -> Result<(), (f64, String)> {
+        if self.work.mass_failed {
+            return Err((self.tip_ratio(), "mass matrix not positive definite".into()));
+        }
+        let lim = self.model.def.simulation.max_tip_deflection_ratio;
+        // the exact beam's tip never leaves |y| < L: its ratio is worth computing only for a
+        // stricter limit
+        let ratio = if self.model.beam.tip_within_length() && lim >= 1.0 {
+            0.0
+        } else {
+            self.tip_ratio()
+        };
+        if !self.state.y.iter().all(|v| v.is_finite()) {
+            return Err((f64::INFINITY, "state not finite".into()));
+        }
+        if ratio > lim {
+            return Err((
+                ratio,
+                format!("beyond simulation.max_tip_deflection_ratio = {lim}"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// March to `t_end` (s), landing exactly on it. On divergence the state stays at the last
+    /// good step and [`SimError::Diverged`] is returned.
+    pub fn advance_to(&mut self, t_end: f64) -> Result<(), SimError> {
+        let t0 = self.state.time;
+        if !(t_end.is_finite() && t_end >= t0) {
+            return Err(SimError::InvalidInput {
+                name: "end time".into(),
+                value: t_end,
+                expected: format!("a finite time ≥ the current time {t0} s"),
+            });
+        }
+        // scalar code ahead: drop any dirty vector-register state left by the host or by
+        // linear algebra (crate::simd; costs a nanosecond)
+        crate::simd::clear_upper_vector_state();
+        let hmax = self.model.def.simulation.max_time_step;
+        let scale = t_end.abs().max(1.0);
+        let _n = self.n;
+        loop {
+            let t = self.state.time;
+            // aerodynamic update due now: advance the lattice with (q, q̇)(t)
+            if let Some(clock) = &mut self.state.aero {
+                let dt = clock.model.time_step();
+                if clock.next_event() <= t + 1e-9 * dt {
+                    self.aero_update(false)?;
+                    if let Some(clock) = &mut self.state.aero {
+                        clock.k += 1;
+                    }
+                }
+            }
+            if t_end - t <= 1e-14 * scale {
+                self.state.time = t_end;
+                return Ok(());
+            }
+            // integrate to the next boundary (end or aerodynamic update) in equal sub-steps
+            let (mut boundary, nominal) = match &self.state.aero {
+                Some(clock) => {
+                    let dt = clock.model.time_step();
+                    let m = (dt / hmax * (1.0 - 1e-12)).ceil().max(1.0);
+                    let next = clock.next_event();
+                    (next.min(t_end), dt / m)
+                }
+                None => (t_end, hmax),
+            };
+            if (boundary - t_end).abs() <= 1e-9 * nominal {
+                boundary = t_end;
+            }
+            let span = boundary - t;
+            // round-off in `span` grows with |t|: allow it before adding a sub-step
+            let slack = 1e-9 * nominal + 8.0 * f64::EPSILON * boundary.abs();
+            let steps = ((span - slack) / nominal).ceil().max(1.0) as usize;
+            let h = span / steps as f64;
+            for s in 0..steps {
+                self.backup.copy_from_slice(&self.state.y);
+                let saved_t = self.state.time;
+                // Strang splitting: stiff bridge networks over h/2, RK4 over h, bridges h/2
+                let mut relaxed = self.relax_bridges(0.5 * h);
+                self.rk4_step(h);
+                self.project_bridges();
+                if relaxed.is_ok() {
+                    relaxed = self.relax_bridges(0.5 * h);
+                }
+                if s + 1 == steps {
+                    self.state.time = boundary;
+                }
+                let status = match relaxed {
+                    Ok(()) => self.check(),
+                    Err(reason) => Err((self.tip_ratio(), reason)),
+                };
+                if let Err((ratio, reason)) = status {
+                    let time = self.state.time;
+                    self.state.y.copy_from_slice(&self.backup);
+                    self.state.time = saved_t;
+                    return Err(SimError::Diverged {
+                        time,
+                        tip_ratio: ratio,
+                        reason,
+                        kind: ResponseKind::Unbounded,
+                    });
+                }
+            }
+        }
+    }
+}

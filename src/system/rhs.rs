@@ -1,0 +1,588 @@
+//! The right-hand side of the coupled equations: [`Dynamics`] borrows the model, the inputs and
+//! the state layout and evaluates dy/dt (mechanics, sheet voltages, port equations, ledger
+//! powers), the port outputs and the stored energies.
+#![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
+
+use super::state::{Inputs, Work};
+use super::{CoupledModel, PortMode, PortOutputs};
+use crate::electric::{PortInfo, PortMember};
+use crate::spec::Wiring;
+use crate::structure::exact::DragParameters;
+use crate::structure::large_amplitude::MassMatrix;
+
+/// The right-hand side, borrowing what it needs.
+pub(super) struct Dynamics<'a> {
+    pub(super) model: &'a CoupledModel,
+    pub(super) mode: PortMode,
+    pub(super) n: usize,
+    pub(super) ne: usize,
+    pub(super) offsets: &'a [usize],
+    pub(super) inputs: &'a Inputs,
+    pub(super) charge_offsets: &'a [f64],
+}
+
+/// Ideal full-wave bridge with forward drop V_f per diode charging C₀ across R, fed from a
+/// port of capacitance C_p at voltage v whose net source current (before the bridge) is i_net.
+/// Returns (current drawn by the bridge from the port, with the sign of v; dV_dc/dt).
+///
+/// The bridge conducts when |v| ≥ V_dc + 2V_f and the current it would take,
+/// i_b = (C₀ σ i_net + C_p V_dc/R)/(C₀ + C_p) with σ = sign v, is positive; |v| then moves with
+/// V_dc: dV_dc/dt = (σ i_net − V_dc/R)/(C₀ + C_p). Otherwise C₀ discharges through R.
+fn bridge_current(v: f64, vdc: f64, i_net: f64, cp: f64, c0: f64, r: f64, vf: f64) -> (f64, f64) {
+    let sigma = if v > 0.0 || (v == 0.0 && i_net >= 0.0) {
+        1.0
+    } else {
+        -1.0
+    };
+    let threshold = vdc + 2.0 * vf;
+    if v.abs() >= threshold * (1.0 - 1e-12) {
+        let ib = (c0 * sigma * i_net + cp * vdc / r) / (c0 + cp);
+        if ib > 0.0 {
+            return (sigma * ib, (sigma * i_net - vdc / r) / (c0 + cp));
+        }
+    }
+    (0.0, -vdc / (r * c0))
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    // four independent accumulators over exact chunks: no bounds checks, vectorisable
+    let mut acc = [0.0; 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        acc[0] += x[0] * y[0];
+        acc[1] += x[1] * y[1];
+        acc[2] += x[2] * y[2];
+        acc[3] += x[3] * y[3];
+    }
+    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}
+
+/// A pivot of the Cholesky factorisation was not positive (or NaN): the matrix is not
+/// positive definite.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct NotPositiveDefinite;
+
+/// Solve A x = b in place for a small SPD matrix (row-major n×n); b becomes x. A non-positive
+/// or NaN pivot stops the factorisation with an error (A and b partly overwritten).
+fn cholesky_solve(a: &mut [f64], b: &mut [f64], n: usize) -> Result<(), NotPositiveDefinite> {
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= a[j * n + k] * a[j * n + k];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return Err(NotPositiveDefinite);
+        }
+        let d = d.sqrt();
+        a[j * n + j] = d;
+        for i in j + 1..n {
+            let mut s = a[i * n + j];
+            for k in 0..j {
+                s -= a[i * n + k] * a[j * n + k];
+            }
+            a[i * n + j] = s / d;
+        }
+    }
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= a[i * n + k] * b[k];
+        }
+        b[i] = s / a[i * n + i];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= a[k * n + i] * b[k];
+        }
+        b[i] = s / a[i * n + i];
+    }
+    Ok(())
+}
+
+impl Dynamics<'_> {
+    pub(super) fn port_outputs(&self, y: &[f64], k: usize, w: &mut Work) -> PortOutputs {
+        let n = self.n;
+        self.sheet_rates(y, w);
+        let p = &self.model.ports[k];
+        let v = self.port_voltage(y, k);
+        let load_i = self.inputs.conductance[k] * v;
+        let bridge = p.bridge.as_ref().map(|b| {
+            let vdc = y[2 * n + self.offsets[k] + p.state_count() - 1];
+            (vdc, vdc * vdc / b.load_resistance)
+        });
+        let src = self.norton_current(p, w);
+        let host_i = match self.mode {
+            PortMode::Voltage => self.inputs.port_input[k],
+            PortMode::Current => src - load_i,
+        };
+        PortOutputs {
+            voltage: v,
+            source_current: src - load_i,
+            host_power: v * host_i,
+            load_power: bridge.map_or(v * load_i, |b| b.1),
+            dc_voltage: bridge.map_or(0.0, |b| b.0),
+        }
+    }
+
+    /// Norton source current of port p from the sheets' ġ_m in `w.dg`: Σ p_m Θ_m ġ_m
+    /// (parallel) or C_eq Σ p_m Θ_m ġ_m / C_m (series; module doc).
+    fn norton_current(&self, p: &PortInfo, w: &Work) -> f64 {
+        let m = self.model;
+        let source = |mm: &PortMember| mm.polarity * m.links[mm.sheet].coupling * w.dg[mm.sheet];
+        match p.wiring {
+            Wiring::Parallel => p.members.iter().map(source).sum(),
+            Wiring::Series => {
+                p.capacitance
+                    * p.members
+                        .iter()
+                        .map(|mm| source(mm) / m.sheets[mm.sheet].capacitance)
+                        .sum::<f64>()
+            }
+        }
+    }
+
+    /// Bending measure g = G(s_aft) − G(s_fore) of a sheet from its edge slopes, G(s) = s + s³/6
+    /// with `nonlinear.electric = on`, G(s) = s otherwise (the rate is [`Self::sheet_rates`]'s).
+    fn bending(&self, s_fore: f64, s_aft: f64) -> f64 {
+        self.model.beam.bending_measure().g(s_fore, s_aft)
+    }
+
+    /// g of sheet j at modal displacements q.
+    fn bending_at(&self, q: &[f64], j: usize) -> f64 {
+        let m = self.model;
+        let l = &m.links[j];
+        self.bending(
+            dot(&m.edges[l.fore].slope, q),
+            dot(&m.edges[l.aft].slope, q),
+        )
+    }
+
+    /// Sheet voltages of series port p in current-port mode at terminal voltage v (module doc):
+    /// V_m = (Θ_m g_m − p_m (C_eq (S − v) + d_m)) / C_m with S = Σ p_j Θ_j g_j / C_j and
+    /// `g(j)` the bending measure of sheet j; calls `out(j, V_j)` for each member.
+    fn series_voltages(
+        &self,
+        p: &PortInfo,
+        v: f64,
+        g: impl Fn(usize) -> f64,
+        mut out: impl FnMut(usize, f64),
+    ) {
+        let m = self.model;
+        let open: f64 = p
+            .members
+            .iter()
+            .map(|mm| {
+                mm.polarity * m.links[mm.sheet].coupling * g(mm.sheet)
+                    / m.sheets[mm.sheet].capacitance
+            })
+            .sum();
+        let common = p.capacitance * (open - v);
+        for mm in &p.members {
+            let j = mm.sheet;
+            let charge =
+                m.links[j].coupling * g(j) - mm.polarity * (common + self.charge_offsets[j]);
+            out(j, charge / m.sheets[j].capacitance);
+        }
+    }
+
+    /// Internal-node charge offsets d_m (per sheet) of the series strings in current-port mode
+    /// for the modal state of y and sheet voltages `sheet_v` (`None`: uncharged sheets), with
+    /// u_m = p_m (Θ_m g_m − C_m V_m) and d_m = u_m − C_eq Σ_j u_j / C_j; 0 for other sheets.
+    pub(super) fn charge_offsets(&self, y: &[f64], sheet_v: Option<&[f64]>) -> Vec<f64> {
+        let m = self.model;
+        let mut d = vec![0.0; m.sheets.len()];
+        if self.mode != PortMode::Current {
+            return d;
+        }
+        let q = &y[..self.n];
+        for p in m.ports.iter().filter(|p| p.wiring == Wiring::Series) {
+            let u = |mm: &PortMember| {
+                let v = sheet_v.map_or(0.0, |v| v[mm.sheet]);
+                mm.polarity
+                    * (m.links[mm.sheet].coupling * self.bending_at(q, mm.sheet)
+                        - m.sheets[mm.sheet].capacitance * v)
+            };
+            let mean = p.capacitance
+                * p.members
+                    .iter()
+                    .map(|mm| u(mm) / m.sheets[mm.sheet].capacitance)
+                    .sum::<f64>();
+            for mm in &p.members {
+                d[mm.sheet] = u(mm) - mean;
+            }
+        }
+        d
+    }
+
+    /// Terminal voltage of port k from a state vector.
+    pub(super) fn port_voltage(&self, y: &[f64], k: usize) -> f64 {
+        if self.mode == PortMode::Current {
+            return self.inputs.port_input[k];
+        }
+        let base = 2 * self.n + self.offsets[k];
+        let p = &self.model.ports[k];
+        match p.wiring {
+            Wiring::Parallel => y[base],
+            Wiring::Series => p
+                .members
+                .iter()
+                .enumerate()
+                .map(|(j, m)| m.polarity * y[base + j])
+                .sum(),
+        }
+    }
+
+    /// Slopes and ġ_m at the sheet edges for state y: fills w.slopes, w.slope_rates, w.dg (ġ_m).
+    pub(super) fn sheet_rates(&self, y: &[f64], w: &mut Work) {
+        let n = self.n;
+        let m = &self.model;
+        let measure = m.beam.bending_measure();
+        let (q, qd) = (&y[..n], &y[n..2 * n]);
+        for (e, edge) in m.edges.iter().enumerate() {
+            let s = dot(&edge.slope, q);
+            let sd = dot(&edge.slope, qd);
+            let f = measure.slope_factor(s);
+            w.slopes[e] = s;
+            w.slope_rates[e] = f * sd;
+        }
+        for (j, link) in m.links.iter().enumerate() {
+            w.dg[j] = w.slope_rates[link.aft] - w.slope_rates[link.fore];
+        }
+    }
+
+    /// Electric energy held by port k in voltage-port mode: ½ C V² of its sheets (½ Σ C_m V_m²
+    /// for a series string) plus ½ C₀ V_dc² of a bridge load, J.
+    pub(super) fn port_electric_energy(&self, y: &[f64], k: usize) -> f64 {
+        let m = self.model;
+        let p = &m.ports[k];
+        let base = 2 * self.n + self.offsets[k];
+        let own = match p.wiring {
+            Wiring::Parallel => 0.5 * p.capacitance * y[base] * y[base],
+            Wiring::Series => p
+                .members
+                .iter()
+                .enumerate()
+                .map(|(j, mm)| 0.5 * m.sheets[mm.sheet].capacitance * y[base + j] * y[base + j])
+                .sum(),
+        };
+        let bridge = p.bridge.as_ref().map_or(0.0, |b| {
+            let vdc = y[base + p.state_count() - 1];
+            0.5 * b.storage_capacitance * vdc * vdc
+        });
+        own + bridge
+    }
+
+    /// Move the charge `dq` (C) into port k's terminals in voltage-port mode: V += dq/C for a
+    /// parallel group; for a series string the charge flows through every sheet,
+    /// V_m += p_m dq/C_m (so V changes by dq/C_eq).
+    pub(super) fn add_port_charge(&self, y: &mut [f64], k: usize, dq: f64) {
+        let m = self.model;
+        let p = &m.ports[k];
+        let base = 2 * self.n + self.offsets[k];
+        match p.wiring {
+            Wiring::Parallel => y[base] += dq / p.capacitance,
+            Wiring::Series => {
+                for (j, mm) in p.members.iter().enumerate() {
+                    y[base + j] += mm.polarity * dq / m.sheets[mm.sheet].capacitance;
+                }
+            }
+        }
+    }
+
+    /// Energies of state y: (stored total, kinetic, strain, electric).
+    pub(super) fn energies(&self, y: &[f64]) -> (f64, f64, f64, f64) {
+        let n = self.n;
+        let m = &self.model;
+        let q = &y[..n];
+        let qd = &y[n..2 * n];
+        let mut strain = 0.0;
+        for i in 0..n {
+            let dq = q[i] - m.rest_shape[i];
+            strain += 0.5 * m.stiffness[i] * dq * dq;
+        }
+        let kin = m.beam.kinetic_energy(q, qd);
+        strain += m.beam.nonlinear_strain_energy(q);
+        let mut el = 0.0;
+        if self.mode == PortMode::Current {
+            // what the FMU holds of the series strings: E_int = ½ Σ C_m V_m² − ½ C_eq V², the
+            // string's energy with its terminals shorted (module doc)
+            for p in m.ports.iter().filter(|p| p.wiring == Wiring::Series) {
+                let g = |j: usize| self.bending_at(q, j);
+                self.series_voltages(p, 0.0, g, |j, vm| {
+                    el += 0.5 * m.sheets[j].capacitance * vm * vm;
+                });
+            }
+        } else {
+            for k in 0..m.ports.len() {
+                el += self.port_electric_energy(y, k);
+            }
+        }
+        (kin + strain + el, kin, strain, el)
+    }
+
+    /// Total point force at x_f at time t, N.
+    pub(super) fn point_force(&self, t: f64) -> f64 {
+        let i = &self.inputs;
+        if i.shaker_amplitude == 0.0 {
+            return i.external_force;
+        }
+        i.external_force
+            + i.shaker_amplitude * (2.0 * std::f64::consts::PI * i.shaker_frequency * t).sin()
+    }
+
+    /// dy/dt at (t, y).
+    pub(super) fn derivative(&self, t: f64, y: &[f64], dy: &mut [f64], w: &mut Work) {
+        let n = self.n;
+        let m = self.model;
+        let inp = &self.inputs;
+        let f = self.point_force(t);
+        m.beam.evaluate(&y[..n], &y[n..2 * n], &mut w.beam);
+        if f != 0.0 {
+            m.beam.shaker_vector(&mut w.beam, &mut w.shaker);
+        }
+
+        // electric: sheet voltages
+        self.sheet_rates(y, w);
+        let fast = match self.mode {
+            PortMode::Voltage => m.parallel_ports.as_ref(),
+            PortMode::Current => None,
+        };
+        if let Some(pp) = fast {
+            let v = &y[2 * n..2 * n + m.ports.len()];
+            for j in 0..pp.sheet_port.len() {
+                w.sheet_v[j] = pp.sheet_polarity[j] * v[pp.sheet_port[j]];
+            }
+        } else {
+            self.sheet_voltages(y, w);
+        }
+        self.electric_forces(y, w, f);
+        self.mechanics(y, dy, w);
+        if let Some(pp) = fast {
+            let np = m.ports.len();
+            let (mut p_load, mut p_host) = (0.0, 0.0);
+            let src = &mut w.port_src;
+            src.iter_mut().for_each(|x| *x = 0.0);
+            for j in 0..pp.sheet_port.len() {
+                src[pp.sheet_port[j]] += pp.sheet_ptheta[j] * w.dg[j];
+            }
+            for k in 0..np {
+                let v = y[2 * n + k];
+                let i_load = inp.conductance[k] * v;
+                let i_host = inp.port_input[k];
+                dy[2 * n + k] = (src[k] - i_load - i_host) * pp.inverse_capacitance[k];
+                p_load += v * i_load;
+                p_host += v * i_host;
+            }
+            self.ledger(y, dy, w, f, p_load, p_host);
+        } else {
+            self.general_ports(y, dy, w, f);
+        }
+    }
+
+    pub(super) fn sheet_voltages(&self, y: &[f64], w: &mut Work) {
+        let n = self.n;
+        let m = self.model;
+        for (k, p) in m.ports.iter().enumerate() {
+            let v = self.port_voltage(y, k);
+            match p.wiring {
+                Wiring::Parallel => {
+                    for mm in &p.members {
+                        w.sheet_v[mm.sheet] = mm.polarity * v;
+                    }
+                }
+                Wiring::Series if self.mode == PortMode::Current => {
+                    let g = |j: usize| {
+                        let l = &m.links[j];
+                        self.bending(w.slopes[l.fore], w.slopes[l.aft])
+                    };
+                    self.series_voltages(p, v, g, |j, vm| w.sheet_v[j] = vm);
+                }
+                Wiring::Series => {
+                    let base = 2 * n + self.offsets[k];
+                    for (j, mm) in p.members.iter().enumerate() {
+                        w.sheet_v[mm.sheet] = y[base + j];
+                    }
+                }
+            }
+        }
+    }
+
+    /// Right-hand side of the modal equations before the nonlinear structural terms:
+    /// point force, aerodynamic force, linear damping and stiffness, electric force.
+    fn electric_forces(&self, y: &[f64], w: &mut Work, f: f64) {
+        let n = self.n;
+        let m = self.model;
+        let (q, qd) = (&y[..n], &y[n..2 * n]);
+        let inp = &self.inputs;
+        // generalised electric force: Σ_m Θ_m V_m [φ′_i (1 + ½ w′²)]
+        w.edge_charge.iter_mut().for_each(|x| *x = 0.0);
+        for (j, link) in m.links.iter().enumerate() {
+            let cv = link.coupling * w.sheet_v[j];
+            w.edge_charge[link.aft] += cv;
+            w.edge_charge[link.fore] -= cv;
+        }
+        let measure = m.beam.bending_measure();
+        for i in 0..n {
+            w.rhs[i] = f * w.shaker[i] + inp.aero_force[i]
+                - m.damping[i] * qd[i]
+                - m.stiffness[i] * (q[i] - m.rest_shape[i]);
+        }
+        for (e, edge) in m.edges.iter().enumerate() {
+            let ce = w.edge_charge[e];
+            if ce == 0.0 {
+                continue;
+            }
+            let s = w.slopes[e];
+            let fac = measure.slope_factor(s);
+            for i in 0..n {
+                w.rhs[i] -= ce * fac * edge.slope[i];
+            }
+        }
+    }
+
+    /// Nonlinear structural terms, drag, the mass-matrix solve, and dy[..2n]: M(q) q̈ = rhs −
+    /// the beam's nonlinear forces + drag, for the kinematics evaluated in `derivative`.
+    fn mechanics(&self, y: &[f64], dy: &mut [f64], w: &mut Work) {
+        let n = self.n;
+        let m = self.model;
+        let beam = &m.beam;
+        let (q, qd) = (&y[..n], &y[n..2 * n]);
+        beam.subtract_nonlinear_forces(q, qd, &mut w.beam, &mut w.rhs);
+        let drag = DragParameters {
+            factor: m.drag_factor,
+            flow_speed: self.inputs.flow_speed,
+        };
+        w.drag_power = beam.add_drag_forces(q, qd, drag, &mut w.beam, &mut w.rhs);
+        // solve M(q) q̈ = rhs: by Cholesky, or by division when M is diagonal
+        match beam.mass_matrix(&w.beam, &mut w.mass) {
+            MassMatrix::Diagonal(masses) => {
+                for i in 0..n {
+                    w.rhs[i] /= masses[i];
+                }
+            }
+            MassMatrix::Full => {
+                if cholesky_solve(&mut w.mass, &mut w.rhs, n).is_err() {
+                    // reported by the integrator's check; the NaN stops any further use
+                    w.mass_failed = true;
+                    w.rhs.iter_mut().for_each(|v| *v = f64::NAN);
+                }
+            }
+        }
+        dy[..n].copy_from_slice(qd);
+        dy[n..2 * n].copy_from_slice(&w.rhs);
+    }
+
+    /// Port equations for any wiring and port mode, then the ledger.
+    fn general_ports(&self, y: &[f64], dy: &mut [f64], w: &mut Work, f: f64) {
+        let n = self.n;
+        let m = self.model;
+        let inp = &self.inputs;
+        // port equations and ledger powers
+        let mut p_load = 0.0;
+        let mut p_host = 0.0;
+        for (k, p) in m.ports.iter().enumerate() {
+            let v = self.port_voltage(y, k);
+            let mut i_load = inp.conductance[k] * v;
+            p_load += v * i_load;
+            match self.mode {
+                PortMode::Voltage => {
+                    let i_host = inp.port_input[k];
+                    let base = 2 * n + self.offsets[k];
+                    if let Some(bridge) = &p.bridge
+                        && let Some(vf) = bridge.forward_drop()
+                    {
+                        let (c0, r) = (bridge.storage_capacitance, bridge.load_resistance);
+                        // source current seen at the terminals (Norton: Σ p Θ ġ parallel,
+                        // C_eq Σ p Θ ġ / C_m series); then the ideal-diode bridge (module doc)
+                        let i_s = self.norton_current(p, w);
+                        let dc = base + p.state_count() - 1;
+                        let vdc = y[dc];
+                        let (i_b, dvdc) =
+                            bridge_current(v, vdc, i_s - i_load - i_host, p.capacitance, c0, r, vf);
+                        dy[dc] = dvdc;
+                        p_load += vdc * vdc / r + 2.0 * vf * i_b.abs();
+                        i_load += i_b;
+                    }
+                    if let Some(bridge) = &p.bridge
+                        && bridge.forward_drop().is_none()
+                    {
+                        // Shockley bridge: its stiff network is advanced by relax_bridges
+                        // around each RK4 step (Strang splitting); C₀ is frozen here
+                        dy[base + p.state_count() - 1] = 0.0;
+                    }
+                    match p.wiring {
+                        Wiring::Parallel => {
+                            let src: f64 = p
+                                .members
+                                .iter()
+                                .map(|mm| mm.polarity * m.links[mm.sheet].coupling * w.dg[mm.sheet])
+                                .sum();
+                            dy[base] = (src - i_load - i_host) / p.capacitance;
+                        }
+                        Wiring::Series => {
+                            let current = i_load + i_host;
+                            for (j, mm) in p.members.iter().enumerate() {
+                                let sheet = &m.sheets[mm.sheet];
+                                dy[base + j] = (m.links[mm.sheet].coupling * w.dg[mm.sheet]
+                                    - mm.polarity * current)
+                                    / sheet.capacitance;
+                            }
+                        }
+                    }
+                    p_host += v * i_host;
+                }
+                PortMode::Current => p_host += v * (self.norton_current(p, w) - i_load),
+            }
+        }
+        self.ledger(y, dy, w, f, p_load, p_host);
+    }
+
+    /// Ledger powers: damping, loads, host, point force, air.
+    fn ledger(&self, y: &[f64], dy: &mut [f64], w: &Work, f: f64, p_load: f64, p_host: f64) {
+        let n = self.n;
+        let m = self.model;
+        let inp = &self.inputs;
+        let qd = &y[n..2 * n];
+        let lo = 2 * n + self.ne;
+        let mut p_damp = 0.0;
+        let mut p_aero = 0.0;
+        let mut wdot_f = 0.0;
+        for i in 0..n {
+            p_damp += m.damping[i] * qd[i] * qd[i];
+            p_aero += inp.aero_force[i] * qd[i];
+            wdot_f += w.shaker[i] * qd[i];
+        }
+        dy[lo] = p_damp;
+        dy[lo + 1] = p_load;
+        dy[lo + 2] = p_host;
+        dy[lo + 3] = f * wdot_f;
+        dy[lo + 4] = p_aero;
+        dy[lo + 5] = w.drag_power;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_solves_spd_and_refuses_indefinite_or_nan_matrices() {
+        let mut a = vec![4.0, 2.0, 2.0, 3.0];
+        let mut b = vec![2.0, 1.0];
+        assert_eq!(cholesky_solve(&mut a, &mut b, 2), Ok(()));
+        assert!((b[0] - 0.5).abs() < 1e-15 && b[1].abs() < 1e-15, "{b:?}");
+        let mut a = vec![1.0, 2.0, 2.0, 1.0];
+        let mut b = vec![1.0, 1.0];
+        assert_eq!(cholesky_solve(&mut a, &mut b, 2), Err(NotPositiveDefinite));
+        let mut a = vec![f64::NAN, 0.0, 0.0, 1.0];
+        assert_eq!(cholesky_solve(&mut a, &mut b, 2), Err(NotPositiveDefinite));
+    }
+}
