@@ -107,7 +107,7 @@ pub struct ExactWork {
     f2: Vec<f64>,
 }
 
-/// Section drag parameters for [`ExactBeam::drag_forces`].
+/// Section drag parameters for [`ExactBeam::add_drag_forces`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DragParameters {
     /// ½ ρ C_d b, kg/m².
