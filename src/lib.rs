@@ -20,6 +20,7 @@ pub mod cli;
 pub mod electric;
 pub mod fmi2;
 pub mod fmu;
+pub(crate) mod numeric;
 pub mod plot;
 pub mod simd;
 pub mod spec;

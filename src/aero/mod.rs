@@ -110,6 +110,7 @@
 pub mod dense;
 pub mod lattice;
 
+use crate::numeric::dot;
 use crate::spec::AeroOptions;
 use crate::structure::ModeSet;
 use faer::Mat;
@@ -311,24 +312,6 @@ pub struct AeroModel {
     out: Vec<f64>,
     /// Scratch: the wake in logical order, N_w N_s.
     gather: Vec<f64>,
-}
-
-/// Dot product with four independent accumulators (lets the compiler vectorise).
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for i in 0..4 {
-            acc[i] += x[i] * y[i];
-        }
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
 }
 
 /// Largest number of influence coefficients (symmetric plate × (plate + wake)) accepted:

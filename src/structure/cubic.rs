@@ -6,6 +6,7 @@
 
 use super::exact::{DragParameters, ExactBeam, ExactWork};
 use super::{ModeSet, NonlinearCoefficients};
+use crate::numeric::dot;
 use crate::spec::InertiaVariant;
 
 /// The nonlinear forces over distinct monomials:
@@ -329,24 +330,4 @@ fn contract4(t: &[f64], n: usize, [a, b, c, d]: [&[f64]; 4]) -> f64 {
         }
     }
     sum
-}
-
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    // four independent accumulators over exact chunks: no bounds checks, vectorisable
-    let mut acc = [0.0; 4];
-    let ca = a.chunks_exact(4);
-    let cb = b.chunks_exact(4);
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        acc[0] += x[0] * y[0];
-        acc[1] += x[1] * y[1];
-        acc[2] += x[2] * y[2];
-        acc[3] += x[3] * y[3];
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
 }

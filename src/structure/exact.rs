@@ -49,6 +49,7 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
 
 use super::ModeSet;
+use crate::numeric::dot;
 
 /// Fewest Chebyshev–Lobatto nodes on one segment.
 pub const MIN_SEGMENT_NODES: usize = 6;
@@ -226,23 +227,6 @@ fn integral_row(nodes: &[f64], t: f64) -> Vec<f64> {
         }
     }
     row
-}
-
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for i in 0..4 {
-            acc[i] += x[i] * y[i];
-        }
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
 }
 
 impl ExactBeam {

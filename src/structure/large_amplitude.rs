@@ -11,6 +11,7 @@
 use super::ModeSet;
 use super::cubic::{CubicBeam, CubicWork};
 use super::exact::{DragParameters, ExactBeam, ExactWork, StationRows};
+use crate::numeric::dot;
 
 /// The large-amplitude beam.
 #[derive(Debug, Clone)]
@@ -344,23 +345,4 @@ fn mismatch() -> ! {
 #[cold]
 fn no_stations() -> ! {
     panic!("station rows exist only for the exact beam (LargeAmplitudeBeam::stations)")
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    // as the coupled system's: four independent accumulators over exact chunks
-    let mut acc = [0.0; 4];
-    let ca = a.chunks_exact(4);
-    let cb = b.chunks_exact(4);
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        acc[0] += x[0] * y[0];
-        acc[1] += x[1] * y[1];
-        acc[2] += x[2] * y[2];
-        acc[3] += x[3] * y[3];
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
 }

@@ -6,6 +6,7 @@
 use super::state::{Inputs, Work};
 use super::{CoupledModel, PortMode, PortOutputs};
 use crate::electric::{PortInfo, PortMember};
+use crate::numeric::dot;
 use crate::spec::Wiring;
 use crate::structure::exact::DragParameters;
 use crate::structure::large_amplitude::MassMatrix;
@@ -42,26 +43,6 @@ fn bridge_current(v: f64, vdc: f64, i_net: f64, cp: f64, c0: f64, r: f64, vf: f6
         }
     }
     (0.0, -vdc / (r * c0))
-}
-
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    // four independent accumulators over exact chunks: no bounds checks, vectorisable
-    let mut acc = [0.0; 4];
-    let ca = a.chunks_exact(4);
-    let cb = b.chunks_exact(4);
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        acc[0] += x[0] * y[0];
-        acc[1] += x[1] * y[1];
-        acc[2] += x[2] * y[2];
-        acc[3] += x[3] * y[3];
-    }
-    let mut s = (acc[0] + acc[1]) + (acc[2] + acc[3]);
-    for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
-    }
-    s
 }
 
 /// A pivot of the Cholesky factorisation was not positive (or NaN): the matrix is not
