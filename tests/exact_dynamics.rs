@@ -2,6 +2,7 @@
 //! the linearisation shared with the cubic model, and the energy ledger of a bounded limit cycle
 //! with the exact aerodynamic coupling and the cross-flow drag.
 mod common;
+use common::{log_peaks, slope};
 use piezoflag::analysis::flutter::{FlutterOptions, LinearStructure, flutter_analysis};
 use piezoflag::spec::ModelDefinition;
 use piezoflag::system::{CoupledModel, PortMode, Simulator};
@@ -132,38 +133,6 @@ fn ledger_closes_in_a_bounded_limit_cycle() {
         "ledger residual {:.3e}",
         e.relative_residual()
     );
-}
-
-/// ln of the positive tip peaks over [t0, t1] sampled every dt (parabolic refinement).
-fn log_peaks(sim: &mut Simulator, t0: f64, t1: f64, dt: f64) -> Vec<(f64, f64)> {
-    sim.advance_to(t0).unwrap();
-    let mut w = Vec::new();
-    let mut t = t0;
-    while t < t1 {
-        t += dt;
-        sim.advance_to(t).unwrap();
-        w.push((t, sim.tip().deflection));
-    }
-    let mut peaks = Vec::new();
-    for k in 1..w.len() - 1 {
-        let (a, b, c) = (w[k - 1].1, w[k].1, w[k + 1].1);
-        if b > a && b >= c && b > 0.0 {
-            let den = a - 2.0 * b + c;
-            let d = if den != 0.0 { 0.5 * (a - c) / den } else { 0.0 };
-            peaks.push((w[k].0 + d * dt, (b - 0.25 * (a - c) * d).ln()));
-        }
-    }
-    peaks
-}
-
-/// Least-squares slope of (t, ln peak).
-fn slope(p: &[(f64, f64)]) -> f64 {
-    let n = p.len() as f64;
-    let mx = p.iter().map(|v| v.0).sum::<f64>() / n;
-    let my = p.iter().map(|v| v.1).sum::<f64>() / n;
-    let sxy: f64 = p.iter().map(|v| (v.0 - mx) * (v.1 - my)).sum();
-    let sxx: f64 = p.iter().map(|v| (v.0 - mx) * (v.0 - mx)).sum();
-    sxy / sxx
 }
 
 /// Small amplitude above flutter (coarse lattice, U = U_f + 0.5 m/s, a 10 nm seed that stays below 0.1 mm): the exact and

@@ -117,6 +117,15 @@ pub struct DragParameters {
     pub flow_speed: f64,
 }
 
+impl DragParameters {
+    /// The section's normal force per length, −½ρC_d b |v_n| v_n (N/m), for the normal velocity
+    /// v_n (m/s) of the section relative to the air.
+    #[inline]
+    pub fn force_per_length(&self, normal_velocity: f64) -> f64 {
+        -self.factor * normal_velocity.abs() * normal_velocity
+    }
+}
+
 /// Position, velocity and acceleration of one point of the beam.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PointKinematics {
@@ -638,7 +647,7 @@ impl ExactBeam {
                 vy += self.ay(w, k, i) * qd[i];
             }
             let vn = -(vx - drag.flow_speed) * w.sin[k] + vy * w.cos[k];
-            w.f[k] = -drag.factor * vn.abs() * vn * self.weight[k];
+            w.f[k] = drag.force_per_length(vn) * self.weight[k];
         }
         let mut power = 0.0;
         for i in 0..n {
@@ -674,7 +683,7 @@ impl ExactBeam {
                 th += self.psi[i * nn + k] * q[i];
             }
             let vn = vy + drag.flow_speed * th;
-            w.f[k] = -drag.factor * vn.abs() * vn * self.weight[k];
+            w.f[k] = drag.force_per_length(vn) * self.weight[k];
         }
         let mut power = 0.0;
         for i in 0..n {

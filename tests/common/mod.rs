@@ -3,6 +3,7 @@
 
 use piezoflag::spec::ModelDefinition;
 use piezoflag::structure::fem::{Beam, Element};
+use piezoflag::system::Simulator;
 
 /// β_n L of the clamped-free uniform beam (docs/model.md §1).
 pub const BETA_L: [f64; 5] = [
@@ -69,4 +70,39 @@ pub fn partly_covered() -> ModelDefinition {
 /// Relative error.
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs()
+}
+
+/// Peak times and ln|peak| of |w_tip| over [t0, t1], sampled every `dt`.
+pub fn log_peaks(sim: &mut Simulator, t0: f64, t1: f64, dt: f64) -> Vec<(f64, f64)> {
+    sim.advance_to(t0).unwrap();
+    let mut w = Vec::new();
+    let mut t = t0;
+    while t < t1 {
+        t += dt;
+        sim.advance_to(t).unwrap();
+        w.push((t, sim.tip().deflection));
+    }
+    let mut peaks = Vec::new();
+    for k in 1..w.len() - 1 {
+        let (a, b, c) = (w[k - 1].1, w[k].1, w[k + 1].1);
+        if b > a && b >= c && b > 0.0 {
+            // parabolic refinement of the peak
+            let den = a - 2.0 * b + c;
+            let d = if den != 0.0 { 0.5 * (a - c) / den } else { 0.0 };
+            let peak = b - 0.25 * (a - c) * d;
+            peaks.push((w[k].0 + d * dt, peak.ln()));
+        }
+    }
+    peaks
+}
+
+pub fn slope(p: &[(f64, f64)]) -> f64 {
+    let n = p.len() as f64;
+    let (mx, my) = (
+        p.iter().map(|v| v.0).sum::<f64>() / n,
+        p.iter().map(|v| v.1).sum::<f64>() / n,
+    );
+    let sxy: f64 = p.iter().map(|v| (v.0 - mx) * (v.1 - my)).sum();
+    let sxx: f64 = p.iter().map(|v| (v.0 - mx) * (v.0 - mx)).sum();
+    sxy / sxx
 }
