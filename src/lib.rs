@@ -1,5 +1,5 @@
 //! piezoflag: the coupled structure–aerodynamics–piezoelectric model of a flapping-flag energy
-//! harvester, and its export as an FMI 2.0 Co-Simulation FMU. The model, its equations and
+//! harvester, and its export as an FMI 2.0 or FMI 3.0 Co-Simulation FMU. The model, its equations and
 //! references are described in `docs/model.md`.
 //!
 //! Layers (each knows only those below it):
@@ -12,6 +12,8 @@
 //! - [`analysis`]: time-domain runs, summaries, spectra, linear flutter;
 //! - [`plot`]: PNG line plots with an embedded font;
 //! - [`simd`]: the vector-register reset after faer's kernels (a measured 10× effect);
+//! - [`fmi2`], [`fmi3`]: the generic FMI 2.0 and 3.0 Co-Simulation layers (no physics);
+//! - [`fmu`]: the exported model: variable table, descriptions, bridge, packaging;
 //! - [`cli`]: the `piezoflag` command line.
 
 pub mod aero;
@@ -19,6 +21,7 @@ pub mod analysis;
 pub mod cli;
 pub mod electric;
 pub mod fmi2;
+pub mod fmi3;
 pub mod fmu;
 pub(crate) mod numeric;
 pub mod plot;

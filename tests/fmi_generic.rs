@@ -120,6 +120,7 @@ impl Slave for Toy {
             instance_name: String::new(),
             guid: "{toy}".into(),
             resource_dir: None,
+            interface: Default::default(),
         })?;
         Ok(())
     }

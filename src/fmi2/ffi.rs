@@ -236,6 +236,7 @@ pub mod generic {
                 instance_name: name,
                 guid,
                 resource_dir,
+                interface: super::super::slave::Interface::Fmi2,
             };
             match Instance::<S>::instantiate(args, logging_on != 0, Box::new(sink)) {
                 Some(inst) => Box::into_raw(Box::new(InstanceBox {

@@ -20,7 +20,7 @@ pub mod uri;
 pub mod variables;
 
 pub use instance::{Fmi2Error, FmuState, Instance};
-pub use slave::{InstantiateArgs, Slave, SlaveError};
+pub use slave::{InstantiateArgs, Interface, Slave, SlaveError};
 pub use state::{Call, Phase};
 pub use types::Status;
 pub use variables::{Causality, Initial, VarType, Variability, VariableInfo};

@@ -6,15 +6,29 @@ use super::types::Status;
 use super::variables::{VarType, VariableInfo};
 use std::path::PathBuf;
 
-/// What `fmi2Instantiate` hands to the model.
+/// The API an instance is created through: the one version-dependent fact a model needs at
+/// instantiation (which identity token of its description to expect).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Interface {
+    /// FMI 2.0 (`fmi2Instantiate`, `fmuGUID`).
+    #[default]
+    Fmi2,
+    /// FMI 3.0 (`fmi3InstantiateCoSimulation`, `instantiationToken`).
+    Fmi3,
+}
+
+/// What `fmi2Instantiate` (or `fmi3InstantiateCoSimulation`) hands to the model.
 #[derive(Debug, Clone)]
 pub struct InstantiateArgs {
     /// `instanceName` (copied).
     pub instance_name: String,
-    /// `fmuGUID` as given by the host.
+    /// `fmuGUID` (FMI 2) or `instantiationToken` (FMI 3) as given by the host.
     pub guid: String,
-    /// `fmuResourceLocation` converted to a path, if one was given.
+    /// The resources directory: FMI 2's `fmuResourceLocation` URI converted to a path, or FMI
+    /// 3's `resourcePath`, if one was given.
     pub resource_dir: Option<PathBuf>,
+    /// The API the instance is created through.
+    pub interface: Interface,
 }
 
 /// A model error, with the status it maps to.
