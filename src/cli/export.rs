@@ -1,7 +1,7 @@
-//! `piezoflag export`: write the model as an FMI 2.0 Co-Simulation FMU.
+//! `piezoflag export`: write the model as an FMI 2.0 or FMI 3.0 Co-Simulation FMU.
 
 use super::{ModelArgs, limits};
-use crate::fmu::{ExportOptions, export};
+use crate::fmu::{ExportOptions, FmiVersion, export};
 use crate::system::PortMode;
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
@@ -25,9 +25,13 @@ pub struct ExportArgs {
     /// Output `.fmu` path.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
-    /// Port causality.
-    #[arg(long, value_enum, default_value_t = PortsArg::Voltage)]
+    /// Port causality (also `--port-mode`).
+    #[arg(long, alias = "port-mode", value_enum, default_value_t = PortsArg::Voltage)]
     pub ports: PortsArg,
+    /// FMI version of the FMU: 2 (FMI 2.0 CS) or 3 (FMI 3.0 CS: array variables, terminals);
+    /// the same library serves both (default 2).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+    pub fmi: u8,
     /// DefaultExperiment stop time, s, above 0 and at most 1e5 (default 10).
     #[arg(long)]
     pub stop_time: Option<f64>,
@@ -68,6 +72,11 @@ pub fn run(args: &ExportArgs) -> Result<(), String> {
         stop_time: args.stop_time,
         step_size: args.step_size,
         no_build: args.no_build,
+        fmi: if args.fmi == 3 {
+            FmiVersion::Fmi3
+        } else {
+            FmiVersion::Fmi2
+        },
     };
     let r = export(&def, &args.output, mode, &options).map_err(|e| e.to_string())?;
     if let Some(p) = &r.stale_portable {
@@ -78,9 +87,17 @@ pub fn run(args: &ExportArgs) -> Result<(), String> {
         );
     }
     println!(
-        "wrote {} (modelIdentifier {}, GUID {}, {} variables, {} ports, library {}{})",
+        "wrote {} (FMI {}, modelIdentifier {}, {} {}, {} variables, {} ports, library {}{})",
         r.path.display(),
+        match r.fmi {
+            FmiVersion::Fmi2 => "2.0",
+            FmiVersion::Fmi3 => "3.0",
+        },
         r.model_identifier,
+        match r.fmi {
+            FmiVersion::Fmi2 => "GUID",
+            FmiVersion::Fmi3 => "instantiationToken",
+        },
         r.guid,
         r.variables,
         r.ports,

@@ -24,7 +24,7 @@ use super::table::{
 };
 use super::xml::{DescriptionInfo, model_description};
 use super::{ExportSettings, build_id};
-use crate::fmi2::{InstantiateArgs, Slave, SlaveError, VarType, VariableInfo};
+use crate::fmi2::{InstantiateArgs, Interface, Slave, SlaveError, VarType, VariableInfo};
 use crate::spec::{AeroKinematics, BeamKinematics, ModelDefinition, Switch};
 use crate::system::{
     CoupledModel, InputRamp, OutputRates, PortMode, PortOutputs, SimError, Simulator, TipOutputs,
@@ -44,8 +44,10 @@ pub struct Exported {
     pub table: VariableTable,
     /// Description facts.
     pub info: DescriptionInfo,
-    /// The GUID.
+    /// The GUID (FMI 2).
     pub guid: String,
+    /// The instantiation token (FMI 3).
+    pub token3: String,
 }
 
 impl Exported {
@@ -84,7 +86,10 @@ impl Exported {
         })?;
         let table = VariableTable::build(&model, settings.port_mode);
         let info = super::description_info(&def, &settings);
-        let (_, guid) = model_description(&table, &info, &[&def.to_toml(), &settings.to_toml()]);
+        let resources = [def.to_toml(), settings.to_toml()];
+        let resources = [resources[0].as_str(), resources[1].as_str()];
+        let (_, guid) = model_description(&table, &info, &resources);
+        let token3 = super::xml3::token(&table, &info, &resources);
         Ok(Exported {
             def,
             model,
@@ -92,6 +97,7 @@ impl Exported {
             table,
             info,
             guid,
+            token3,
         })
     }
 }
@@ -768,15 +774,21 @@ impl Slave for FlagSlave {
                 message: format!("{}: {e}", dir.join("export.toml").display()),
             })?;
         let exported = Exported::new(def, settings)?;
-        if args.guid != exported.guid {
+        let (expected, what) = match args.interface {
+            Interface::Fmi2 => (&exported.guid, "fmuGUID"),
+            Interface::Fmi3 => (&exported.token3, "instantiationToken"),
+        };
+        if args.guid != *expected {
             return Err(SlaveError::Failed {
                 message: format!(
-                    "fmuGUID \"{}\" does not match this FMU's GUID \"{}\" (resources of another export?)",
-                    args.guid, exported.guid
+                    "{what} \"{}\" does not match this FMU's {what} \"{expected}\" (resources of another export, or of the other FMI version?)",
+                    args.guid
                 ),
             });
         }
+        let expected: Arc<str> = expected.as_str().into();
         let mut s = FlagSlave::from_exported(Arc::new(exported))?;
+        s.guid = expected;
         s.events.push(format!(
             "instance \"{}\" of {} (piezoflag {}, build {}), resources {}",
             args.instance_name,
@@ -847,7 +859,9 @@ impl Slave for FlagSlave {
     }
 
     fn reset(&mut self) -> Result<(), SlaveError> {
-        let fresh = FlagSlave::from_exported(self.exported.clone())?;
+        let mut fresh = FlagSlave::from_exported(self.exported.clone())?;
+        // the identity the instance was created with (GUID or FMI 3 token)
+        fresh.guid = self.guid.clone();
         *self = fresh;
         Ok(())
     }
@@ -1277,10 +1291,10 @@ impl Slave for FlagSlave {
         };
         let trunc = || bad("a complete state (truncated)");
         let guid = r.str().ok_or_else(trunc)?;
-        if guid != self.exported.guid {
+        if *guid != *self.guid {
             return Err(bad(&format!(
                 "a state of this FMU (GUID {}), not of GUID {guid}",
-                self.exported.guid
+                self.guid
             )));
         }
         let time = r.f64().ok_or_else(trunc)?;
@@ -1438,3 +1452,25 @@ impl Slave for FlagSlave {
 pub const MAX_INPUT_DERIVATIVE_ORDER: i32 = 2;
 /// `maxOutputDerivativeOrder`: first derivatives of every continuous output.
 pub const MAX_OUTPUT_DERIVATIVE_ORDER: i32 = 1;
+
+impl crate::fmi3::Model for FlagSlave {
+    fn variable3(&self, vr: u32) -> Option<&crate::fmi3::VariableInfo> {
+        self.exported.table.find3(vr).map(|v| &v.info)
+    }
+
+    fn dependencies3(&self, vr: u32) -> Option<Vec<crate::fmi3::Dependency>> {
+        let d = self.exported.table.output_dependencies3(vr)?;
+        Some(
+            d.into_iter()
+                .map(
+                    |(element, independent, independent_element)| crate::fmi3::Dependency {
+                        element,
+                        independent,
+                        independent_element,
+                        kind: crate::fmi3::types::dependency_kind::DEPENDENT,
+                    },
+                )
+                .collect(),
+        )
+    }
+}

@@ -1,7 +1,7 @@
 //! Packaging: write the `.fmu` zip.
 
 use super::bridge::Exported;
-use super::{ExportSettings, build_id, doc, png, xml};
+use super::{ExportSettings, build_id, doc, png, xml, xml3};
 use crate::spec::ModelDefinition;
 use crate::system::PortMode;
 use std::io::Write;
@@ -79,11 +79,24 @@ pub struct ExportOptions {
     pub stop_time: Option<f64>,
     /// DefaultExperiment communication step (default 1 ms).
     pub step_size: Option<f64>,
+    /// FMI version of the package: 2 (default) or 3 ([`FmiVersion`]).
+    pub fmi: FmiVersion,
     /// Never run cargo: fail when the library next to the executable is missing or stale.
     /// By default (false), an executable that lives in this crate's cargo target directory runs
     /// `cargo build --lib` with its own profile once to (re)build the library, then checks the
     /// build id again.
     pub no_build: bool,
+}
+
+/// The FMI version an export writes; both are served by the same library.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FmiVersion {
+    /// FMI 2.0 Co-Simulation (`binaries/linux64/`, `modelDescription.xml` with a GUID).
+    #[default]
+    Fmi2,
+    /// FMI 3.0 Co-Simulation (`binaries/x86_64-linux/`, an instantiation token, array
+    /// variables, `terminalsAndIcons/`).
+    Fmi3,
 }
 
 /// What was written.
@@ -93,11 +106,13 @@ pub struct ExportReport {
     pub path: PathBuf,
     /// `modelIdentifier`.
     pub model_identifier: String,
-    /// GUID.
+    /// GUID (FMI 2) or instantiation token (FMI 3).
     pub guid: String,
+    /// The FMI version written.
+    pub fmi: FmiVersion,
     /// The library that was packaged.
     pub library: PathBuf,
-    /// Number of variables.
+    /// Number of variables (FMI 3: array variables count once).
     pub variables: usize,
     /// Number of ports.
     pub ports: usize,
@@ -255,9 +270,12 @@ fn build_library() -> Result<bool, ExportError> {
     Ok(true)
 }
 
-/// Write the complete FMU for `def` with ports of `mode` to `out`:
+/// Write the complete FMU for `def` with ports of `mode` to `out`: FMI 2 —
 /// `modelDescription.xml`, `binaries/linux64/<modelIdentifier>.so`, `resources/model.toml`,
-/// `resources/export.toml`, `documentation/index.html`, `model.png`.
+/// `resources/export.toml`, `documentation/index.html`, `model.png`; FMI 3
+/// ([`ExportOptions::fmi`]) — the FMI 3 `modelDescription.xml`,
+/// `binaries/x86_64-linux/<modelIdentifier>.so`, the same resources and documentation,
+/// `terminalsAndIcons/icon.png` and `terminalsAndIcons/terminalsAndIcons.xml`.
 pub fn export(
     def: &ModelDefinition,
     out: &Path,
@@ -296,15 +314,29 @@ pub fn export(
         .filter(|p| options.library.is_none() && *p != lib_path && p.exists());
     let model_toml = def.to_toml();
     let export_toml = settings.to_toml();
-    let (xml_text, guid) = xml::model_description(
-        &exported.table,
-        &exported.info,
-        &[&model_toml, &export_toml],
-    );
-    debug_assert_eq!(guid, exported.guid);
+    let resources = [model_toml.as_str(), export_toml.as_str()];
+    let (xml_text, guid) = match options.fmi {
+        FmiVersion::Fmi2 => {
+            let (x, g) = xml::model_description(&exported.table, &exported.info, &resources);
+            debug_assert_eq!(g, exported.guid);
+            (x, g)
+        }
+        FmiVersion::Fmi3 => {
+            let (x, t) = xml3::model_description(&exported.table, &exported.info, &resources);
+            debug_assert_eq!(t, exported.token3);
+            (x, t)
+        }
+    };
     let html = doc::render(&exported.model, &exported.table, &exported.info, &guid);
     let icon = png::draw(def).to_png();
     let id = &exported.info.model_identifier;
+    let port_names: Vec<String> = exported
+        .model
+        .ports()
+        .iter()
+        .map(|p| p.name.clone())
+        .collect();
+    let terminals = xml3::terminals_and_icons(&port_names);
 
     let io = |source| ExportError::Io {
         path: out.to_path_buf(),
@@ -326,9 +358,16 @@ pub fn export(
     let opts = zip::write::SimpleFileOptions::default()
         .compression_method(zip::CompressionMethod::Deflated)
         .unix_permissions(0o644);
-    let entries: Vec<(String, &[u8], u32)> = vec![
+    let mut entries: Vec<(String, &[u8], u32)> = vec![
         ("modelDescription.xml".into(), xml_text.as_bytes(), 0o644),
-        (format!("binaries/linux64/{id}.so"), &lib, 0o755),
+        (
+            match options.fmi {
+                FmiVersion::Fmi2 => format!("binaries/linux64/{id}.so"),
+                FmiVersion::Fmi3 => format!("binaries/x86_64-linux/{id}.so"),
+            },
+            &lib,
+            0o755,
+        ),
         ("resources/model.toml".into(), model_toml.as_bytes(), 0o644),
         (
             "resources/export.toml".into(),
@@ -336,8 +375,18 @@ pub fn export(
             0o644,
         ),
         ("documentation/index.html".into(), html.as_bytes(), 0o644),
-        ("model.png".into(), &icon, 0o644),
     ];
+    match options.fmi {
+        FmiVersion::Fmi2 => entries.push(("model.png".into(), &icon, 0o644)),
+        FmiVersion::Fmi3 => {
+            entries.push(("terminalsAndIcons/icon.png".into(), &icon, 0o644));
+            entries.push((
+                "terminalsAndIcons/terminalsAndIcons.xml".into(),
+                terminals.as_bytes(),
+                0o644,
+            ));
+        }
+    }
     for (name, data, perm) in entries {
         zip.start_file(name, opts.unix_permissions(perm))
             .map_err(zerr)?;
@@ -349,8 +398,12 @@ pub fn export(
         path: out.to_path_buf(),
         model_identifier: id.clone(),
         guid,
+        fmi: options.fmi,
         library: lib_path,
-        variables: exported.table.variables().len(),
+        variables: match options.fmi {
+            FmiVersion::Fmi2 => exported.table.variables().len(),
+            FmiVersion::Fmi3 => exported.table.fmi3_variables().len(),
+        },
         ports: exported.table.ports,
         built_library,
         stale_portable,

@@ -48,9 +48,10 @@ pub mod export;
 pub mod png;
 pub mod table;
 pub mod xml;
+pub mod xml3;
 
 pub use bridge::FlagSlave;
-pub use export::{ExportError, ExportOptions, ExportReport, export};
+pub use export::{ExportError, ExportOptions, ExportReport, FmiVersion, export};
 
 use crate::spec::ModelDefinition;
 use crate::system::PortMode;
@@ -159,3 +160,4 @@ pub fn description_info(def: &ModelDefinition, s: &ExportSettings) -> xml::Descr
 }
 
 crate::fmi2::ffi::export_fmi2!(crate::fmu::FlagSlave);
+crate::fmi3::ffi::export_fmi3!(crate::fmu::FlagSlave);

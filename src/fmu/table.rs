@@ -113,6 +113,173 @@ pub struct Variable {
     /// Physical scale (Reals; `nominal` in modelDescription.xml; hosts scale their tolerances by
     /// it), from [`nominal_of`].
     pub nominal: Option<f64>,
+    /// FMI 3: the array variable this one is an element of ([`array_of`]); `None` for a scalar
+    /// of its own.
+    pub array: Option<ArrayElement>,
+    /// FMI 3: the enumeration type of an Integer code ([`enumeration_of`]); `None` for a plain
+    /// `Int32`.
+    pub enumeration: Option<&'static EnumerationType>,
+}
+
+/// FMI 3: where a per-port or per-mode scalar of the table sits in its array variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ArrayElement {
+    /// Name of the array variable, e.g. `port.v`.
+    pub name: &'static str,
+    /// 0-based element index (the FMI 2 name's 1-based index minus one).
+    pub index: usize,
+    /// Description of the whole array.
+    pub description: &'static str,
+}
+
+/// FMI 3: an `<EnumerationType>` of integer codes.
+#[derive(Debug, PartialEq, Eq)]
+pub struct EnumerationType {
+    /// Type name (`declaredType`).
+    pub name: &'static str,
+    /// Items: name, value, description.
+    pub items: &'static [(&'static str, i64, &'static str)],
+}
+
+/// The codes of `nonlinear.inertia` ([`inertia_code`]).
+pub const INERTIA_TYPE: EnumerationType = EnumerationType {
+    name: "NonlinearInertia",
+    items: &[
+        ("off", 0, "No nonlinear axial inertia"),
+        ("consistent", 1, "Consistent (Lagrange) nonlinear inertia"),
+        (
+            "printed",
+            2,
+            "Nonlinear inertia as printed in the source paper",
+        ),
+    ],
+};
+/// The codes of `structure.kinematics` ([`kinematics_code`]).
+pub const KINEMATICS_TYPE: EnumerationType = EnumerationType {
+    name: "BeamKinematics",
+    items: &[
+        ("cubic", 0, "Cubic expansion of the source paper"),
+        ("exact", 1, "Geometrically exact beam"),
+    ],
+};
+/// The codes of `aero.kinematics` ([`aero_kinematics_code`]).
+pub const AERO_KINEMATICS_TYPE: EnumerationType = EnumerationType {
+    name: "AeroKinematics",
+    items: &[
+        (
+            "beam_default",
+            0,
+            "Exact with the exact beam, linear with the cubic",
+        ),
+        ("linear", 1, "Small slopes"),
+        (
+            "exact",
+            2,
+            "Normal wash and forces on the deformed plate (exact beam only)",
+        ),
+    ],
+};
+
+/// FMI 3: the array variable of a binding (the one place that decides which FMI 2 scalars are
+/// elements of which FMI 3 array). The per-port Reals that exist on every port and the per-mode
+/// Reals are arrays; `port[k].Vdc`, which only bridge ports have, stays a scalar.
+pub fn array_of(b: Binding, mode: PortMode) -> Option<ArrayElement> {
+    let (name, index, description) = match (b, mode) {
+        (Binding::PortInput(k), PortMode::Voltage)
+        | (Binding::PortOutput(k), PortMode::Current) => (
+            "port.i",
+            k,
+            match mode {
+                PortMode::Voltage => {
+                    "Per port k (element k): current drawn by the host's network from the port, A"
+                }
+                PortMode::Current => {
+                    "Per port k (element k): source current of the port flowing into the host's network (piezo current minus the built-in load's), A"
+                }
+            },
+        ),
+        (Binding::PortOutput(k), PortMode::Voltage)
+        | (Binding::PortInput(k), PortMode::Current) => (
+            "port.v",
+            k,
+            match mode {
+                PortMode::Voltage => {
+                    "Per port k (element k): terminal voltage of the port, a state of the FMU, V"
+                }
+                PortMode::Current => {
+                    "Per port k (element k): voltage imposed by the host across the port (the port capacitance port.C belongs to the host's network), V"
+                }
+            },
+        ),
+        (Binding::PortHostPower(k), _) => (
+            "port.P",
+            k,
+            "Per port k (element k): electrical power delivered to the host's network, W",
+        ),
+        (Binding::PortLoadPower(k), _) => (
+            "port.P_load",
+            k,
+            "Per port k (element k): power dissipated in the built-in load, W",
+        ),
+        (Binding::PortResistance(k), _) => (
+            "port.R",
+            k,
+            "Per port k (element k): built-in resistor across the port; 0 = none (open), else >= 1e-3 Ohm",
+        ),
+        (Binding::PortCapacitance(k), _) => (
+            "port.C",
+            k,
+            "Per port k (element k): capacitance seen at the terminals (sum of C_m in parallel, 1/sum(1/C_m) in series), F",
+        ),
+        (Binding::PortCoupling(k), _) => (
+            "port.Theta",
+            k,
+            "Per port k (element k): electromechanical (Norton) coupling Theta paired with port.C, C",
+        ),
+        (Binding::Modal(i), _) => (
+            "q",
+            i,
+            "Per mode i (element i): modal coordinate (tip-normalised mode shape; 0 for dropped modes), m",
+        ),
+        (Binding::NaturalFrequency(i), _) => (
+            "f",
+            i,
+            "Per mode i (element i): natural frequency (short circuit, no flow; 0 for dropped modes), Hz",
+        ),
+        (Binding::InitialShape(i), _) => (
+            "structure.initial_shape.modal",
+            i,
+            "Per mode i (element i): tip offset of the stress-free shape in that mode (a planeity defect along the length), m",
+        ),
+        _ => return None,
+    };
+    Some(ArrayElement {
+        name,
+        index,
+        description,
+    })
+}
+
+/// FMI 3: the enumeration type of an Integer binding (`None`: a plain `Int32`).
+pub fn enumeration_of(b: Binding) -> Option<&'static EnumerationType> {
+    match b {
+        Binding::NonlinearInertia => Some(&INERTIA_TYPE),
+        Binding::StructureKinematics => Some(&KINEMATICS_TYPE),
+        Binding::AeroKinematics => Some(&AERO_KINEMATICS_TYPE),
+        _ => None,
+    }
+}
+
+/// One variable of the FMI 3 view of the table: a scalar, or an array whose elements are
+/// table variables.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Variable3 {
+    /// What the generic FMI 3 layer needs (name, value reference, type, element references).
+    pub info: crate::fmi3::VariableInfo,
+    /// Table positions of the elements, in element order (one for a scalar).
+    pub members: Vec<usize>,
+    /// Description (the array's for arrays).
+    pub description: String,
 }
 
 /// Units used, with their SI base-unit exponents (kg, m, s, A); "rad" has the rad exponent 1.
@@ -146,6 +313,10 @@ pub struct VariableTable {
     pub ports: usize,
     /// Number of modes exported (`q[i]`, `f[i]`).
     pub modes: usize,
+    /// The FMI 3 view ([`VariableTable::fmi3_variables`]).
+    fmi3: Vec<Variable3>,
+    /// Per table position: FMI 3 variable index and element index.
+    fmi3_of: Vec<(usize, usize)>,
 }
 
 struct Builder {
@@ -187,6 +358,8 @@ impl Builder {
             min: range.0,
             max: range.1,
             nominal: None,
+            array: None,
+            enumeration: enumeration_of(binding),
         });
     }
     #[allow(clippy::too_many_arguments)]
@@ -706,17 +879,67 @@ impl VariableTable {
             };
             v.nominal = nominal_of(v.binding, &scales, mode, start);
         }
+        for v in b.vars.iter_mut() {
+            v.array = array_of(v.binding, mode);
+        }
         let mut by_vr: [Vec<usize>; 4] = Default::default();
         for (i, v) in b.vars.iter().enumerate() {
             by_vr[type_slot(v.info.ty)].push(i);
         }
+        let (fmi3, fmi3_of) = fmi3_view(&b.vars);
         VariableTable {
             by_vr,
             vars: b.vars,
             mode,
             ports: ports.len(),
             modes: n,
+            fmi3,
+            fmi3_of,
         }
+    }
+
+    /// The FMI 3 variables, in `<ModelVariables>` order: each table variable that is no array
+    /// element, and each array ([`array_of`]) at the place of its first element. Value
+    /// references are 1, 2, … in this order, unique across all types as FMI 3 asks.
+    pub fn fmi3_variables(&self) -> &[Variable3] {
+        &self.fmi3
+    }
+
+    /// The FMI 3 variable with value reference `vr`.
+    pub fn find3(&self, vr: u32) -> Option<&Variable3> {
+        self.fmi3
+            .get((vr as usize).checked_sub(1)?)
+            .filter(|v| v.info.vr == vr)
+    }
+
+    /// FMI 3 variable index and element index of the table variable at `position` (0-based).
+    pub fn fmi3_position(&self, position: usize) -> (usize, usize) {
+        self.fmi3_of[position]
+    }
+
+    /// The dependencies of an FMI 3 output, per element, in FMI 3 terms: (element index of the
+    /// dependent, value reference of the input, element index of the input), element indices
+    /// 1-based for arrays and 0 for scalars, from [`VariableTable::output_dependencies`].
+    /// `None` for a variable that is no output.
+    pub fn output_dependencies3(&self, vr: u32) -> Option<Vec<(usize, u32, usize)>> {
+        let v = self.find3(vr)?;
+        if v.info.causality != Causality::Output {
+            return None;
+        }
+        let array = v.info.is_array();
+        let mut out = Vec::new();
+        for (e, &m) in v.members.iter().enumerate() {
+            for d in self.output_dependencies(self.vars[m].binding) {
+                let (j, k) = self.fmi3_of[d - 1];
+                let dep = &self.fmi3[j];
+                out.push((
+                    if array { e + 1 } else { 0 },
+                    dep.info.vr,
+                    if dep.info.is_array() { k + 1 } else { 0 },
+                ));
+            }
+        }
+        Some(out)
     }
 
     /// All variables, in `<ModelVariables>` order (index = position + 1).
@@ -887,6 +1110,69 @@ pub fn nominal_of(b: Binding, s: &Scales, mode: PortMode, start: Option<f64>) ->
         _ => start.map_or(0.0, f64::abs),
     };
     (v.is_finite() && v > 0.0).then_some(v)
+}
+
+/// Build the FMI 3 view of the table variables `vars` (see [`VariableTable::fmi3_variables`]).
+fn fmi3_view(vars: &[Variable]) -> (Vec<Variable3>, Vec<(usize, usize)>) {
+    use crate::fmi3::{VarType3, VariableInfo as Info3};
+    let mut out: Vec<Variable3> = Vec::new();
+    let mut of = Vec::with_capacity(vars.len());
+    let mut arrays: Vec<(&'static str, usize)> = Vec::new();
+    for (i, v) in vars.iter().enumerate() {
+        if let Some(a) = v.array
+            && let Some(&(_, j)) = arrays.iter().find(|(n, _)| *n == a.name)
+        {
+            let var = &mut out[j];
+            debug_assert_eq!(
+                a.index,
+                var.members.len(),
+                "{} in element order",
+                v.info.name
+            );
+            debug_assert_eq!(
+                (var.info.causality, var.info.variability, var.info.initial),
+                (v.info.causality, v.info.variability, v.info.initial),
+                "{}: elements of one array share their attributes",
+                v.info.name
+            );
+            of.push((j, var.members.len()));
+            var.members.push(i);
+            var.info.elements.push(v.info.vr);
+            var.info.dimensions = vec![var.members.len()];
+            continue;
+        }
+        let ty = match (v.info.ty, v.enumeration) {
+            (VarType::Real, _) => VarType3::Float64,
+            (VarType::Integer, Some(_)) => VarType3::Enumeration,
+            (VarType::Integer, None) => VarType3::Int32,
+            (VarType::Boolean, _) => VarType3::Boolean,
+            (VarType::String, _) => VarType3::String,
+        };
+        let j = out.len();
+        let (name, description, dimensions) = match v.array {
+            Some(a) => {
+                arrays.push((a.name, j));
+                (a.name.to_string(), a.description.to_string(), vec![1])
+            }
+            None => (v.info.name.clone(), v.description.clone(), vec![]),
+        };
+        of.push((j, 0));
+        out.push(Variable3 {
+            info: Info3 {
+                name,
+                vr: (j + 1) as u32,
+                ty,
+                causality: v.info.causality,
+                variability: v.info.variability,
+                initial: v.info.initial,
+                elements: vec![v.info.vr],
+                dimensions,
+            },
+            members: vec![i],
+            description,
+        });
+    }
+    (out, of)
 }
 
 fn type_slot(ty: VarType) -> usize {

@@ -71,13 +71,13 @@ struct CoSimulation {
 }
 
 #[derive(Debug, Serialize)]
-struct UnitDefinitions {
+pub(super) struct UnitDefinitions {
     #[serde(rename = "Unit")]
     units: Vec<Unit>,
 }
 
 #[derive(Debug, Serialize)]
-struct Unit {
+pub(super) struct Unit {
     #[serde(rename = "@name")]
     name: &'static str,
     #[serde(rename = "BaseUnit")]
@@ -85,7 +85,7 @@ struct Unit {
 }
 
 #[derive(Debug, Serialize)]
-struct BaseUnit {
+pub(super) struct BaseUnit {
     #[serde(rename = "@kg", skip_serializing_if = "is_zero")]
     kg: i32,
     #[serde(rename = "@m", skip_serializing_if = "is_zero")]
@@ -103,13 +103,13 @@ fn is_zero(v: &i32) -> bool {
 }
 
 #[derive(Debug, Serialize)]
-struct LogCategories {
+pub(super) struct LogCategories {
     #[serde(rename = "Category")]
     categories: Vec<Category>,
 }
 
 #[derive(Debug, Serialize)]
-struct Category {
+pub(super) struct Category {
     #[serde(rename = "@name")]
     name: &'static str,
     #[serde(rename = "@description")]
@@ -117,7 +117,7 @@ struct Category {
 }
 
 #[derive(Debug, Serialize)]
-struct DefaultExperiment {
+pub(super) struct DefaultExperiment {
     #[serde(rename = "@startTime")]
     start: String,
     #[serde(rename = "@stopTime")]
@@ -344,32 +344,9 @@ pub fn description(
             serialize_state: true,
             directional: false,
         },
-        units: UnitDefinitions {
-            units: UNITS
-                .iter()
-                .map(|(name, [kg, m, s, a])| Unit {
-                    name,
-                    base: BaseUnit {
-                        kg: *kg,
-                        m: *m,
-                        s: *s,
-                        a: *a,
-                        rad: i32::from(*name == "rad"),
-                    },
-                })
-                .collect(),
-        },
-        log_categories: LogCategories {
-            categories: CATEGORIES
-                .iter()
-                .map(|(name, description)| Category { name, description })
-                .collect(),
-        },
-        default_experiment: DefaultExperiment {
-            start: "0".into(),
-            stop: real_text(info.stop_time),
-            step: real_text(info.step_size),
-        },
+        units: unit_definitions(),
+        log_categories: log_categories(),
+        default_experiment: default_experiment(info),
         model_variables: ModelVariables { vars },
         model_structure: ModelStructure {
             outputs: Unknowns { unknowns: outputs },
@@ -378,8 +355,46 @@ pub fn description(
     }
 }
 
+/// `<UnitDefinitions>` of [`UNITS`] (the same in FMI 2 and FMI 3).
+pub(super) fn unit_definitions() -> UnitDefinitions {
+    UnitDefinitions {
+        units: UNITS
+            .iter()
+            .map(|(name, [kg, m, s, a])| Unit {
+                name,
+                base: BaseUnit {
+                    kg: *kg,
+                    m: *m,
+                    s: *s,
+                    a: *a,
+                    rad: i32::from(*name == "rad"),
+                },
+            })
+            .collect(),
+    }
+}
+
+/// `<LogCategories>` (the same in FMI 2 and FMI 3).
+pub(super) fn log_categories() -> LogCategories {
+    LogCategories {
+        categories: CATEGORIES
+            .iter()
+            .map(|(name, description)| Category { name, description })
+            .collect(),
+    }
+}
+
+/// `<DefaultExperiment>` (the same in FMI 2 and FMI 3).
+pub(super) fn default_experiment(info: &DescriptionInfo) -> DefaultExperiment {
+    DefaultExperiment {
+        start: "0".into(),
+        stop: real_text(info.stop_time),
+        step: real_text(info.step_size),
+    }
+}
+
 /// Serialise a description to text (UTF-8, with XML declaration).
-pub fn to_xml(d: &FmiModelDescription) -> String {
+pub fn to_xml(d: &impl Serialize) -> String {
     let mut body = String::new();
     let mut ser = quick_xml::se::Serializer::new(&mut body);
     ser.indent(' ', 2);
@@ -387,12 +402,8 @@ pub fn to_xml(d: &FmiModelDescription) -> String {
     format!("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n{body}\n")
 }
 
-/// The GUID: `{8-4-4-4-12}` hex of the SHA-256 of the description generated with an empty
-/// GUID, followed by the resources the library builds the model from (`resources` — the model
-/// definition and export settings), so that two models with the same variables (say, another
-/// mesh) still get different GUIDs.
-pub fn guid(table: &VariableTable, info: &DescriptionInfo, resources: &[&str]) -> String {
-    let text = to_xml(&description(table, info, ""));
+/// `{8-4-4-4-12}` hex of the SHA-256 of `text` followed by the `resources` (each after a NUL).
+pub(super) fn hash_id(text: &str, resources: &[&str]) -> String {
     let mut h = sha2::Sha256::new();
     h.update(text.as_bytes());
     for r in resources {
@@ -409,6 +420,14 @@ pub fn guid(table: &VariableTable, info: &DescriptionInfo, resources: &[&str]) -
         &x[16..20],
         &x[20..32]
     )
+}
+
+/// The GUID: `{8-4-4-4-12}` hex of the SHA-256 of the description generated with an empty
+/// GUID, followed by the resources the library builds the model from (`resources` — the model
+/// definition and export settings), so that two models with the same variables (say, another
+/// mesh) still get different GUIDs.
+pub fn guid(table: &VariableTable, info: &DescriptionInfo, resources: &[&str]) -> String {
+    hash_id(&to_xml(&description(table, info, "")), resources)
 }
 
 /// The complete `modelDescription.xml` text and its GUID.
