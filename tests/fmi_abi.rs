@@ -93,7 +93,11 @@ fn exports_all_34_functions_and_nothing_else_of_note() {
             .filter_map(|l| l.split_whitespace().nth(2))
             .collect();
         assert_eq!(names.iter().filter(|n| n.starts_with("fmi2")).count(), 34);
-        let other: Vec<_> = names.iter().filter(|n| !n.starts_with("fmi2")).collect();
+        // the same library serves FMI 3 (its functions are checked in fmi3_abi.rs)
+        let other: Vec<_> = names
+            .iter()
+            .filter(|n| !n.starts_with("fmi2") && !n.starts_with("fmi3"))
+            .collect();
         assert!(other.is_empty(), "other exported symbols: {other:?}");
     }
 }

@@ -3,7 +3,7 @@
 
 mod fmi_common;
 use fmi_common as common;
-use piezoflag::fmu::{ExportError, ExportOptions, export};
+use piezoflag::fmu::{ExportError, ExportOptions, FmiVersion, export};
 use piezoflag::spec::ModelDefinition;
 use piezoflag::system::PortMode;
 use std::io::Read;
@@ -78,6 +78,109 @@ fn package_contents_and_guid() {
         std::fs::create_dir_all(&out).unwrap();
         std::fs::copy(dir.join("a.fmu"), out.join("fully_covered_voltage.fmu")).unwrap();
         std::fs::copy(dir.join("c.fmu"), out.join("fully_covered_current.fmu")).unwrap();
+    }
+}
+
+/// The FMI 3 package: its entries, the platform tuple, the token (deterministic, not the FMI 2
+/// GUID, checked by the library), the description's arrays and terminals. With
+/// `PIEZOFLAG_FMU_OUT` it writes `flag3.fmu` (voltage ports) and `flag3_current.fmu`.
+#[test]
+fn fmi3_package_contents_and_token() {
+    let dir = common::scratch("export_pkg3");
+    let def = ModelDefinition::default_model();
+    let opts = ExportOptions {
+        fmi: FmiVersion::Fmi3,
+        ..Default::default()
+    };
+    let a = export(&def, &dir.join("a.fmu"), PortMode::Voltage, &opts).unwrap();
+    let b = export(&def, &dir.join("b.fmu"), PortMode::Voltage, &opts).unwrap();
+    let c = export(&def, &dir.join("c.fmu"), PortMode::Current, &opts).unwrap();
+    let two = export(
+        &def,
+        &dir.join("two.fmu"),
+        PortMode::Voltage,
+        &ExportOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(a.guid, b.guid, "the token is deterministic");
+    assert_ne!(a.guid, c.guid, "the port mode changes the token");
+    assert_ne!(a.guid, two.guid, "the FMI 3 token is not the FMI 2 GUID");
+    let e = entries(&a.path);
+    let names: Vec<&str> = e.iter().map(|(n, _)| n.as_str()).collect();
+    let id = &a.model_identifier;
+    assert_eq!(
+        names,
+        [
+            "modelDescription.xml".to_string(),
+            format!("binaries/x86_64-linux/{id}.so"),
+            "resources/model.toml".into(),
+            "resources/export.toml".into(),
+            "documentation/index.html".into(),
+            "terminalsAndIcons/icon.png".into(),
+            "terminalsAndIcons/terminalsAndIcons.xml".into(),
+        ]
+    );
+    let get = |n: &str| &e.iter().find(|(x, _)| x == n).unwrap().1;
+    let xml = std::str::from_utf8(get("modelDescription.xml")).unwrap();
+    assert!(xml.contains(r#"fmiVersion="3.0""#));
+    assert!(xml.contains(&format!(r#"instantiationToken="{}""#, a.guid)));
+    assert!(!xml.contains("<ModelExchange") && !xml.contains("<ScheduledExecution"));
+    let ports = a.ports;
+    for name in [
+        "port.v",
+        "port.i",
+        "port.P",
+        "port.P_load",
+        "port.R",
+        "port.C",
+        "port.Theta",
+    ] {
+        let at = xml
+            .find(&format!(r#"name="{name}""#))
+            .unwrap_or_else(|| panic!("{name}"));
+        let rest = &xml[at..];
+        let dim = &rest[..rest.find("</Float64>").unwrap()];
+        assert!(
+            dim.contains(&format!(r#"<Dimension start="{ports}"/>"#)),
+            "{name}: {dim}"
+        );
+    }
+    assert!(
+        !xml.contains("port[1].v") && xml.contains(r#"<Enumeration name="structure.kinematics""#)
+    );
+    // value references are unique across types
+    let mut vrs: Vec<u32> = xml
+        .match_indices(r#"valueReference=""#)
+        .filter(|(i, _)| {
+            xml[..*i].contains("<ModelVariables>") && !xml[..*i].contains("<ModelStructure>")
+        })
+        .map(|(i, m)| {
+            let s = &xml[i + m.len()..];
+            s[..s.find('"').unwrap()].parse().unwrap()
+        })
+        .collect();
+    let n = vrs.len();
+    assert_eq!(n, a.variables);
+    vrs.sort_unstable();
+    vrs.dedup();
+    assert_eq!(vrs.len(), n, "unique value references");
+    let terminals = std::str::from_utf8(get("terminalsAndIcons/terminalsAndIcons.xml")).unwrap();
+    assert_eq!(terminals.matches("<Terminal ").count(), ports + 1);
+    for k in [1, ports] {
+        assert!(terminals.contains(&format!(r#"<Terminal name="port[{k}]""#)));
+        assert!(terminals.contains(&format!(
+            r#"<Member memberName="v" variableName="port.v" element="{k}" variableKind="signal"/>"#
+        )));
+    }
+    assert_eq!(
+        get("terminalsAndIcons/icon.png")[..8],
+        *b"\x89PNG\r\n\x1a\n"
+    );
+    if let Ok(out) = std::env::var("PIEZOFLAG_FMU_OUT") {
+        let out = std::path::PathBuf::from(out);
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::copy(dir.join("a.fmu"), out.join("flag3.fmu")).unwrap();
+        std::fs::copy(dir.join("c.fmu"), out.join("flag3_current.fmu")).unwrap();
     }
 }
 

@@ -1,0 +1,993 @@
+//! The FMI 3.0 C ABI of the exported library, called through libloading on the `.so` of an FMI 3
+//! package: exported symbols, the call-sequence table, arrays and their element counts,
+//! enumerations, the instantiation token, refused interfaces, dependencies, FMU states,
+//! threads, and FMI 3 results against FMI 2 results of the same library.
+
+mod fmi_common;
+use fmi_common::{Log, scratch, small_model};
+use piezoflag::fmu::{ExportOptions, FmiVersion, export};
+use piezoflag::system::PortMode;
+use std::ffi::{CStr, CString, c_char, c_int, c_void};
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+const OK: c_int = 0;
+const ERROR: c_int = 3;
+
+type I = *mut c_void;
+type LogCb = unsafe extern "C" fn(*mut c_void, c_int, *const c_char, *const c_char);
+
+/// The host's `fmi3LogMessageCallback`: records (status, category, message) into the `Log`
+/// the environment points to.
+unsafe extern "C" fn record(
+    env: *mut c_void,
+    status: c_int,
+    cat: *const c_char,
+    msg: *const c_char,
+) {
+    let log = unsafe { &*(env as *const Log) };
+    let s = |p: *const c_char| {
+        if p.is_null() {
+            "<NULL>".to_string()
+        } else {
+            unsafe { CStr::from_ptr(p) }.to_string_lossy().into_owned()
+        }
+    };
+    if cat.is_null() {
+        *log.bad_format.lock().unwrap() = true;
+    }
+    log.lines.lock().unwrap().push((status, s(cat), s(msg)));
+}
+
+/// An exported, unpacked package.
+struct Pkg {
+    dir: PathBuf,
+    lib: PathBuf,
+    token: String,
+    xml: String,
+}
+
+impl Pkg {
+    fn resources(&self) -> String {
+        format!("{}/", self.dir.join("resources").display())
+    }
+    /// Value reference of a named variable (from modelDescription.xml).
+    fn vr(&self, name: &str) -> u32 {
+        let key = format!("name=\"{name}\"");
+        let pos = self
+            .xml
+            .find(&key)
+            .unwrap_or_else(|| panic!("no variable {name}"));
+        let rest = &self.xml[pos..];
+        let v = rest.find("valueReference=\"").unwrap() + 16;
+        rest[v..v + rest[v..].find('"').unwrap()].parse().unwrap()
+    }
+}
+
+fn unpack(fmi: FmiVersion, mode: PortMode, dir: &Path) -> Pkg {
+    let fmu = dir.join("model.fmu");
+    let opts = ExportOptions {
+        fmi,
+        ..Default::default()
+    };
+    let rep = export(&small_model(), &fmu, mode, &opts).expect("export");
+    let unpacked = dir.join("unpacked");
+    zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap())
+        .unwrap()
+        .extract(&unpacked)
+        .unwrap();
+    let platform = match fmi {
+        FmiVersion::Fmi2 => "linux64",
+        FmiVersion::Fmi3 => "x86_64-linux",
+    };
+    Pkg {
+        xml: std::fs::read_to_string(unpacked.join("modelDescription.xml")).unwrap(),
+        lib: unpacked.join(format!("binaries/{platform}/{}.so", rep.model_identifier)),
+        dir: unpacked,
+        token: rep.guid,
+    }
+}
+
+fn pkg3() -> &'static Pkg {
+    static F: OnceLock<Pkg> = OnceLock::new();
+    F.get_or_init(|| {
+        unpack(
+            FmiVersion::Fmi3,
+            PortMode::Voltage,
+            &scratch(&format!("abi3_{}", std::process::id())),
+        )
+    })
+}
+
+fn pkg2() -> &'static Pkg {
+    static F: OnceLock<Pkg> = OnceLock::new();
+    F.get_or_init(|| {
+        unpack(
+            FmiVersion::Fmi2,
+            PortMode::Voltage,
+            &scratch(&format!("abi3_fmi2_{}", std::process::id())),
+        )
+    })
+}
+
+macro_rules! sym {
+    ($lib:expr, $name:literal) => {
+        *unsafe { $lib.get(concat!($name, "\0").as_bytes()) }.expect($name)
+    };
+}
+
+/// The FMI 3 functions used here.
+#[allow(clippy::type_complexity)]
+struct Api {
+    lib: libloading::Library,
+    instantiate: unsafe extern "C" fn(
+        *const c_char,
+        *const c_char,
+        *const c_char,
+        u8,
+        u8,
+        u8,
+        u8,
+        *const u32,
+        usize,
+        *mut c_void,
+        Option<LogCb>,
+        *const c_void,
+    ) -> I,
+    instantiate_me: unsafe extern "C" fn(
+        *const c_char,
+        *const c_char,
+        *const c_char,
+        u8,
+        u8,
+        *mut c_void,
+        Option<LogCb>,
+    ) -> I,
+    instantiate_se: unsafe extern "C" fn(
+        *const c_char,
+        *const c_char,
+        *const c_char,
+        u8,
+        u8,
+        *mut c_void,
+        Option<LogCb>,
+        *const c_void,
+        *const c_void,
+        *const c_void,
+    ) -> I,
+    free: unsafe extern "C" fn(I),
+    enter: unsafe extern "C" fn(I, u8, f64, f64, u8, f64) -> c_int,
+    exit: unsafe extern "C" fn(I) -> c_int,
+    terminate: unsafe extern "C" fn(I) -> c_int,
+    reset: unsafe extern "C" fn(I) -> c_int,
+    enter_event_mode: unsafe extern "C" fn(I) -> c_int,
+    enter_step_mode: unsafe extern "C" fn(I) -> c_int,
+    get_continuous_states: unsafe extern "C" fn(I, *mut f64, usize) -> c_int,
+    get_f64: unsafe extern "C" fn(I, *const u32, usize, *mut f64, usize) -> c_int,
+    set_f64: unsafe extern "C" fn(I, *const u32, usize, *const f64, usize) -> c_int,
+    get_f32: unsafe extern "C" fn(I, *const u32, usize, *mut f32, usize) -> c_int,
+    get_i32: unsafe extern "C" fn(I, *const u32, usize, *mut i32, usize) -> c_int,
+    get_i64: unsafe extern "C" fn(I, *const u32, usize, *mut i64, usize) -> c_int,
+    set_i64: unsafe extern "C" fn(I, *const u32, usize, *const i64, usize) -> c_int,
+    get_bool: unsafe extern "C" fn(I, *const u32, usize, *mut u8, usize) -> c_int,
+    set_bool: unsafe extern "C" fn(I, *const u32, usize, *const u8, usize) -> c_int,
+    get_clock: unsafe extern "C" fn(I, *const u32, usize, *mut u8) -> c_int,
+    do_step: unsafe extern "C" fn(I, f64, f64, u8, *mut u8, *mut u8, *mut u8, *mut f64) -> c_int,
+    n_deps: unsafe extern "C" fn(I, u32, *mut usize) -> c_int,
+    deps:
+        unsafe extern "C" fn(I, u32, *mut usize, *mut u32, *mut usize, *mut c_int, usize) -> c_int,
+    get_state: unsafe extern "C" fn(I, *mut *mut c_void) -> c_int,
+    set_state: unsafe extern "C" fn(I, *mut c_void) -> c_int,
+    free_state: unsafe extern "C" fn(I, *mut *mut c_void) -> c_int,
+    state_size: unsafe extern "C" fn(I, *mut c_void, *mut usize) -> c_int,
+    serialize: unsafe extern "C" fn(I, *mut c_void, *mut u8, usize) -> c_int,
+    deserialize: unsafe extern "C" fn(I, *const u8, usize, *mut *mut c_void) -> c_int,
+    directional: unsafe extern "C" fn(
+        I,
+        *const u32,
+        usize,
+        *const u32,
+        usize,
+        *const f64,
+        usize,
+        *mut f64,
+        usize,
+    ) -> c_int,
+    output_derivatives:
+        unsafe extern "C" fn(I, *const u32, usize, *const i32, *mut f64, usize) -> c_int,
+    version: unsafe extern "C" fn() -> *const c_char,
+}
+
+impl Api {
+    fn load(path: &Path) -> Api {
+        let lib = unsafe { libloading::Library::new(path) }.expect("dlopen");
+        Api {
+            instantiate: sym!(lib, "fmi3InstantiateCoSimulation"),
+            instantiate_me: sym!(lib, "fmi3InstantiateModelExchange"),
+            instantiate_se: sym!(lib, "fmi3InstantiateScheduledExecution"),
+            free: sym!(lib, "fmi3FreeInstance"),
+            enter: sym!(lib, "fmi3EnterInitializationMode"),
+            exit: sym!(lib, "fmi3ExitInitializationMode"),
+            terminate: sym!(lib, "fmi3Terminate"),
+            reset: sym!(lib, "fmi3Reset"),
+            enter_event_mode: sym!(lib, "fmi3EnterEventMode"),
+            enter_step_mode: sym!(lib, "fmi3EnterStepMode"),
+            get_continuous_states: sym!(lib, "fmi3GetContinuousStates"),
+            get_f64: sym!(lib, "fmi3GetFloat64"),
+            set_f64: sym!(lib, "fmi3SetFloat64"),
+            get_f32: sym!(lib, "fmi3GetFloat32"),
+            get_i32: sym!(lib, "fmi3GetInt32"),
+            get_i64: sym!(lib, "fmi3GetInt64"),
+            set_i64: sym!(lib, "fmi3SetInt64"),
+            get_bool: sym!(lib, "fmi3GetBoolean"),
+            set_bool: sym!(lib, "fmi3SetBoolean"),
+            get_clock: sym!(lib, "fmi3GetClock"),
+            do_step: sym!(lib, "fmi3DoStep"),
+            n_deps: sym!(lib, "fmi3GetNumberOfVariableDependencies"),
+            deps: sym!(lib, "fmi3GetVariableDependencies"),
+            get_state: sym!(lib, "fmi3GetFMUState"),
+            set_state: sym!(lib, "fmi3SetFMUState"),
+            free_state: sym!(lib, "fmi3FreeFMUState"),
+            state_size: sym!(lib, "fmi3SerializedFMUStateSize"),
+            serialize: sym!(lib, "fmi3SerializeFMUState"),
+            deserialize: sym!(lib, "fmi3DeserializeFMUState"),
+            directional: sym!(lib, "fmi3GetDirectionalDerivative"),
+            output_derivatives: sym!(lib, "fmi3GetOutputDerivatives"),
+            version: sym!(lib, "fmi3GetVersion"),
+            lib,
+        }
+    }
+}
+
+/// One FMI 3 instance with a recording logger.
+struct Inst {
+    api: Api,
+    c: I,
+    log: Box<Log>,
+}
+
+fn instantiate(api: &Api, token: &str, resources: &str, log: &Log, event_mode: bool) -> I {
+    let n = CString::new("inst").unwrap();
+    let t = CString::new(token).unwrap();
+    let r = CString::new(resources).unwrap();
+    unsafe {
+        (api.instantiate)(
+            n.as_ptr(),
+            t.as_ptr(),
+            r.as_ptr(),
+            0,
+            1,
+            u8::from(event_mode),
+            0,
+            std::ptr::null(),
+            0,
+            log as *const Log as *mut c_void,
+            Some(record),
+            std::ptr::null(),
+        )
+    }
+}
+
+impl Inst {
+    fn new() -> Inst {
+        let p = pkg3();
+        let api = Api::load(&p.lib);
+        let log = Box::<Log>::default();
+        let c = instantiate(&api, &p.token, &p.resources(), &log, false);
+        assert!(!c.is_null(), "instantiate failed: {}", log.text());
+        Inst { api, c, log }
+    }
+    fn init(&self) {
+        unsafe {
+            assert_eq!(
+                (self.api.enter)(self.c, 0, 0.0, 0.0, 0, 0.0),
+                OK,
+                "{}",
+                self.log.text()
+            );
+            assert_eq!((self.api.exit)(self.c), OK, "{}", self.log.text());
+        }
+    }
+    fn get(&self, vrs: &[u32], n: usize) -> Vec<f64> {
+        let mut out = vec![0.0; n];
+        let st =
+            unsafe { (self.api.get_f64)(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr(), n) };
+        assert_eq!(st, OK, "fmi3GetFloat64 {vrs:?}: {}", self.log.text());
+        out
+    }
+    fn set(&self, vrs: &[u32], v: &[f64]) -> c_int {
+        unsafe { (self.api.set_f64)(self.c, vrs.as_ptr(), vrs.len(), v.as_ptr(), v.len()) }
+    }
+    /// One step; returns (status, lastSuccessfulTime).
+    fn step(&self, t: f64, h: f64) -> (c_int, f64) {
+        let (mut ev, mut term, mut early, mut last) = (7u8, 7u8, 7u8, f64::NAN);
+        let st = unsafe {
+            (self.api.do_step)(self.c, t, h, 1, &mut ev, &mut term, &mut early, &mut last)
+        };
+        if st == OK {
+            assert_eq!((ev, term, early), (0, 0, 0), "flags of fmi3DoStep");
+        }
+        (st, last)
+    }
+}
+
+impl Drop for Inst {
+    fn drop(&mut self) {
+        unsafe { (self.api.free)(self.c) };
+        assert!(
+            !*self.log.bad_format.lock().unwrap(),
+            "logger called with a NULL category"
+        );
+    }
+}
+
+/// The 75 functions of fmi3Functions.h (FMI 3.0).
+const FMI3_FUNCTIONS: [&str; 75] = [
+    "fmi3GetVersion",
+    "fmi3SetDebugLogging",
+    "fmi3InstantiateModelExchange",
+    "fmi3InstantiateCoSimulation",
+    "fmi3InstantiateScheduledExecution",
+    "fmi3FreeInstance",
+    "fmi3EnterInitializationMode",
+    "fmi3ExitInitializationMode",
+    "fmi3EnterEventMode",
+    "fmi3Terminate",
+    "fmi3Reset",
+    "fmi3GetFloat32",
+    "fmi3GetFloat64",
+    "fmi3GetInt8",
+    "fmi3GetUInt8",
+    "fmi3GetInt16",
+    "fmi3GetUInt16",
+    "fmi3GetInt32",
+    "fmi3GetUInt32",
+    "fmi3GetInt64",
+    "fmi3GetUInt64",
+    "fmi3GetBoolean",
+    "fmi3GetString",
+    "fmi3GetBinary",
+    "fmi3GetClock",
+    "fmi3SetFloat32",
+    "fmi3SetFloat64",
+    "fmi3SetInt8",
+    "fmi3SetUInt8",
+    "fmi3SetInt16",
+    "fmi3SetUInt16",
+    "fmi3SetInt32",
+    "fmi3SetUInt32",
+    "fmi3SetInt64",
+    "fmi3SetUInt64",
+    "fmi3SetBoolean",
+    "fmi3SetString",
+    "fmi3SetBinary",
+    "fmi3SetClock",
+    "fmi3GetNumberOfVariableDependencies",
+    "fmi3GetVariableDependencies",
+    "fmi3GetFMUState",
+    "fmi3SetFMUState",
+    "fmi3FreeFMUState",
+    "fmi3SerializedFMUStateSize",
+    "fmi3SerializeFMUState",
+    "fmi3DeserializeFMUState",
+    "fmi3GetDirectionalDerivative",
+    "fmi3GetAdjointDerivative",
+    "fmi3EnterConfigurationMode",
+    "fmi3ExitConfigurationMode",
+    "fmi3GetIntervalDecimal",
+    "fmi3GetIntervalFraction",
+    "fmi3GetShiftDecimal",
+    "fmi3GetShiftFraction",
+    "fmi3SetIntervalDecimal",
+    "fmi3SetIntervalFraction",
+    "fmi3SetShiftDecimal",
+    "fmi3SetShiftFraction",
+    "fmi3EvaluateDiscreteStates",
+    "fmi3UpdateDiscreteStates",
+    "fmi3EnterContinuousTimeMode",
+    "fmi3CompletedIntegratorStep",
+    "fmi3SetTime",
+    "fmi3SetContinuousStates",
+    "fmi3GetContinuousStateDerivatives",
+    "fmi3GetEventIndicators",
+    "fmi3GetContinuousStates",
+    "fmi3GetNominalsOfContinuousStates",
+    "fmi3GetNumberOfEventIndicators",
+    "fmi3GetNumberOfContinuousStates",
+    "fmi3EnterStepMode",
+    "fmi3GetOutputDerivatives",
+    "fmi3DoStep",
+    "fmi3ActivateModelPartition",
+];
+
+#[test]
+fn exports_every_fmi3_function_beside_the_fmi2_ones() {
+    let p = pkg3();
+    let a = Api::load(&p.lib);
+    for name in FMI3_FUNCTIONS {
+        let s: Result<libloading::Symbol<*const c_void>, _> =
+            unsafe { a.lib.get(format!("{name}\0").as_bytes()) };
+        assert!(s.is_ok(), "{name} missing");
+    }
+    assert_eq!(
+        unsafe { CStr::from_ptr((a.version)()) }.to_str().unwrap(),
+        "3.0"
+    );
+    if let Ok(out) = std::process::Command::new("nm")
+        .args(["-D", "--defined-only"])
+        .arg(&p.lib)
+        .output()
+    {
+        let text = String::from_utf8_lossy(&out.stdout);
+        let names: Vec<&str> = text
+            .lines()
+            .filter_map(|l| l.split_whitespace().nth(2))
+            .collect();
+        let fmi3: Vec<_> = names.iter().filter(|n| n.starts_with("fmi3")).collect();
+        assert_eq!(fmi3.len(), FMI3_FUNCTIONS.len(), "{fmi3:?}");
+        assert_eq!(names.iter().filter(|n| n.starts_with("fmi2")).count(), 34);
+    }
+}
+
+/// The flattened values of `names` (FMI 3 arrays or scalars) through FMI 3, and of the
+/// corresponding FMI 2 scalars through FMI 2, after each of `steps` 1 ms steps with the same
+/// inputs, from one library.
+#[test]
+fn fmi3_results_equal_fmi2_results_of_the_same_library() {
+    let (p3, p2) = (pkg3(), pkg2());
+    let lib = &p3.lib; // the FMI 3 package's library serves both APIs
+    let n_ports = p3.xml.split("name=\"port.v\"").nth(1).unwrap();
+    let n_ports: usize = n_ports[n_ports.find("<Dimension start=\"").unwrap() + 18..]
+        .split('"')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let n_modes: usize = {
+        let s = p3.xml.split("name=\"q\"").nth(1).unwrap();
+        s[s.find("<Dimension start=\"").unwrap() + 18..]
+            .split('"')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    // FMI 3 side.
+    let i3 = Inst::new();
+    i3.init();
+    let out3 = [
+        "tip.deflection",
+        "tip.velocity",
+        "tip.acceleration",
+        "P_total",
+        "lift",
+        "port.v",
+        "port.P",
+        "port.P_load",
+        "q",
+    ];
+    let vrs3: Vec<u32> = out3.iter().map(|n| p3.vr(n)).collect();
+    let n3 = 5 + 3 * n_ports + n_modes;
+    // FMI 2 side, through the fmi2* symbols of the same library.
+    let api2 = fmi_common::Api::load(lib);
+    let log2 = Log::default();
+    let cb = fmi_common::callbacks(&log2);
+    let uri = piezoflag::fmi2::uri::path_to_uri(&p2.dir.join("resources"));
+    let c2 = api2.instantiate_with("two", &p2.token, &uri, &cb, false);
+    assert!(!c2.is_null(), "{}", log2.text());
+    api2.init(c2);
+    let mut vrs2: Vec<u32> = [
+        "tip.deflection",
+        "tip.velocity",
+        "tip.acceleration",
+        "P_total",
+        "lift",
+    ]
+    .iter()
+    .map(|n| p2.vr(n))
+    .collect();
+    for q in ["v", "P", "P_load"] {
+        vrs2.extend((1..=n_ports).map(|k| p2.vr(&format!("port[{k}].{q}"))));
+    }
+    vrs2.extend((1..=n_modes).map(|i| p2.vr(&format!("q[{i}]"))));
+    assert_eq!(vrs2.len(), n3);
+    let inputs2: Vec<u32> = std::iter::once(p2.vr("force"))
+        .chain((1..=n_ports).map(|k| p2.vr(&format!("port[{k}].i"))))
+        .collect();
+    let (force3, i3vr) = (p3.vr("force"), p3.vr("port.i"));
+    let mut t = 0.0;
+    let (mut max_diff, mut max_abs) = (vec![0.0f64; n3], vec![0.0f64; n3]);
+    for k in 0..150 {
+        // inputs that change every step: a force pulse train and port currents of both signs
+        let f = 0.05 * ((k as f64) * 0.3).sin();
+        let cur: Vec<f64> = (0..n_ports)
+            .map(|j| 1e-7 * (((k + 3 * j) as f64) * 0.2).cos())
+            .collect();
+        assert_eq!(i3.set(&[force3], &[f]), OK);
+        assert_eq!(i3.set(&[i3vr], &cur), OK);
+        let vals2: Vec<f64> = std::iter::once(f).chain(cur.iter().copied()).collect();
+        unsafe {
+            assert_eq!(
+                (api2.set_real)(c2, inputs2.as_ptr(), inputs2.len(), vals2.as_ptr()),
+                OK
+            );
+        }
+        let (st, last) = i3.step(t, 1e-3);
+        assert_eq!(st, OK, "{}", i3.log.text());
+        assert_eq!(last, t + 1e-3, "lastSuccessfulTime");
+        unsafe { assert_eq!((api2.do_step)(c2, t, 1e-3, 1), OK) };
+        t += 1e-3;
+        let a = i3.get(&vrs3, n3);
+        let b = api2.get(c2, &vrs2);
+        for j in 0..n3 {
+            max_diff[j] = max_diff[j].max((a[j] - b[j]).abs());
+            max_abs[j] = max_abs[j].max(a[j].abs()).max(b[j].abs());
+        }
+    }
+    for j in 0..n3 {
+        assert!(
+            max_diff[j] <= 1e-12 * max_abs[j],
+            "output {j}: max |FMI 3 - FMI 2| = {:e}, max |x| = {:e}",
+            max_diff[j],
+            max_abs[j]
+        );
+    }
+    assert!(
+        max_abs[0] > 0.0 && max_abs[5] > 0.0,
+        "the run moves the tip and the ports"
+    );
+    println!(
+        "FMI 3 vs FMI 2 over 150 steps, {n3} values: largest relative difference {:e}",
+        (0..n3)
+            .map(|j| max_diff[j] / max_abs[j].max(f64::MIN_POSITIVE))
+            .fold(0.0, f64::max)
+    );
+    unsafe { (api2.free)(c2) };
+}
+
+#[test]
+fn the_call_sequence_table_is_enforced() {
+    let p = pkg3();
+    let i = Inst::new();
+    let u = p.vr("U");
+    let mut x = [0.0];
+    unsafe {
+        // not before initialization
+        assert_eq!((i.api.get_f64)(i.c, &u, 1, x.as_mut_ptr(), 1), ERROR);
+        assert!(
+            i.log
+                .contains("fmi3GetFloat64: illegal call sequence (state Instantiated)"),
+            "{}",
+            i.log.text()
+        );
+        assert_eq!(i.step(0.0, 1e-3).0, ERROR);
+        assert!(
+            i.log
+                .contains("fmi3DoStep: illegal call sequence (state Instantiated)")
+        );
+        assert_eq!((i.api.terminate)(i.c), ERROR);
+        assert_eq!((i.api.exit)(i.c), ERROR);
+        // an illegal call changes nothing: initialization still works
+        i.init();
+        assert_eq!((i.api.enter)(i.c, 0, 0.0, 0.0, 0, 0.0), ERROR);
+        // event mode is not declared: refused with the reason, state unchanged
+        assert_eq!((i.api.enter_event_mode)(i.c), ERROR);
+        assert!(i.log.contains("fmi3EnterEventMode: illegal call sequence (state Step Mode): the FMU has no Event Mode"), "{}", i.log.text());
+        assert_eq!((i.api.enter_step_mode)(i.c), ERROR);
+        // a fixed parameter cannot be set in Step Mode
+        let rho = p.vr("air_density");
+        assert_eq!(i.set(&[rho], &[1.0]), ERROR);
+        assert!(
+            i.log.contains("fmi3SetFloat64: variable air_density"),
+            "{}",
+            i.log.text()
+        );
+        // the step still runs after the refused calls (illegal calls left the state alone; the
+        // NotSettable error moved it to Error, where only getters, reset and free are allowed)
+        assert_eq!(i.step(0.0, 1e-3).0, ERROR);
+        assert!(
+            i.log
+                .contains("fmi3DoStep: illegal call sequence (state Error)")
+        );
+        assert_eq!((i.api.get_f64)(i.c, &u, 1, x.as_mut_ptr(), 1), OK);
+        assert_eq!((i.api.reset)(i.c), OK);
+        i.init();
+        assert_eq!(i.step(0.0, 1e-3), (OK, 1e-3));
+        assert_eq!(i.step(5.0, 1e-3).0, ERROR, "a step from another time");
+        assert!(
+            i.log
+                .contains("currentCommunicationPoint = 5e0 s but the FMU is at t = 1e-3 s"),
+            "{}",
+            i.log.text()
+        );
+        assert_eq!((i.api.reset)(i.c), OK);
+        i.init();
+        assert_eq!((i.api.terminate)(i.c), OK);
+        assert_eq!(i.step(0.0, 1e-3).0, ERROR);
+        assert!(
+            i.log
+                .contains("fmi3DoStep: illegal call sequence (state Terminated)")
+        );
+        assert_eq!(
+            (i.api.get_f64)(i.c, &u, 1, x.as_mut_ptr(), 1),
+            OK,
+            "getters after terminate"
+        );
+    }
+}
+
+#[test]
+fn arrays_need_n_values_equal_to_the_element_total() {
+    let p = pkg3();
+    let i = Inst::new();
+    i.init();
+    let (v, r, u) = (p.vr("port.v"), p.vr("port.R"), p.vr("U"));
+    let ports: usize = small_model_ports();
+    let mut out = vec![0.0; ports + 1];
+    unsafe {
+        // one short
+        assert_eq!(
+            (i.api.get_f64)(i.c, &v, 1, out.as_mut_ptr(), ports - 1),
+            ERROR
+        );
+        assert!(
+            i.log.contains(&format!(
+                "fmi3GetFloat64: nValues = {} but the 1 value reference(s) have {ports} element(s) in total (port.v (vr {v}): {ports})",
+                ports - 1
+            )),
+            "{}",
+            i.log.text()
+        );
+    }
+    assert_eq!(unsafe { (i.api.reset)(i.c) }, OK);
+    i.init();
+    // an array and a scalar in one call: ports + 1 values, row-major
+    let both = i.get(&[u, v], ports + 1);
+    assert_eq!(both[0], small_model().flow.speed);
+    // set the tunable resistor array in Step Mode and read it back
+    let rs: Vec<f64> = (0..ports).map(|k| 1e4 * (k + 1) as f64).collect();
+    assert_eq!(i.set(&[r], &rs), OK, "{}", i.log.text());
+    assert_eq!(i.get(&[r], ports), rs);
+    // too many values for a set
+    let mut more = rs.clone();
+    more.push(1.0);
+    assert_eq!(i.set(&[r], &more), ERROR);
+    assert!(
+        i.log
+            .contains(&format!("fmi3SetFloat64: nValues = {}", ports + 1))
+    );
+    // an empty call is fine
+    unsafe {
+        assert_eq!((i.api.reset)(i.c), OK);
+    }
+    i.init();
+    assert_eq!(i.set(&[], &[]), OK);
+}
+
+/// Number of ports of the small model.
+fn small_model_ports() -> usize {
+    piezoflag::system::CoupledModel::new(&small_model())
+        .unwrap()
+        .ports()
+        .len()
+}
+
+#[test]
+fn enumerations_integers_booleans_and_unused_types() {
+    let p = pkg3();
+    let i = Inst::new();
+    let kin = p.vr("structure.kinematics");
+    let modes = p.vr("modes");
+    let stiff = p.vr("nonlinear.stiffness");
+    let u = p.vr("U");
+    unsafe {
+        // setting before initialization: an invalid code is refused naming the variable
+        assert_eq!((i.api.set_i64)(i.c, &kin, 1, &7i64, 1), ERROR);
+        assert!(i.log.contains("structure.kinematics"), "{}", i.log.text());
+        assert_eq!((i.api.reset)(i.c), OK);
+        assert_eq!((i.api.set_i64)(i.c, &kin, 1, &(1i64 << 40), 1), ERROR);
+        assert_eq!((i.api.reset)(i.c), OK);
+        i.init();
+        let def = small_model();
+        let mut e = 0i64;
+        assert_eq!((i.api.get_i64)(i.c, &kin, 1, &mut e, 1), OK);
+        assert_eq!(
+            e,
+            piezoflag::fmu::table::kinematics_code(def.structure.kinematics) as i64
+        );
+        // an enumeration is not an Int32
+        let mut n = 0i32;
+        assert_eq!((i.api.get_i32)(i.c, &kin, 1, &mut n, 1), ERROR);
+        assert!(i.log.contains(&format!("fmi3GetInt32: unknown value reference {kin} for type Int32 (it is the Enumeration variable structure.kinematics)")), "{}", i.log.text());
+        assert_eq!((i.api.reset)(i.c), OK);
+        i.init();
+        assert_eq!((i.api.get_i32)(i.c, &modes, 1, &mut n, 1), OK);
+        assert_eq!(
+            n as usize,
+            piezoflag::system::CoupledModel::new(&def)
+                .unwrap()
+                .mode_count()
+        );
+        let mut b = 9u8;
+        assert_eq!((i.api.get_bool)(i.c, &stiff, 1, &mut b, 1), OK);
+        assert_eq!(
+            b,
+            u8::from(def.nonlinear.stiffness == piezoflag::spec::Switch::On)
+        );
+        // a Boolean byte other than 0/1 is refused (before initialization, where it is settable)
+        assert_eq!((i.api.reset)(i.c), OK);
+        assert_eq!((i.api.set_bool)(i.c, &stiff, 1, &2u8, 1), ERROR);
+        assert!(i.log.contains("fmi3True (1) or fmi3False (0)"));
+        assert_eq!((i.api.reset)(i.c), OK);
+        i.init();
+        // types no variable has: OK when empty, an error naming the reference otherwise
+        let mut f = 0f32;
+        assert_eq!((i.api.get_f32)(i.c, std::ptr::null(), 0, &mut f, 0), OK);
+        assert_eq!((i.api.get_f32)(i.c, &u, 1, &mut f, 1), ERROR);
+        assert!(i.log.contains(&format!("fmi3GetFloat32: unknown value reference {u} for type Float32 (it is the Float64 variable U)")), "{}", i.log.text());
+        assert_eq!((i.api.reset)(i.c), OK);
+        i.init();
+        let mut clk = 0u8;
+        assert_eq!((i.api.get_clock)(i.c, &999, 1, &mut clk), ERROR);
+        assert!(
+            i.log
+                .contains("fmi3GetClock: unknown value reference 999 for type Clock")
+        );
+    }
+}
+
+#[test]
+fn bad_token_event_mode_and_other_interfaces_are_refused() {
+    let p = pkg3();
+    let api = Api::load(&p.lib);
+    let log = Log::default();
+    // the FMI 2 GUID of the same model is not the FMI 3 token
+    let c = instantiate(&api, &pkg2().token, &p.resources(), &log, false);
+    assert!(c.is_null());
+    assert!(log.contains("instantiationToken"), "{}", log.text());
+    log.clear();
+    let c = instantiate(&api, &p.token, &p.resources(), &log, true);
+    assert!(c.is_null());
+    assert!(
+        log.contains("eventModeUsed = fmi3True, but the FMU has no event mode"),
+        "{}",
+        log.text()
+    );
+    log.clear();
+    let c = instantiate(&api, &p.token, "/nonexistent/", &log, false);
+    assert!(c.is_null());
+    assert!(
+        log.contains("cannot read resource /nonexistent/model.toml"),
+        "{}",
+        log.text()
+    );
+    log.clear();
+    let (n, t) = (
+        CString::new("me").unwrap(),
+        CString::new(p.token.clone()).unwrap(),
+    );
+    let env = &log as *const Log as *mut c_void;
+    let me = unsafe {
+        (api.instantiate_me)(
+            n.as_ptr(),
+            t.as_ptr(),
+            std::ptr::null(),
+            0,
+            0,
+            env,
+            Some(record),
+        )
+    };
+    assert!(me.is_null());
+    assert!(log.contains("fmi3InstantiateModelExchange: the FMU implements Co-Simulation only"));
+    let se = unsafe {
+        (api.instantiate_se)(
+            n.as_ptr(),
+            t.as_ptr(),
+            std::ptr::null(),
+            0,
+            0,
+            env,
+            Some(record),
+            std::ptr::null(),
+            std::ptr::null(),
+            std::ptr::null(),
+        )
+    };
+    assert!(se.is_null());
+    assert!(
+        log.contains("fmi3InstantiateScheduledExecution: the FMU implements Co-Simulation only")
+    );
+    // ME functions on a CS instance, and directional derivatives: fmi3Error with the reason
+    let i = Inst::new();
+    i.init();
+    let mut x = [0.0; 4];
+    unsafe {
+        assert_eq!((i.api.get_continuous_states)(i.c, x.as_mut_ptr(), 4), ERROR);
+        assert!(i.log.contains("fmi3GetContinuousStates: illegal call sequence (state Step Mode): a Model Exchange function"), "{}", i.log.text());
+        let u = p.vr("U");
+        let y = p.vr("tip.acceleration");
+        assert_eq!(
+            (i.api.directional)(i.c, &y, 1, &u, 1, &1.0, 1, x.as_mut_ptr(), 1),
+            ERROR
+        );
+        assert!(i.log.contains(
+            "fmi3GetDirectionalDerivative: not supported: providesDirectionalDerivatives is false"
+        ));
+    }
+}
+
+/// Per-element dependencies, checked against the model equations: in voltage mode the host
+/// power of port k is P_k = v_k i_k (depends on element k of port.i only), the tip
+/// acceleration on force and U, the voltages on nothing (they are states).
+#[test]
+fn variable_dependencies_per_element() {
+    let p = pkg3();
+    let i = Inst::new();
+    let ports = small_model_ports();
+    let (pw, iv, v, acc) = (
+        p.vr("port.P"),
+        p.vr("port.i"),
+        p.vr("port.v"),
+        p.vr("tip.acceleration"),
+    );
+    let deps = |vr: u32| -> Vec<(usize, u32, usize, c_int)> {
+        let mut n = usize::MAX;
+        unsafe {
+            assert_eq!((i.api.n_deps)(i.c, vr, &mut n), OK, "{}", i.log.text());
+            let (mut e, mut d, mut de, mut k) = (vec![0; n], vec![0; n], vec![0; n], vec![0; n]);
+            assert_eq!(
+                (i.api.deps)(
+                    i.c,
+                    vr,
+                    e.as_mut_ptr(),
+                    d.as_mut_ptr(),
+                    de.as_mut_ptr(),
+                    k.as_mut_ptr(),
+                    n
+                ),
+                OK
+            );
+            (0..n).map(|j| (e[j], d[j], de[j], k[j])).collect()
+        }
+    };
+    let want: Vec<_> = (1..=ports).map(|k| (k, iv, k, 5)).collect();
+    assert_eq!(deps(pw), want);
+    assert_eq!(deps(v), vec![]);
+    let mut a = deps(acc);
+    a.sort();
+    let mut want = vec![(0, p.vr("U"), 0, 5), (0, p.vr("force"), 0, 5)];
+    want.sort();
+    assert_eq!(a, want);
+    // an input has no dependencies to give
+    let mut n = 0;
+    unsafe { assert_eq!((i.api.n_deps)(i.c, iv, &mut n), ERROR) };
+    assert!(i.log.contains("expected an output"), "{}", i.log.text());
+}
+
+fn run(i: &Inst, t0: f64, steps: usize, vrs: &[u32], n: usize) -> Vec<Vec<u64>> {
+    let mut t = t0;
+    (0..steps)
+        .map(|_| {
+            assert_eq!(i.step(t, 1e-3).0, OK, "{}", i.log.text());
+            t += 1e-3;
+            i.get(vrs, n).iter().map(|x| x.to_bits()).collect()
+        })
+        .collect()
+}
+
+#[test]
+fn serialized_states_continue_bit_identically() {
+    let p = pkg3();
+    let ports = small_model_ports();
+    let vrs = [p.vr("tip.deflection"), p.vr("port.v")];
+    let n = 1 + ports;
+    let i = Inst::new();
+    i.init();
+    assert_eq!(i.set(&[p.vr("force")], &[0.02]), OK);
+    run(&i, 0.0, 40, &vrs, n);
+    let mut s: *mut c_void = std::ptr::null_mut();
+    let mut bytes;
+    unsafe {
+        assert_eq!((i.api.get_state)(i.c, &mut s), OK);
+        let mut size = 0;
+        assert_eq!((i.api.state_size)(i.c, s, &mut size), OK);
+        bytes = vec![0u8; size];
+        assert_eq!((i.api.serialize)(i.c, s, bytes.as_mut_ptr(), size), OK);
+        assert_eq!((i.api.free_state)(i.c, &mut s), OK);
+        assert!(s.is_null());
+    }
+    let a = run(&i, 0.04, 40, &vrs, n);
+    // into a fresh instance
+    let j = Inst::new();
+    let mut s2: *mut c_void = std::ptr::null_mut();
+    unsafe {
+        assert_eq!(
+            (j.api.deserialize)(j.c, bytes.as_ptr(), bytes.len(), &mut s2),
+            OK,
+            "{}",
+            j.log.text()
+        );
+        assert_eq!((j.api.set_state)(j.c, s2), OK, "{}", j.log.text());
+        assert_eq!((j.api.free_state)(j.c, &mut s2), OK);
+    }
+    assert_eq!(run(&j, 0.04, 40, &vrs, n), a);
+    // a changed byte is refused
+    let k = bytes.len() / 2;
+    bytes[k] ^= 1;
+    unsafe {
+        assert_eq!(
+            (j.api.deserialize)(j.c, bytes.as_ptr(), bytes.len(), &mut s2),
+            ERROR
+        );
+    }
+    assert!(j.log.contains("checksum"), "{}", j.log.text());
+}
+
+fn reference_run(force: f64, steps: usize) -> Vec<Vec<u64>> {
+    let p = pkg3();
+    let i = Inst::new();
+    i.init();
+    assert_eq!(i.set(&[p.vr("force")], &[force]), OK);
+    run(
+        &i,
+        0.0,
+        steps,
+        &[p.vr("tip.deflection"), p.vr("q")],
+        1 + piezoflag::system::CoupledModel::new(&small_model())
+            .unwrap()
+            .mode_count(),
+    )
+}
+
+#[test]
+fn two_instances_in_two_threads_are_independent() {
+    let a = reference_run(0.03, 60);
+    let b = reference_run(-0.01, 60);
+    assert_ne!(a, b);
+    let ha = std::thread::spawn(|| reference_run(0.03, 60));
+    let hb = std::thread::spawn(|| reference_run(-0.01, 60));
+    assert_eq!(ha.join().unwrap(), a);
+    assert_eq!(hb.join().unwrap(), b);
+}
+
+#[test]
+fn output_derivatives_of_array_elements() {
+    let p = pkg3();
+    let ports = small_model_ports();
+    let i = Inst::new();
+    i.init();
+    assert_eq!(i.set(&[p.vr("force")], &[0.02]), OK);
+    run(&i, 0.0, 20, &[], 0);
+    // d/dt of the tip deflection is the tip velocity (a closed relation of the outputs)
+    let (w, wv, v) = (p.vr("tip.deflection"), p.vr("tip.velocity"), p.vr("port.v"));
+    let mut d = vec![0.0; 1 + ports];
+    unsafe {
+        assert_eq!(
+            (i.api.output_derivatives)(
+                i.c,
+                [w, v].as_ptr(),
+                2,
+                [1, 1].as_ptr(),
+                d.as_mut_ptr(),
+                1 + ports
+            ),
+            OK,
+            "{}",
+            i.log.text()
+        );
+    }
+    let vel = i.get(&[wv], 1)[0];
+    assert!(
+        (d[0] - vel).abs() <= 1e-12 * vel.abs().max(1e-300),
+        "{} vs {vel}",
+        d[0]
+    );
+    unsafe {
+        assert_eq!(
+            (i.api.output_derivatives)(i.c, [w].as_ptr(), 1, [2].as_ptr(), d.as_mut_ptr(), 1),
+            ERROR
+        );
+    }
+    assert!(i.log.contains("orders = 2"), "{}", i.log.text());
+}
