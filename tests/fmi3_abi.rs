@@ -505,6 +505,11 @@ fn fmi3_results_equal_fmi2_results_of_the_same_library() {
             .collect();
         assert_eq!(i3.set(&[force3], &[f]), OK);
         assert_eq!(i3.set(&[i3vr], &cur), OK);
+        if k == 100 {
+            // switch the flow on for the last steps (the vortex lattice joins in)
+            assert_eq!(i3.set(&[p3.vr("U")], &[8.0]), OK);
+            assert_eq!(api2.set(c2, p2.vr("U"), 8.0), OK);
+        }
         let vals2: Vec<f64> = std::iter::once(f).chain(cur.iter().copied()).collect();
         unsafe {
             assert_eq!(
@@ -517,6 +522,11 @@ fn fmi3_results_equal_fmi2_results_of_the_same_library() {
         assert_eq!(last, t + 1e-3, "lastSuccessfulTime");
         unsafe { assert_eq!((api2.do_step)(c2, t, 1e-3, 1), OK) };
         t += 1e-3;
+        assert_eq!(
+            i3.get(&[0], 1)[0],
+            t,
+            "the independent variable time (vr 0)"
+        );
         let a = i3.get(&vrs3, n3);
         let b = api2.get(c2, &vrs2);
         for j in 0..n3 {

@@ -487,13 +487,13 @@ impl<S: Model> Instance<S> {
 
     /// `fmi3Get{access}`: the values of the elements of every variable in `vrs`, flattened
     /// (`out.len()` is `nValues`, checked against the element total first); `read` gets one
-    /// element from the model by its model value reference.
+    /// element of a variable from the model by its model value reference.
     pub fn get_values<T>(
         &mut self,
         access: Access,
         vrs: &[u32],
         out: &mut [T],
-        read: impl Fn(&mut S, u32) -> Result<T, SlaveError>,
+        read: impl Fn(&mut S, &VariableInfo, u32) -> Result<T, SlaveError>,
     ) -> Status {
         let call = Call::Get(access);
         let r = self.check(call).and_then(|()| {
@@ -502,7 +502,7 @@ impl<S: Model> Instance<S> {
             for v in &vars {
                 for &e in &v.elements {
                     let o = slots.next().expect("counted");
-                    *o = read(&mut self.slave, e).map_err(model_err(call.name()))?;
+                    *o = read(&mut self.slave, v, e).map_err(model_err(call.name()))?;
                 }
             }
             Ok(())
@@ -547,9 +547,15 @@ impl<S: Model> Instance<S> {
         self.finish(r)
     }
 
-    /// `fmi3GetFloat64`.
+    /// `fmi3GetFloat64`; the independent variable reads the model's time.
     pub fn get_float64(&mut self, vrs: &[u32], out: &mut [f64]) -> Status {
-        self.get_values(Access::Float64, vrs, out, |s, e| s.get_real(e))
+        self.get_values(Access::Float64, vrs, out, |s, v, e| {
+            if v.causality == Causality::Independent {
+                Ok(s.time())
+            } else {
+                s.get_real(e)
+            }
+        })
     }
     /// `fmi3SetFloat64`.
     pub fn set_float64(&mut self, vrs: &[u32], vals: &[f64]) -> Status {
@@ -557,7 +563,7 @@ impl<S: Model> Instance<S> {
     }
     /// `fmi3GetInt32`.
     pub fn get_int32(&mut self, vrs: &[u32], out: &mut [i32]) -> Status {
-        self.get_values(Access::Int32, vrs, out, |s, e| s.get_integer(e))
+        self.get_values(Access::Int32, vrs, out, |s, _, e| s.get_integer(e))
     }
     /// `fmi3SetInt32`.
     pub fn set_int32(&mut self, vrs: &[u32], vals: &[i32]) -> Status {
@@ -565,7 +571,7 @@ impl<S: Model> Instance<S> {
     }
     /// `fmi3GetInt64` (the enumerations).
     pub fn get_int64(&mut self, vrs: &[u32], out: &mut [i64]) -> Status {
-        self.get_values(Access::Int64, vrs, out, |s, e| {
+        self.get_values(Access::Int64, vrs, out, |s, _, e| {
             s.get_integer(e).map(i64::from)
         })
     }
@@ -583,7 +589,7 @@ impl<S: Model> Instance<S> {
     }
     /// `fmi3GetBoolean`.
     pub fn get_boolean(&mut self, vrs: &[u32], out: &mut [bool]) -> Status {
-        self.get_values(Access::Boolean, vrs, out, |s, e| s.get_boolean(e))
+        self.get_values(Access::Boolean, vrs, out, |s, _, e| s.get_boolean(e))
     }
     /// `fmi3SetBoolean` with the C values: an `fmi3Boolean` is `fmi3True` (1) or `fmi3False`
     /// (0); any other byte is refused, naming the variable and the value.
@@ -605,7 +611,7 @@ impl<S: Model> Instance<S> {
     }
     /// `fmi3GetString`.
     pub fn get_string(&mut self, vrs: &[u32], out: &mut [String]) -> Status {
-        self.get_values(Access::String, vrs, out, |s, e| s.get_string(e))
+        self.get_values(Access::String, vrs, out, |s, _, e| s.get_string(e))
     }
     /// `fmi3SetString`.
     pub fn set_string(&mut self, vrs: &[u32], vals: &[&str]) -> Status {

@@ -1455,6 +1455,9 @@ pub const MAX_OUTPUT_DERIVATIVE_ORDER: i32 = 1;
 
 impl crate::fmi3::Model for FlagSlave {
     fn variable3(&self, vr: u32) -> Option<&crate::fmi3::VariableInfo> {
+        if vr == super::table::TIME_VR {
+            return Some(self.exported.table.fmi3_time());
+        }
         self.exported.table.find3(vr).map(|v| &v.info)
     }
 

@@ -317,7 +317,13 @@ pub struct VariableTable {
     fmi3: Vec<Variable3>,
     /// Per table position: FMI 3 variable index and element index.
     fmi3_of: Vec<(usize, usize)>,
+    /// The FMI 3 independent variable ([`TIME_VR`]).
+    fmi3_time: crate::fmi3::VariableInfo,
 }
+
+/// FMI 3: value reference of the independent variable `time` (s), which FMI 3 requires in
+/// `<ModelVariables>`; `fmi3GetFloat64` of it reads the FMU's time.
+pub const TIME_VR: u32 = 0;
 
 struct Builder {
     vars: Vec<Variable>,
@@ -895,7 +901,22 @@ impl VariableTable {
             modes: n,
             fmi3,
             fmi3_of,
+            fmi3_time: crate::fmi3::VariableInfo {
+                name: "time".into(),
+                vr: TIME_VR,
+                ty: crate::fmi3::VarType3::Float64,
+                causality: Causality::Independent,
+                variability: Variability::Continuous,
+                initial: None,
+                elements: vec![TIME_VR],
+                dimensions: vec![],
+            },
         }
+    }
+
+    /// The FMI 3 independent variable `time` ([`TIME_VR`]).
+    pub fn fmi3_time(&self) -> &crate::fmi3::VariableInfo {
+        &self.fmi3_time
     }
 
     /// The FMI 3 variables, in `<ModelVariables>` order: each table variable that is no array

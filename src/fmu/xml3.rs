@@ -298,10 +298,26 @@ pub fn description(
 ) -> Fmi3ModelDescription {
     let vars = table.variables();
     let mut enums: Vec<&'static super::table::EnumerationType> = Vec::new();
-    let model_vars = table
-        .fmi3_variables()
-        .iter()
-        .map(|v| {
+    let time = table.fmi3_time();
+    let independent = Var::Float64 {
+        common: Common {
+            name: time.name.clone(),
+            vr: time.vr,
+            description: "Simulation time (the independent variable), s".into(),
+            causality: time.causality.as_str(),
+            variability: time.variability.as_str(),
+            initial: None,
+        },
+        declared_type: declared_type(Some("s")),
+        unit: Some("s"),
+        min: None,
+        max: None,
+        nominal: None,
+        start: None,
+        dimensions: vec![],
+    };
+    let model_vars = std::iter::once(independent)
+        .chain(table.fmi3_variables().iter().map(|v| {
             let first = &vars[v.members[0]];
             let common = Common {
                 name: v.info.name.clone(),
@@ -354,9 +370,9 @@ pub fn description(
                     dimensions,
                 },
             }
-        })
+        }))
         .collect();
-    let used_units: Vec<&str> = vars.iter().filter_map(|v| v.unit).collect();
+    let used_units: Vec<&str> = vars.iter().filter_map(|v| v.unit).chain(["s"]).collect();
     let mut types: Vec<TypeDefinition> = FLOAT64_TYPES
         .iter()
         .filter(|(u, _, _)| used_units.contains(u))
