@@ -1503,12 +1503,12 @@ macro_rules! export_fmi3 {
             #[unsafe(no_mangle)]
             pub unsafe extern "C" fn fmi3UpdateDiscreteStates(
                 c: I,
-                _a: *mut u8,
-                _b: *mut u8,
-                _c: *mut u8,
-                _d: *mut u8,
-                _e: *mut u8,
-                _f: *mut f64,
+                _discrete_states_need_update: *mut u8,
+                _terminate_simulation: *mut u8,
+                _nominals_changed: *mut u8,
+                _values_changed: *mut u8,
+                _next_event_time_defined: *mut u8,
+                _next_event_time: *mut f64,
             ) -> c_int {
                 unsafe { g::refused::<S>(c, Call::UpdateDiscreteStates) }
             }

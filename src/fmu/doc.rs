@@ -31,12 +31,16 @@ fn table(head: &[&str], rows: Vec<Vec<String>>) -> String {
     s + "</table>"
 }
 
-/// Render the page.
+/// What FMI 3 changes on the page: the names of the array variables.
+const FMI3_NOTE: &str = "<p>FMI 3.0 names: the tables below give the FMI 2.0 names of this model's variables. In the FMI 3.0 description the per-port and per-mode Reals are array variables whose element k is the FMI 2.0 variable with index k: <code>port.v</code>, <code>port.i</code>, <code>port.P</code>, <code>port.P_load</code>, <code>port.R</code>, <code>port.C</code>, <code>port.Theta</code>, <code>q</code>, <code>f</code>, <code>structure.initial_shape.modal</code> (<code>port[k].Vdc</code> stays a scalar); <code>time</code> (vr 0) is the independent variable; the integer codes are enumerations, read and written with <code>fmi3GetInt64</code>/<code>fmi3SetInt64</code>. The FMI 2.0 function names below stand for their FMI 3.0 counterparts; FMI 3.0 has no input derivatives (inputs are held over a step). The terminals in <code>terminalsAndIcons/terminalsAndIcons.xml</code> group <code>port.v</code> and <code>port.i</code> per port.</p>";
+
+/// Render the page; `fmi3` for the FMI 3.0 package (`guid` is then its instantiation token).
 pub fn render(
     model: &CoupledModel,
     t: &VariableTable,
     info: &DescriptionInfo,
     guid: &str,
+    fmi3: bool,
 ) -> String {
     let def = model.definition();
     let ports = table(
@@ -161,6 +165,20 @@ pub fn render(
         .replace("{{version}}", env!("CARGO_PKG_VERSION"))
         .replace("{{model_identifier}}", &esc(&info.model_identifier))
         .replace("{{guid}}", &esc(guid))
+        .replace("{{fmi_version}}", if fmi3 { "3.0" } else { "2.0" })
+        .replace(
+            "{{icon}}",
+            if fmi3 {
+                "terminalsAndIcons/icon.png"
+            } else {
+                "model.png"
+            },
+        )
+        .replace(
+            "{{id_kind}}",
+            if fmi3 { "instantiation token" } else { "GUID" },
+        )
+        .replace("{{fmi3_note}}", if fmi3 { FMI3_NOTE } else { "" })
         .replace("{{port_mode_text}}", &esc(mode))
         .replace("{{ports}}", &ports)
         .replace("{{sheets}}", &sheets)

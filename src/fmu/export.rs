@@ -112,7 +112,7 @@ pub struct ExportReport {
     pub fmi: FmiVersion,
     /// The library that was packaged.
     pub library: PathBuf,
-    /// Number of variables (FMI 3: array variables count once).
+    /// Number of variables (FMI 3: array variables count once; `time` included).
     pub variables: usize,
     /// Number of ports.
     pub ports: usize,
@@ -327,7 +327,13 @@ pub fn export(
             (x, t)
         }
     };
-    let html = doc::render(&exported.model, &exported.table, &exported.info, &guid);
+    let html = doc::render(
+        &exported.model,
+        &exported.table,
+        &exported.info,
+        &guid,
+        options.fmi == FmiVersion::Fmi3,
+    );
     let icon = png::draw(def).to_png();
     let id = &exported.info.model_identifier;
     let port_names: Vec<String> = exported
@@ -402,7 +408,8 @@ pub fn export(
         library: lib_path,
         variables: match options.fmi {
             FmiVersion::Fmi2 => exported.table.variables().len(),
-            FmiVersion::Fmi3 => exported.table.fmi3_variables().len(),
+            // and the independent variable time
+            FmiVersion::Fmi3 => exported.table.fmi3_variables().len() + 1,
         },
         ports: exported.table.ports,
         built_library,

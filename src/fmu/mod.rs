@@ -31,6 +31,14 @@
 //! `model.png`. The GUID hashes the description and the resources; `fmi2Instantiate` rebuilds
 //! both from the resources and refuses another GUID.
 //!
+//! With [`ExportOptions::fmi`] = [`FmiVersion::Fmi3`] the package is an FMI 3.0 one from the
+//! same table ([`table::VariableTable::fmi3_variables`]: per-port and per-mode Reals become array
+//! variables, integer codes enumerations) and the same library (its `fmi3*` functions,
+//! [`crate::fmi3`]): the FMI 3 `modelDescription.xml` ([`xml3`], with an instantiation token),
+//! `binaries/x86_64-linux/<modelIdentifier>.so`, the same resources and documentation,
+//! `terminalsAndIcons/icon.png` and `terminalsAndIcons/terminalsAndIcons.xml` (terminals per
+//! port, see [`xml3`]).
+//!
 //! # Loading it in fmpy
 //! ```text
 //! from fmpy import simulate_fmu
