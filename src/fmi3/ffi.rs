@@ -5,7 +5,7 @@
 //!
 //! [`generic`] holds one `unsafe fn` per FMI 3.0 function shape, generic over the [`Model`]
 //! type: it checks and converts the raw arguments, catches every panic (none unwinds into the
-//! host) and calls the safe [`Instance`]. [`export_fmi3!`](crate::fmi3::ffi::export_fmi3)
+//! host) and calls the safe [`Instance`]. `export_fmi3!`
 //! instantiates them as `#[no_mangle] extern "C"` functions for the exported model.
 
 use super::instance::{Fmi3Error, FmuState, Instance};
