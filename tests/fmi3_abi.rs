@@ -1001,3 +1001,101 @@ fn output_derivatives_of_array_elements() {
     }
     assert!(i.log.contains("orders = 2"), "{}", i.log.text());
 }
+
+/// The FMI 3.0 Co-Simulation state machine as the standard draws it (without event mode,
+/// which the FMU does not declare), written out here independently of the FMU's table.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Shadow {
+    Instantiated,
+    Initialization,
+    Step,
+    Terminated,
+}
+
+/// A seeded random walk over the calls of the state machine through the C ABI: every call the
+/// standard forbids in the current state returns fmi3Error and changes nothing; every allowed
+/// call with valid arguments returns fmi3OK and moves to the standard's next state; a
+/// restored FMU state brings back its state and time.
+#[test]
+fn random_call_sequences_follow_the_standard_state_machine() {
+    use Shadow::*;
+    let p = pkg3();
+    let i = Inst::new();
+    let u = p.vr("U");
+    let mut seed: u64 = 0x9e37_79b9_7f4a_7c15;
+    let mut next = || {
+        // xorshift64*
+        seed ^= seed >> 12;
+        seed ^= seed << 25;
+        seed ^= seed >> 27;
+        seed.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 33
+    };
+    let (mut phase, mut t) = (Instantiated, 0.0f64);
+    let mut saved: Option<(Shadow, f64)> = None;
+    let mut state: *mut c_void = std::ptr::null_mut();
+    let mut x = [0.0];
+    let mut counts = [0usize; 10];
+    for n in 0..3000 {
+        let op = (next() % 10) as usize;
+        counts[op] += 1;
+        let (st, allowed, to) = unsafe {
+            match op {
+                0 => (
+                    (i.api.enter)(i.c, 0, 0.0, 0.0, 0, 0.0),
+                    phase == Instantiated,
+                    Initialization,
+                ),
+                1 => ((i.api.exit)(i.c), phase == Initialization, Step),
+                2 => ((i.api.terminate)(i.c), phase == Step, Terminated),
+                3 => ((i.api.reset)(i.c), true, Instantiated),
+                4 => (
+                    (i.api.get_f64)(i.c, &u, 1, x.as_mut_ptr(), 1),
+                    matches!(phase, Initialization | Step | Terminated),
+                    phase,
+                ),
+                5 => (
+                    i.set(&[u], &[(next() % 5) as f64]),
+                    matches!(phase, Instantiated | Initialization | Step),
+                    phase,
+                ),
+                6 | 7 => (i.step(t, 1e-3).0, phase == Step, phase),
+                8 => ((i.api.enter_event_mode)(i.c), false, phase),
+                _ => {
+                    if saved.is_some() && next() % 2 == 0 {
+                        let (ph, tt) = saved.unwrap();
+                        let st = (i.api.set_state)(i.c, state);
+                        if st == OK {
+                            t = tt;
+                        }
+                        (st, true, ph)
+                    } else {
+                        let st = (i.api.get_state)(i.c, &mut state);
+                        if st == OK {
+                            saved = Some((phase, t));
+                        }
+                        (st, true, phase)
+                    }
+                }
+            }
+        };
+        if allowed {
+            assert_eq!(st, OK, "call {n} (op {op}) in {phase:?}: {}", i.log.text());
+            if (6..=7).contains(&op) {
+                t += 1e-3;
+            }
+            if op == 3 {
+                t = 0.0;
+            }
+            phase = to;
+        } else {
+            assert_eq!(st, ERROR, "call {n} (op {op}) in {phase:?} must be refused");
+            assert!(i.log.contains("illegal call sequence"));
+        }
+        i.log.clear();
+    }
+    assert!(
+        counts.iter().all(|&c| c > 100),
+        "every call is exercised: {counts:?}"
+    );
+    unsafe { (i.api.free_state)(i.c, &mut state) };
+}
