@@ -1061,8 +1061,8 @@ fn random_call_sequences_follow_the_standard_state_machine() {
                 6 | 7 => (i.step(t, 1e-3).0, phase == Step, phase),
                 8 => ((i.api.enter_event_mode)(i.c), false, phase),
                 _ => {
-                    if saved.is_some() && next() % 2 == 0 {
-                        let (ph, tt) = saved.unwrap();
+                    let restore = next() % 2 == 0;
+                    if let Some((ph, tt)) = saved.filter(|_| restore) {
                         let st = (i.api.set_state)(i.c, state);
                         if st == OK {
                             t = tt;
