@@ -1240,3 +1240,63 @@ pub fn inertia_from_code(c: i32) -> Option<InertiaVariant> {
         _ => None,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The FMI 3 view covers every table variable exactly once, each array holds its elements
+    /// in the order of their FMI 2 indices, and the arrays are the per-port and per-mode Reals.
+    #[test]
+    fn the_fmi3_view_partitions_the_table() {
+        let def = ModelDefinition::from_toml_with_overrides(
+            crate::spec::DEFAULT_MODEL_TOML,
+            &["mesh.elements=20".to_string()],
+        )
+        .unwrap();
+        let model = CoupledModel::new(&def).unwrap();
+        for mode in [PortMode::Voltage, PortMode::Current] {
+            let t = VariableTable::build(&model, mode);
+            let mut seen = vec![0; t.variables().len()];
+            for (j, v) in t.fmi3_variables().iter().enumerate() {
+                assert_eq!(v.info.vr as usize, j + 1);
+                assert_eq!(v.members.len(), v.info.elements.len());
+                for (e, &m) in v.members.iter().enumerate() {
+                    seen[m] += 1;
+                    assert_eq!(t.fmi3_position(m), (j, e));
+                    assert_eq!(t.variables()[m].info.vr, v.info.elements[e]);
+                    if v.info.is_array() {
+                        // element e is the FMI 2 variable with index e + 1
+                        assert!(t.variables()[m].info.name.contains(&format!("[{}]", e + 1)));
+                    }
+                }
+            }
+            assert!(seen.iter().all(|&n| n == 1), "{seen:?}");
+            let p = t.ports;
+            for (name, n) in [
+                ("port.v", p),
+                ("port.i", p),
+                ("port.P", p),
+                ("port.P_load", p),
+                ("port.R", p),
+                ("port.C", p),
+                ("port.Theta", p),
+                ("q", t.modes),
+                ("f", t.modes),
+                ("structure.initial_shape.modal", t.modes),
+            ] {
+                let v = t
+                    .fmi3_variables()
+                    .iter()
+                    .find(|v| v.info.name == name)
+                    .unwrap_or_else(|| panic!("{name}"));
+                assert_eq!(v.info.dimensions, vec![n], "{name}");
+            }
+            assert_eq!(
+                t.fmi3_variables().len(),
+                t.variables().len() - 7 * (p - 1) - 3 * (t.modes - 1),
+                "7 port arrays and 3 mode arrays replace their elements"
+            );
+        }
+    }
+}
