@@ -1099,3 +1099,34 @@ fn random_call_sequences_follow_the_standard_state_machine() {
     );
     unsafe { (i.api.free_state)(i.c, &mut state) };
 }
+
+/// A step beyond the model's range returns fmi3Discard: the FMU stays in Step Mode at
+/// lastSuccessfulTime (0 < lastSuccessfulTime < t + h, equal to the independent variable), its
+/// outputs can be read, and a further step must start from there.
+#[test]
+fn a_discarded_step_keeps_step_mode_at_last_successful_time() {
+    let p = pkg3();
+    let i = Inst::new();
+    // a tight divergence limit (settable before initialization) and a strong push
+    assert_eq!(
+        i.set(&[p.vr("simulation.max_tip_deflection_ratio")], &[0.05]),
+        OK
+    );
+    i.init();
+    assert_eq!(i.set(&[p.vr("force")], &[1.0]), OK);
+    let (st, last) = i.step(0.0, 0.5);
+    assert_eq!(st, 2, "fmi3Discard: {}", i.log.text());
+    assert!(last > 0.0 && last < 0.5, "lastSuccessfulTime = {last}");
+    assert!(i.log.contains("fmi3DoStep"), "{}", i.log.text());
+    assert_eq!(i.get(&[0], 1)[0], last);
+    assert!(i.get(&[p.vr("tip.deflection")], 1)[0].is_finite());
+    // still in Step Mode: a step from the original time is refused as a time mismatch, not
+    // as an illegal call sequence
+    assert_eq!(i.step(0.0, 0.5).0, ERROR);
+    assert!(
+        i.log
+            .contains("currentCommunicationPoint = 0e0 s but the FMU is at t ="),
+        "{}",
+        i.log.text()
+    );
+}
