@@ -6,7 +6,8 @@
 //!   same (file, version) pairs, nothing more or less).
 //! - The portable library (`bash scripts/build-portable.sh`, built with cargo-zigbuild against
 //!   glibc 2.17) must need no `GLIBC_x.y` above 2.17, the floor stated in the README, only
-//!   glibc's own libraries, carry this build's id and export exactly the 34 `fmi2*` functions.
+//!   glibc's own libraries, carry this build's id and export exactly the 34 `fmi2*` and the 75
+//!   `fmi3*` functions.
 //!   `piezoflag::fmu::export` must pack it. That test is ignored by a plain `cargo test` (it
 //!   needs zig); the script runs it with `--include-ignored`. `PIEZOFLAG_PORTABLE_LIB=<path>`
 //!   checks another file (without the export).
@@ -15,6 +16,14 @@ use object::elf::{DT_NEEDED, FileHeader64};
 use object::read::elf::{ElfFile64, FileHeader};
 use object::{Object, ObjectSymbol};
 use std::path::{Path, PathBuf};
+
+/// The exports are exactly the 34 FMI 2.0 and the 75 FMI 3.0 functions (one library serves both).
+fn assert_fmi_exports(exports: &[String]) {
+    let count = |p: &str| exports.iter().filter(|s| s.starts_with(p)).count();
+    assert_eq!(count("fmi2"), 34, "{exports:?}");
+    assert_eq!(count("fmi3"), 75, "{exports:?}");
+    assert_eq!(exports.len(), 34 + 75, "{exports:?}");
+}
 
 /// The documented floor (README, "Install"): glibc 2.17, the oldest Rust's standard library
 /// supports on x86-64 Linux.
@@ -176,8 +185,7 @@ fn the_reader_agrees_with_readelf() {
         "{:?}",
         needs.libraries
     );
-    assert_eq!(needs.exports.len(), 34, "{:?}", needs.exports);
-    assert!(needs.exports.iter().all(|s| s.starts_with("fmi2")));
+    assert_fmi_exports(&needs.exports);
 }
 
 #[test]
@@ -244,8 +252,7 @@ fn the_portable_library_needs_nothing_above_glibc_2_17() {
         .filter(|(_, v)| !v.starts_with("GLIBC_"))
         .collect();
     assert!(non_glibc.is_empty(), "{non_glibc:?}");
-    assert_eq!(needs.exports.len(), 34, "{:?}", needs.exports);
-    assert!(needs.exports.iter().all(|s| s.starts_with("fmi2")));
+    assert_fmi_exports(&needs.exports);
     let bytes = std::fs::read(&lib).unwrap();
     assert_eq!(
         piezoflag::fmu::export::library_build_id(&bytes).as_deref(),
