@@ -8,9 +8,12 @@ tests/python/setup_ngspice.sh):
     python examples/ngspice_bridge.py forced [--stop 30] [--force 14.4] [--out target/ngspice]
     python examples/ngspice_bridge.py lco    [--stop 30] [--u 23]       [--out target/ngspice]
     python examples/ngspice_bridge.py both   --compare     # also runs the pure-Python bridge
+    python examples/ngspice_bridge.py forced --fmi 3       # the same on the FMI 3.0 FMU
 
-Each case exports its FMU with `piezoflag export MODEL -o X.fmu --ports current` (cargo), prints the port
-AC voltage amplitude, the DC voltage across C0 and the DC power V_DC^2/R, and writes a PNG.
+Each case exports its FMU with `piezoflag export MODEL -o X.fmu --ports current [--fmi 3]` (cargo),
+prints the port AC voltage amplitude, the DC voltage across C0 and the DC power V_DC^2/R, and writes
+a PNG. `--fmi 2` (the default) and `--fmi 3` run the same model through the FMI 2.0 or the FMI 3.0
+FMU (fmpy's FMU2Slave or FMU3Slave, the state calls of that version); `--derivatives` needs `--fmi 2`.
 
 Design choices
 --------------
@@ -30,7 +33,9 @@ Design choices
   through `SendData`; there the FMU state is saved (`fmi2GetFMUstate`, reusing one state
   buffer) with the accepted node voltages. A rejected step simply shows up as a request at a new
   t < the last trial time; the rollback handles it. The run is a foreground `run`, so every FMU
-  call happens in the caller's thread, in order (no locking, deterministic).
+  call happens in the caller's thread, in order (no locking, deterministic). With `--fmi 3` the
+  same calls are fmi3SetFMUState / fmi3DoStep / fmi3GetFMUState, and the port voltages and
+  currents are the array variables `port.v` / `port.i` (element k-1 is FMI 2's `port[k].v`).
 * Diode model, DF04S-like: `.model DF04S D(IS=14.11n N=1.984 RS=33.89m BV=400 IBV=5u)` — the
   widely used 1N4004 fit (the DF04S is a 1 A / 400 V glass-passivated bridge of such junctions:
   VF ~ 1.0-1.1 V at 1 A, IR ~ 5 uA at 400 V). At the uA currents of PVDF films it conducts with
@@ -49,10 +54,11 @@ import time
 from ctypes import CFUNCTYPE, POINTER, byref, c_bool, c_char_p, c_double, c_int, c_void_p
 
 import numpy as np
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave, fmi2FMUstate
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.join(REPO, "tests", "python"))
+from fmu_slave import Slave  # noqa: E402  (the host wrapper shared with the FMU checks)
+
 MODEL = os.path.join(REPO, "examples", "partly_covered.toml")
 
 C0 = 22e-6
@@ -80,10 +86,11 @@ CASES = {
 
 
 # ----------------------------------------------------------------------------------- the FMU
-def export_fmu(path, sets, model=MODEL):
-    """Export the current-port FMU with the CLI (builds it with cargo when needed)."""
+def export_fmu(path, sets, model=MODEL, fmi=2):
+    """Export the current-port FMU (FMI 2.0 or, fmi = 3, FMI 3.0) with the CLI (builds it with
+    cargo when needed)."""
     cmd = ["cargo", "run", "--release", "--quiet", "--", "export", model, "-o", path,
-           "--ports", "current"]
+           "--ports", "current"] + (["--fmi", "3"] if fmi == 3 else [])
     for s in sets:
         cmd += ["--set", s]
     subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
@@ -91,29 +98,22 @@ def export_fmu(path, sets, model=MODEL):
 
 
 class Flag:
-    """The FMU (current ports) with the chosen ports' built-in loads removed."""
+    """The FMU (current ports, FMI 2 or FMI 3) with the chosen ports' built-in loads removed,
+    driven through the host wrapper of the FMU checks (tests/python/fmu_slave.py)."""
 
     def __init__(self, fmu_path, ports, force, u, tip0, name="flag"):
-        self.md = read_model_description(fmu_path)
-        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         names = self._port_names(fmu_path)
-        self.index = [names.index(p) + 1 for p in ports]  # 1-based FMU port numbers
-        self.dir = extract(fmu_path)
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
-        f = self.fmu
-        f.instantiate()
-        f.setupExperiment(startTime=0.0)
-        f.enterInitializationMode()
-        f.setReal([self.vr["initial.tip_deflection"], self.vr["shaker.amplitude"]], [tip0, force])
-        f.setReal([self.vr[f"port[{k}].R"] for k in self.index], [0.0] * len(ports))
-        f.setReal([self.vr["U"]], [u])
-        f.exitInitializationMode()
-        self.v_in = [self.vr[f"port[{k}].v"] for k in self.index]
-        self.i_out = [self.vr[f"port[{k}].i"] for k in self.index]
-        self.cap = np.array(f.getReal([self.vr[f"port[{k}].C"] for k in self.index]))
-        self.state = fmi2FMUstate()
-        self.saved = False
+        self.index = np.array([names.index(p) for p in ports])  # 0-based FMU port elements
+        self.s = s = Slave(fmu_path, name)
+        self.version = s.version
+        r = s.get("port.R")
+        r[self.index] = 0.0
+        s.set_all({"initial.tip_deflection": tip0, "shaker.amplitude": force, "port.R": r, "U": u})
+        s.exit_init()
+        # FMI 3 sets an array as a whole: the other ports keep their voltages (zero)
+        self.v_all = s.get("port.v")
+        self.cap = s.get("port.C")[self.index]
+        self.state = None
 
     @staticmethod
     def _port_names(fmu_path):
@@ -126,34 +126,41 @@ class Flag:
         return [s["name"] for s in d["sheets"]]
 
     def source_current(self):
-        return np.array(self.fmu.getReal(self.i_out))
+        return self.s.get("port.i")[self.index]
 
     def step(self, t, h, v, dv=None):
-        self.fmu.setReal(self.v_in, list(v))
+        self.v_all[self.index] = v
+        self.s.set("port.v", self.v_all)
         if dv is not None:  # the port voltages ramp at dv (V/s) over the step
-            self.fmu.setRealInputDerivatives(self.v_in, [1] * len(dv), list(dv))
-        self.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+            self._fmi2_only("input derivatives")
+            vr = [self.s.groups["port.v"][k].valueReference for k in self.index]
+            self.s.fmu.setRealInputDerivatives(vr, [1] * len(dv), list(dv))
+        self.s.step(t, h)
 
     def source_rate(self):
         """d(source current)/dt, A/s (fmi2GetRealOutputDerivatives)."""
-        return np.array(self.fmu.getRealOutputDerivatives(self.i_out, [1] * len(self.i_out)))
+        self._fmi2_only("output derivatives")
+        vr = [self.s.groups["port.i"][k].valueReference for k in self.index]
+        return np.array(self.s.fmu.getRealOutputDerivatives(vr, [1] * len(vr)))
+
+    def _fmi2_only(self, what):
+        if self.version != 2:
+            raise RuntimeError(f"{what} are used through the FMI 2 FMU only (--fmi 2)")
 
     def save(self):
-        # fmi2GetFMUstate with a non-NULL state overwrites it (one buffer for the whole run)
-        self.fmu.fmi2GetFMUstate(self.fmu.component, byref(self.state))
-        self.saved = True
+        # fmi2GetFMUstate / fmi3GetFMUState with a non-NULL state overwrite it (one buffer per run)
+        self.state = self.s.get_state(self.state)
 
     def restore(self):
-        self.fmu.fmi2SetFMUstate(self.fmu.component, self.state)
+        self.s.set_state(self.state)
 
     def tip(self):
-        return self.fmu.getReal([self.vr["tip.deflection"]])[0]
+        return self.s.get("tip.deflection")
 
     def close(self):
-        if self.saved:
-            self.fmu.fmi2FreeFMUstate(self.fmu.component, byref(self.state))
-        self.fmu.terminate()
-        self.fmu.freeInstance()
+        if self.state is not None:
+            self.s.free_state(self.state)
+        self.s.close()
 
 
 # ------------------------------------------------------------------------------- ngspice API
@@ -550,14 +557,15 @@ def plot(res, ports, resistances, title, path, ref=None):
 
 
 def run_case(name, stop, out, force=None, u=None, compare=False, ports=None, tmax=5e-5,
-             derivatives=False):
+             derivatives=False, fmi=2):
     case = CASES[name]
     ports = ports or list(case["ports"])
     res_ohm = [case["ports"].get(p, 750e3) for p in ports]
     force = case["force"] if force is None else force
     u = case["u"] if u is None else u
     os.makedirs(out, exist_ok=True)
-    fmu = export_fmu(os.path.join(out, f"{name}_current.fmu"), case["sets"])
+    fmu = export_fmu(os.path.join(out, f"{name}_current{'_fmi3' if fmi == 3 else ''}.fmu"), case["sets"],
+                     fmi=fmi)
     flag = Flag(fmu, ports, force, u, case["tip0"], name)
     res = run_ngspice(flag, ports, res_ohm, stop, tmax=tmax, derivatives=derivatives)
     flag.close()
@@ -570,7 +578,7 @@ def run_case(name, stop, out, force=None, u=None, compare=False, ports=None, tma
              f"LCO: U = {u} m/s (default physics)")
     png = os.path.join(out, f"ngspice_{name}.png")
     plot(res, ports, res_ohm, f"{label}; DF04S bridge, C0 = 22 µF", png, ref)
-    print(f"== {label}: {stop} s, {len(res['t'])} accepted ngspice points, "
+    print(f"== {label} (FMI {fmi}.0 FMU): {stop} s, {len(res['t'])} accepted ngspice points, "
           f"{res['fmu_steps']} FMU steps, {res['rollbacks']} rollbacks, {res['wall_s']:.1f} s wall")
     rows = summary(res, ports, res_ohm)
     ref_rows = summary(ref, ports, res_ohm) if ref else None
@@ -607,14 +615,18 @@ def main():
     ap.add_argument("--derivatives", action="store_true",
                     help="extrapolate the FMU's source currents with its output derivatives between "
                          "accepted ngspice points (no rollbacks; default: step the FMU at every trial time)")
+    ap.add_argument("--fmi", type=int, choices=[2, 3], default=2,
+                    help="FMI version of the exported FMU (default 2; --derivatives needs 2)")
     ap.add_argument("--out", default=os.path.join(REPO, "target", "ngspice"))
     a = ap.parse_args()
+    if a.derivatives and a.fmi != 2:
+        ap.error("--derivatives uses fmi2SetRealInputDerivatives/fmi2GetRealOutputDerivatives: use --fmi 2")
     if not (a.stop > 0 and math.isfinite(a.stop)):
         ap.error(f"--stop {a.stop}: expected a time > 0 s")
     ports = a.ports.split(",") if a.ports else None
     for name in (["forced", "lco"] if a.case == "both" else [a.case]):
         run_case(name, a.stop, a.out, force=a.force, u=a.u if name == "lco" else None,
-                 compare=a.compare, ports=ports, tmax=a.tmax, derivatives=a.derivatives)
+                 compare=a.compare, ports=ports, tmax=a.tmax, derivatives=a.derivatives, fmi=a.fmi)
 
 
 if __name__ == "__main__":

@@ -8,17 +8,21 @@ Prints one line per check, a JSON report (DIR/report.json) and 'N passed, N fail
 
 import json
 import os
+import re
 import subprocess
 import sys
 import time
 import traceback
+import zipfile
 
 import numpy as np
-from fmpy import simulate_fmu
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from fmu_slave import Slave  # noqa: E402
+from fmu_slave import Slave, fmi_version, indexed_groups  # noqa: E402
 
 DIR = sys.argv[1]
 VOLT = os.path.join(DIR, "fully_covered_voltage.fmu")
@@ -118,20 +122,18 @@ F0, FREQ = 1.0, 8.6
 
 
 def excite(s):
-    s.fmu.setReal([s.vr["initial.tip_deflection"], s.vr["shaker.amplitude"], s.vr["shaker.frequency"]],
-                  [0.0, F0, FREQ])
+    s.set_all({"initial.tip_deflection": 0.0, "shaker.amplitude": F0, "shaker.frequency": FREQ})
 
 
 def run_builtin(h, stop):
     s = Slave(VOLT, "builtin")
     excite(s)
-    s.fmu.exitInitializationMode()
-    v = s.refs("port[{}].v", NPORTS)
+    s.exit_init()
     t, hist = 0.0, []
     for n in range(int(round(stop / h))):
-        s.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        s.step(t, h)
         t += h
-        hist.append((t, s.fmu.getReal(v)[0]))
+        hist.append((t, s.get("port.v")[0]))
     s.close()
     return np.array(hist)
 
@@ -140,16 +142,15 @@ def run_voltage_resistor(h, stop):
     """Voltage ports: the host draws i = v/R on every port (explicit, held over the step)."""
     s = Slave(VOLT, "vres")
     excite(s)
-    s.fmu.setReal(s.refs("port[{}].R", NPORTS), [0.0] * NPORTS)  # no built-in load
-    s.fmu.exitInitializationMode()
-    v, i = s.refs("port[{}].v", NPORTS), s.refs("port[{}].i", NPORTS)
+    s.set("port.R", 0.0)  # no built-in load
+    s.exit_init()
     t, hist = 0.0, []
-    vs = np.array(s.fmu.getReal(v))
+    vs = s.get("port.v")
     for n in range(int(round(stop / h))):
-        s.fmu.setReal(i, list(vs / R))
-        s.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        s.set("port.i", vs / R)
+        s.step(t, h)
         t += h
-        vs = np.array(s.fmu.getReal(v))
+        vs = s.get("port.v")
         hist.append((t, vs[0]))
     s.close()
     return np.array(hist)
@@ -159,16 +160,15 @@ def run_current_resistor(h, stop):
     """Current ports: the host holds the sheet capacitance C and R; implicit Euler per step."""
     s = Slave(CURR, "cres")
     excite(s)
-    s.fmu.setReal(s.refs("port[{}].R", NPORTS), [0.0] * NPORTS)
-    s.fmu.exitInitializationMode()
-    c = np.array(s.fmu.getReal(s.refs("port[{}].C", NPORTS)))
-    v, i = s.refs("port[{}].v", NPORTS), s.refs("port[{}].i", NPORTS)
+    s.set("port.R", 0.0)
+    s.exit_init()
+    c = s.get("port.C")
     t, hist = 0.0, []
     vs = np.zeros(NPORTS)
     for n in range(int(round(stop / h))):
-        s.fmu.setReal(v, list(vs))
-        isrc = np.array(s.fmu.getReal(i))
-        s.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        s.set("port.v", vs)
+        isrc = s.get("port.i")
+        s.step(t, h)
         t += h
         vs = (vs + h * isrc / c) / (1.0 + h / (R * c))
         hist.append((t, vs[0]))
@@ -255,19 +255,17 @@ def _():
     C0, RL, VD = 22e-6, 750e3, 0.2
     h, stop = 1e-4, 3.0
     s = Slave(CURR, "bridge")
-    s.fmu.setReal([s.vr["initial.tip_deflection"], s.vr["shaker.amplitude"], s.vr["shaker.frequency"]],
-                  [0.0, 4.0, FREQ])
-    s.fmu.setReal(s.refs("port[{}].R", NPORTS), [0.0] * NPORTS)
-    s.fmu.exitInitializationMode()
-    c = np.array(s.fmu.getReal(s.refs("port[{}].C", NPORTS)))
-    v_ref, i_ref = s.refs("port[{}].v", NPORTS), s.refs("port[{}].i", NPORTS)
+    s.set_all({"initial.tip_deflection": 0.0, "shaker.amplitude": 4.0, "shaker.frequency": FREQ,
+               "port.R": 0.0})
+    s.exit_init()
+    c = s.get("port.C")
     v, vc = np.zeros(NPORTS), np.zeros(NPORTS)
     t = 0.0
     trace = []
     for n in range(int(round(stop / h))):
-        s.fmu.setReal(v_ref, list(v))
-        isrc = np.array(s.fmu.getReal(i_ref))
-        s.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+        s.set("port.v", v)
+        isrc = s.get("port.i")
+        s.step(t, h)
         t += h
         vf = v + h * isrc / c
         vc = vc / (1.0 + h / (RL * C0))
@@ -339,6 +337,371 @@ def _():
             assert np.any(r["lift"] != 0.0)
         out[f"U={u}"] = {"stop_s": stop, "wall_s": round(wall, 3),
                          "simulated_s_per_wall_s": round(stop / wall, 1)}
+    return out
+
+
+# ----------------------------------------------------------------------------------- FMI 3.0
+# The FMI 3 FMUs in DIR (fmiVersion 3.0), each compared with its FMI 2 twin: the FMI 2 FMU in DIR
+# packaging the same model definition (resources/model.toml) with the same port mode.
+MDS = {p: read_model_description(p) for p in ALL}
+FMI3 = [p for p in ALL if fmi_version(MDS[p]) == 3]
+FMI2 = [p for p in ALL if fmi_version(MDS[p]) == 2]
+H3 = 1e-3  # communication step of the FMI 3 runs, s
+TOL3 = 1e-12  # FMI 3 vs FMI 2: max |x3 - x2| / max |x2| per quantity
+U_FLUTTER = 23.0  # m/s, above the flutter speed of the default model
+
+
+def port_mode(md):
+    """'voltage' when the port voltage is an output, 'current' when it is an input."""
+    name = "port.v" if fmi_version(md) == 3 else "port[1].v"
+    v = next(v for v in md.modelVariables if v.name == name)
+    return {"output": "voltage", "input": "current"}[v.causality]
+
+
+def model_toml(path):
+    with zipfile.ZipFile(path) as z:
+        return z.read("resources/model.toml")
+
+
+def twin(p3):
+    mode, toml = port_mode(MDS[p3]), model_toml(p3)
+    for p2 in FMI2:
+        if port_mode(MDS[p2]) == mode and model_toml(p2) == toml:
+            return p2
+    raise AssertionError(f"{os.path.basename(p3)}: no FMI 2 FMU of the same model with {mode} ports in {DIR}")
+
+
+def fmi3_fmus():
+    modes = sorted(port_mode(MDS[p]) for p in FMI3)
+    assert "voltage" in modes and "current" in modes, \
+        f"expected FMI 3 FMUs with voltage and current ports in {DIR}, found {[os.path.basename(p) for p in FMI3]}"
+    return FMI3
+
+
+def fmi3_voltage():
+    return next(p for p in fmi3_fmus() if port_mode(MDS[p]) == "voltage")
+
+
+def counterparts(md2, md3):
+    """{FMI 3 name: [FMI 2 variables]}: a scalar keeps its name, an array stands for the FMI 2
+    indexed scalars whose names without the index are its name."""
+    v3 = {v.name for v in md3.modelVariables}
+    out = {v.name: [v] for v in md2.modelVariables if v.name in v3}
+    out.update({name: vs for name, vs in indexed_groups(md2).items() if name in v3 and name not in out})
+    return out
+
+
+TYPES_2_TO_3 = {"Real": {"Float64"}, "Integer": {"Int32", "Int64"}, "Boolean": {"Boolean"},
+                "Enumeration": {"Enumeration"}}
+
+
+def starts(v, n):
+    """The start value(s) of a variable as n normalised strings (None: no start)."""
+    if v.start is None:
+        return None
+    items = str(v.start).split() if n > 1 else [str(v.start)]
+    if v.type in ("Real", "Float64"):
+        return [repr(float(x)) for x in items]
+    if v.type == "Boolean":
+        return [str(x.lower() in ("true", "1")) for x in items]
+    return [str(int(x)) for x in items]
+
+
+@check("FMI 3: fmpy validate_fmu (FMI 3 schema), package layout, every variable the FMI 2 twin's (indexed scalars as one array)")
+def _():
+    out = {}
+    for p3 in fmi3_fmus():
+        md3, p2 = MDS[p3], twin(p3)
+        md2 = MDS[p2]
+        problems = validate_fmu(p3)
+        assert problems == [], problems
+        assert md3.fmiVersion == "3.0", md3.fmiVersion
+        assert md3.coSimulation is not None and md3.modelExchange is None and md3.scheduledExecution is None
+        mid = md3.coSimulation.modelIdentifier
+        assert mid == md2.coSimulation.modelIdentifier, (mid, md2.coSimulation.modelIdentifier)
+        assert md3.guid, "empty instantiationToken"
+        with zipfile.ZipFile(p3) as z:
+            files = set(z.namelist())
+        for need in (f"binaries/x86_64-linux/{mid}.so", "documentation/index.html",
+                     "terminalsAndIcons/terminalsAndIcons.xml", "resources/model.toml"):
+            assert need in files, (need, sorted(files))
+        refs = [v.valueReference for v in md3.modelVariables]
+        assert len(set(refs)) == len(refs), "value references are not unique across the types"
+        v3 = {v.name: v for v in md3.modelVariables}
+        pairs = counterparts(md2, md3)
+        covered = {v.name for vs in pairs.values() for v in vs}
+        missing = [v.name for v in md2.modelVariables if v.name not in covered]
+        assert not missing, f"FMI 2 variables without an FMI 3 counterpart: {missing}"
+        extra = sorted(set(v3) - set(pairs))
+        assert not extra, f"FMI 3 variables without an FMI 2 counterpart: {extra}"
+        arrays = {}
+        for name, vs in pairs.items():
+            a, n = v3[name], len(vs)
+            shape = tuple(a.shape) if a.shape else ()
+            assert shape == ((n,) if vs[0].name != name else ()), (name, shape, n)
+            if shape:
+                arrays[name] = n
+            for v in vs:
+                assert a.causality == v.causality and a.variability == v.variability, \
+                    (name, a.causality, a.variability, v.name, v.causality, v.variability)
+                assert a.type in TYPES_2_TO_3[v.type], (name, a.type, v.type)
+                assert (a.unit or (a.declaredType and a.declaredType.unit)) == \
+                    (v.unit or (v.declaredType and v.declaredType.unit)), (name, a.unit, v.unit)
+            s2 = [starts(v, 1) for v in vs]
+            s2 = None if all(s is None for s in s2) else [x for s in s2 for x in s]
+            assert starts(a, n) == s2, (name, a.start, [v.start for v in vs])
+            if a.type == "Enumeration":
+                items = lambda t: [(i.name, int(i.value)) for i in t.items]  # noqa: E731
+                assert items(a.declaredType) == items(vs[0].declaredType), name
+        out[os.path.basename(p3)] = {"twin": os.path.basename(p2), "ports": port_mode(md3),
+                                     "variables": len(v3), "fmi2_variables": len(md2.modelVariables),
+                                     "arrays": arrays}
+    return out
+
+
+def expand(md, values):
+    """start_values for simulate_fmu from array names: FMI 3 takes the list, FMI 2 the indexed names."""
+    if fmi_version(md) == 3:
+        sizes = {v.name: int(np.prod(v.shape)) for v in md.modelVariables if v.shape}
+        return {k: [x] * sizes[k] if k in sizes and np.isscalar(x) else x for k, x in values.items()}
+    groups, out = indexed_groups(md), {}
+    for k, x in values.items():
+        if k in groups:
+            out.update({v.name: float(y) for v, y in zip(groups[k], np.broadcast_to(x, (len(groups[k]),)))})
+        else:
+            out[k] = x
+    return out
+
+
+def host_network(mode):
+    """simulate_fmu's step_finished: the host's resistor R on every port, applied after each step.
+    Voltage ports: i = v / R. Current ports: the port capacitance C in parallel with R on the host
+    side, implicit Euler in the port voltage, v <- (v + h i / C) / (1 + h / (R C))."""
+    st = {}
+
+    def finished(time, recorder):
+        if "s" not in st:
+            st["s"] = Slave.bind(recorder.modelDescription, recorder.fmu)
+        s = st["s"]
+        if mode == "voltage":
+            s.set("port.i", s.get("port.v") / R)
+        else:
+            if "c" not in st:
+                st["c"] = s.get("port.C")
+                st["v"] = np.zeros(len(st["c"]))
+            st["v"] = (st["v"] + H3 * s.get("port.i") / st["c"]) / (1.0 + H3 / (R * st["c"]))
+            s.set("port.v", st["v"])
+        return True
+
+    return finished
+
+
+def recorded(md3):
+    """The FMI 3 names compared: outputs, inputs and calculated parameters."""
+    return [v.name for v in md3.modelVariables if v.causality in ("output", "input", "calculatedParameter")]
+
+
+def simulate_pair(p3, u, stop, host):
+    """fmpy simulate_fmu of the FMI 3 FMU and its FMI 2 twin with the same start values, steps and
+    host network. Returns (FMI 3 result, FMI 2 result, {FMI 3 name: FMI 2 names})."""
+    p2 = twin(p3)
+    names3 = recorded(MDS[p3])
+    pairs = counterparts(MDS[p2], MDS[p3])
+    names2 = [v.name for n in names3 for v in pairs[n]]
+    res = {}
+    for p, names in ((p3, names3), (p2, names2)):
+        start = {"U": u}
+        if host:
+            start["port.R"] = 0.0  # no built-in load: the host's resistor only
+        res[p] = simulate_fmu(p, fmi_type="CoSimulation", stop_time=stop, output_interval=H3,
+                              start_values=expand(MDS[p], start), output=names,
+                              step_finished=host_network(port_mode(MDS[p])) if host else None)
+    return res[p3], res[p2], {n: [v.name for v in pairs[n]] for n in names3}
+
+
+def max_relative_difference(r3, r2, names):
+    """max over the quantities of max |x3 - x2| / max |x2| (exact equality needed where x2 = 0)."""
+    assert np.array_equal(r3["time"], r2["time"]), "different communication points"
+    worst, where = 0.0, None
+    for n3, n2 in names.items():
+        a = np.asarray(r3[n3], dtype=float)
+        b = np.column_stack([r2[n] for n in n2]).astype(float) if a.ndim == 2 else np.asarray(r2[n2[0]], float)
+        assert a.shape == b.shape, (n3, a.shape, b.shape)
+        d, scale = float(np.max(np.abs(a - b))), float(np.max(np.abs(b)))
+        rel = d / scale if scale > 0 else (0.0 if d == 0 else np.inf)
+        if rel > worst or where is None:
+            worst, where = rel, n3
+    return worst, where
+
+
+@check(f"FMI 3 = FMI 2 (fmpy simulate_fmu, h = 1 ms, host resistor R = 750 kOhm on every port): U = 0 and {U_FLUTTER} m/s, voltage and current ports, to {TOL3:g} relative")
+def _():
+    out = {}
+    stop = 4.0
+    for p3 in fmi3_fmus():
+        for u in (0.0, U_FLUTTER):
+            r3, r2, names = simulate_pair(p3, u, stop, host=True)
+            rel, where = max_relative_difference(r3, r2, names)
+            assert rel <= TOL3, f"{os.path.basename(p3)} U = {u}: {where} differs by {rel:.3e} relative"
+            w = r3["tip.deflection"]
+            tail = r3["time"] >= stop - 1.0
+            amp = 0.5 * float(np.ptp(w[tail]))
+            if u > 0:  # above flutter the 1 cm seed has grown into a limit cycle
+                assert amp > 0.03, (u, amp)
+            else:  # still air: the free vibration of the seed decays
+                assert amp < 0.01, (u, amp)
+            host = "port.i" if port_mode(MDS[p3]) == "voltage" else "port.v"
+            assert np.max(np.abs(r3[host])) > 0.0, f"the host network left {host} at zero"
+            out[f"{os.path.basename(p3)} U={u}"] = {
+                "rows": len(r3), "quantities": len(names), "max_relative_difference": rel,
+                "worst_quantity": where, "tip_amplitude_last_1s_m": round(amp, 5),
+                f"max_abs_{host}_set_by_host": float(np.max(np.abs(r3[host])))}
+    return out
+
+
+@check(f"FMI 3: FMU state get/set and serialize/deserialize through fmpy FMU3Slave at U = {U_FLUTTER} m/s: continuing from the restored state is bit-identical")
+def _():
+    p3 = fmi3_voltage()
+    md = MDS[p3]
+    watch = ["tip.deflection", "tip.velocity", "port.v", "q", "P_total"]
+    t1, t2 = 1.0, 1.5
+    kw = dict(fmi_type="CoSimulation", output_interval=H3, output=watch, model_description=md)
+    full = simulate_fmu(p3, stop_time=t2, start_values={"U": U_FLUTTER}, **kw)
+    after = full[full["time"] >= t1 - 1e-12]
+
+    def same(r, what):
+        assert np.array_equal(r["time"], after["time"]), (what, r["time"][:3], after["time"][:3])
+        for n in watch:
+            assert np.array_equal(r[n], after[n]), f"{what}: {n} differs by {np.max(np.abs(r[n] - after[n]))}"
+
+    unzip = extract(p3)
+
+    def instance(name):
+        f = FMU3Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=name)
+        f.instantiate()
+        return f
+
+    a = instance("state")
+    simulate_fmu(p3, stop_time=t1, start_values={"U": U_FLUTTER}, fmu_instance=a, terminate=False, **kw)
+    state = a.getFMUState()
+    data = a.serializeFMUState(state)
+    # the detour: on to t2 at another flow speed, then back to the state taken at t1
+    a.setFloat64([md_vr(md, "U")], [30.0])
+    simulate_fmu(p3, start_time=t1, stop_time=t2, fmu_instance=a, initialize=False, terminate=False, **kw)
+    a.setFMUState(state)
+    u_restored = a.getFloat64([md_vr(md, "U")])[0]
+    assert u_restored == U_FLUTTER, f"U after fmi3SetFMUState: {u_restored} m/s (the state holds the inputs)"
+    r = simulate_fmu(p3, start_time=t1, stop_time=t2, fmu_instance=a, initialize=False, terminate=False, **kw)
+    same(r, "fmi3SetFMUState after a detour")
+    # bytes from a truncated serialization are refused with an error, and the instance lives on
+    try:
+        a.deserializeFMUState(data[:-1])
+        refused = False
+    except FMICallException:
+        refused = True
+    assert refused, "fmi3DeserializeFMUState accepted truncated bytes"
+    a.freeFMUState(state)
+    a.terminate()
+    a.freeInstance()
+    # a fresh instance of the same library: deserialized state, then simulate on (fmpy's fmu_state)
+    b = instance("restored")
+    r = simulate_fmu(p3, start_time=t1, stop_time=t2, fmu_instance=b, fmu_state=data, **kw)
+    same(r, "fmi3DeserializeFMUState into a fresh instance")
+    b.freeInstance()
+    return {"t_state_s": t1, "t_end_s": t2, "serialized_bytes": len(data), "U_after_restore": u_restored,
+            "compared": watch, "equal": "bit-identical (same instance after a detour at U = 30 m/s; fresh instance)",
+            "truncated_bytes": "refused with an error"}
+
+
+def md_vr(md, name):
+    return next(v.valueReference for v in md.modelVariables if v.name == name)
+
+
+def run_instance(s, u, shaker, steps):
+    """Set the flow speed and shaker, leave initialisation, step; rows of tip, port.v and q."""
+    s.set_all({"U": u, "shaker.amplitude": shaker, "shaker.frequency": FREQ})
+    s.exit_init()
+    rows = []
+    for n in range(steps):
+        s.step(n * H3, H3)
+        rows.append(np.concatenate(([s.get("tip.deflection")], s.get("port.v"), s.get("q"))))
+    return np.array(rows)
+
+
+@check("FMI 3: two FMU3Slave instances of one loaded library in two threads give the results of one after the other (bit-identical)")
+def _():
+    from concurrent.futures import ThreadPoolExecutor
+
+    p3 = fmi3_voltage()
+    unzip = extract(p3)
+    cases = [(U_FLUTTER, 0.0), (0.0, F0)]  # (U m/s, shaker N): a fluttering and a shaken flag
+    steps = 2000
+    seq = []
+    for k, (u, f0) in enumerate(cases):
+        s = Slave(p3, f"seq{k}", unzip_dir=unzip)
+        seq.append(run_instance(s, u, f0, steps))
+        s.close()
+    # fmpy loads the library in the constructor (it changes the working directory): create the
+    # instances here, run them in the threads
+    slaves = [Slave(p3, f"thread{k}", unzip_dir=unzip) for k in range(len(cases))]
+    t0 = time.time()
+    with ThreadPoolExecutor(max_workers=len(cases)) as pool:
+        par = list(pool.map(lambda a: run_instance(a[0], *a[1], steps), zip(slaves, cases)))
+    wall = time.time() - t0
+    for s in slaves:
+        s.close()
+    for k in range(len(cases)):
+        assert np.array_equal(seq[k], par[k]), f"instance {k}: differs by {np.max(np.abs(seq[k] - par[k]))}"
+    assert not np.array_equal(seq[0], seq[1])
+    return {"instances": [f"U = {u} m/s, shaker {f0} N" for u, f0 in cases], "steps": steps,
+            "values_per_step": seq[0].shape[1], "threaded_wall_s": round(wall, 2), "equal": "bit-identical"}
+
+
+def resolve(name, v3):
+    """A terminal member's variableName as (variable, element index or None)."""
+    if name in v3:
+        return name, None
+    m = re.match(r"^(.*)\[(\d+)\]$", name)
+    if m and m.group(1) in v3 and v3[m.group(1)].shape:
+        k = int(m.group(2))
+        assert 1 <= k <= int(np.prod(v3[m.group(1)].shape)), f"{name}: index out of range"
+        return m.group(1), k
+    raise AssertionError(f"terminal member {name!r} names no variable of the model description")
+
+
+@check("FMI 3: terminalsAndIcons.xml valid against the FMI 3 schema; one terminal port[k] per port whose members are the port's voltage and current")
+def _():
+    import fmpy
+    from lxml import etree
+
+    xsd = etree.XMLSchema(etree.parse(os.path.join(os.path.dirname(fmpy.__file__), "schema", "fmi3",
+                                                   "fmi3TerminalsAndIcons.xsd")))
+    out = {}
+    for p3 in fmi3_fmus():
+        md = MDS[p3]
+        v3 = {v.name: v for v in md.modelVariables}
+        nports = int(np.prod(v3["port.v"].shape))
+        with zipfile.ZipFile(p3) as z:
+            doc = etree.fromstring(z.read("terminalsAndIcons/terminalsAndIcons.xml"))
+            files = set(z.namelist())
+        assert xsd.validate(doc), str(xsd.error_log)
+        assert doc.get("fmiVersion", "").startswith("3."), doc.get("fmiVersion")
+        terms = doc.findall("Terminals/Terminal")
+        assert [t.get("name") for t in terms] == [f"port[{k}]" for k in range(1, nports + 1)], \
+            [t.get("name") for t in terms]
+        kinds = set()
+        for k, t in enumerate(terms, 1):
+            members = t.findall("TerminalMemberVariable")
+            named = [resolve(m.get("variableName"), v3) for m in members]
+            has = lambda q: (q, k) in named or (f"port[{k}].{q[5:]}", None) in named  # noqa: E731
+            assert has("port.v") and has("port.i"), (t.get("name"), named)
+            kinds.add((t.get("terminalKind"), t.get("matchingRule"),
+                       tuple(sorted((m.get("memberName"), m.get("variableKind")) for m in members))))
+        out[os.path.basename(p3)] = {"terminals": len(terms), "ports": nports,
+                                     "port1_members": [m.get("variableName") for m in terms[0].findall("TerminalMemberVariable")],
+                                     "kind_rule_members": [list(x) for x in sorted(kinds, key=str)],
+                                     "icon_png": "terminalsAndIcons/icon.png" in files}
     return out
 
 

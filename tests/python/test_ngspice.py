@@ -1,7 +1,8 @@
 """Short ngspice co-simulation checks: the FMU (current ports) with the paper's
 harvesting circuit in ngspice against the fmpy + pure-Python diode-bridge co-simulation of the
 same FMU and the same diode equations, and both against the model's built-in Shockley-diode
-bridge run stand-alone (`piezoflag simulate`, same circuit: V_DC within 0.5 %).
+bridge run stand-alone (`piezoflag simulate`, same circuit: V_DC within 0.5 %). The FMI 3.0 FMU
+of the same model in the same ngspice run gives the FMI 2.0 FMU's V_DC (to 1e-12 relative).
 
 Usage: python tests/python/test_ngspice.py OUTDIR   (run by tests/python/run_ngspice.sh)
 Prints one PASS/FAIL line per check with the numbers, and 'N passed, N failed'.
@@ -66,6 +67,7 @@ def both(case, ports, stop, tmax, force=None, u=None):
 
 
 _builtin = []
+_runs = {}  # ngspice runs kept for a later check
 BUILTIN_TOL = 0.005  # built-in vs both co-simulations: same diode law (RS, gmin, shunts ~1e-4)
 
 
@@ -109,11 +111,40 @@ def _():
 @check("forced, ngspice with tmax 2 ms (rejected steps rolled back via fmi2SetFMUstate): V_DC within 2 %")
 def _():
     sp, py, res = both("forced", ["film4"], 1.5, 2e-3)
+    _runs["forced_2ms"] = sp
     assert sp["rollbacks"] > 0, "expected ngspice to reject some steps at this tmax"
     info = compare(sp, py, ["film4"], res)
     info["rollbacks"] = sp["rollbacks"]
     info["ngspice_points"] = len(sp["t"])
     return info
+
+
+FMI3_TOL = 1e-12  # FMI 3 vs FMI 2 run: same model, same ngspice steps (relative to max |x|)
+
+
+@check("FMI 3.0 FMU: forced, tmax 2 ms (rollbacks via fmi3SetFMUState): the FMI 2.0 FMU's ngspice run, V_DC to 1e-12 relative")
+def _():
+    c = nb.CASES["forced"]
+    res = [c["ports"]["film4"]]
+    ref = _runs.get("forced_2ms")
+    if ref is None:  # the FMI 2 check above failed before its run was kept
+        flag = nb.Flag(fmu("forced"), ["film4"], c["force"], c["u"], c["tip0"], "spice2")
+        ref = nb.run_ngspice(flag, ["film4"], res, 1.5, tmax=2e-3)
+        flag.close()
+    path = nb.export_fmu(os.path.join(OUT, "forced_current_fmi3.fmu"), c["sets"], fmi=3)
+    flag = nb.Flag(path, ["film4"], c["force"], c["u"], c["tip0"], "spice3")
+    assert flag.version == 3, flag.version
+    sp = nb.run_ngspice(flag, ["film4"], res, 1.5, tmax=2e-3)
+    flag.close()
+    assert len(sp["t"]) == len(ref["t"]), (len(sp["t"]), len(ref["t"]))
+    assert (sp["rollbacks"], sp["fmu_steps"]) == (ref["rollbacks"], ref["fmu_steps"]), \
+        ((sp["rollbacks"], sp["fmu_steps"]), (ref["rollbacks"], ref["fmu_steps"]))
+    rel = {k: float(np.max(np.abs(sp[k] - ref[k])) / np.max(np.abs(ref[k]))) for k in ("t", "vac", "vdc")}
+    assert max(rel.values()) <= FMI3_TOL, rel
+    v3, v2 = float(sp["vdc"][-1, 0]), float(ref["vdc"][-1, 0])
+    return {"vdc_fmi3_V": v3, "vdc_fmi2_V": v2, "vdc_final_rel_diff": abs(v3 / v2 - 1.0),
+            "max_rel_diff": rel, "ngspice_points": len(sp["t"]), "rollbacks": sp["rollbacks"],
+            "wall_s": [round(ref["wall_s"], 2), round(sp["wall_s"], 2)]}
 
 
 @check("forced, tmax 2 ms, with the FMU's derivatives (sources extrapolated between accepted points, no rollbacks): V_DC within 2 % of the Python bridge")
