@@ -565,15 +565,8 @@ def _():
     md = MDS[p3]
     watch = ["tip.deflection", "tip.velocity", "port.v", "q", "P_total"]
     t1, t2 = 1.0, 1.5
-    kw = dict(fmi_type="CoSimulation", output_interval=H3, output=watch, model_description=md)
-    full = simulate_fmu(p3, stop_time=t2, start_values={"U": U_FLUTTER}, **kw)
-    after = full[full["time"] >= t1 - 1e-12]
-
-    def same(r, what):
-        assert np.array_equal(r["time"], after["time"]), (what, r["time"][:3], after["time"][:3])
-        for n in watch:
-            assert np.array_equal(r[n], after[n]), f"{what}: {n} differs by {np.max(np.abs(r[n] - after[n]))}"
-
+    # no stop time declared to the FMU: the instance goes on after each segment
+    kw = dict(fmi_type="CoSimulation", output_interval=H3, output=watch, model_description=md, set_stop_time=False)
     unzip = extract(p3)
 
     def instance(name):
@@ -582,35 +575,46 @@ def _():
         f.instantiate()
         return f
 
+    def same(r, ref, what):
+        assert np.array_equal(r["time"], ref["time"]), (what, r["time"][:3], ref["time"][:3])
+        for n in watch:
+            assert np.array_equal(r[n], ref[n]), f"{what}: {n} differs by {np.max(np.abs(r[n] - ref[n]))}"
+
     a = instance("state")
     simulate_fmu(p3, stop_time=t1, start_values={"U": U_FLUTTER}, fmu_instance=a, terminate=False, **kw)
     state = a.getFMUState()
     data = a.serializeFMUState(state)
-    # the detour: on to t2 at another flow speed, then back to the state taken at t1
+    # on from t1 without a detour: the reference
+    ref = simulate_fmu(p3, start_time=t1, stop_time=t2, fmu_instance=a, initialize=False, terminate=False, **kw)
+    # the detour: further on at another flow speed, then back to the state taken at t1
     a.setFloat64([md_vr(md, "U")], [30.0])
-    simulate_fmu(p3, start_time=t1, stop_time=t2, fmu_instance=a, initialize=False, terminate=False, **kw)
+    simulate_fmu(p3, start_time=t2, stop_time=t2 + 0.2, fmu_instance=a, initialize=False, terminate=False, **kw)
     a.setFMUState(state)
     u_restored = a.getFloat64([md_vr(md, "U")])[0]
     assert u_restored == U_FLUTTER, f"U after fmi3SetFMUState: {u_restored} m/s (the state holds the inputs)"
     r = simulate_fmu(p3, start_time=t1, stop_time=t2, fmu_instance=a, initialize=False, terminate=False, **kw)
-    same(r, "fmi3SetFMUState after a detour")
-    # bytes from a truncated serialization are refused with an error, and the instance lives on
+    same(r, ref, "fmi3SetFMUState after a detour")
+    a.freeFMUState(state)
+    # bytes from a truncated serialization are refused with an error; the instance still answers
+    # a get (the standard's error state) and is freed
     try:
         a.deserializeFMUState(data[:-1])
         refused = False
     except FMICallException:
         refused = True
     assert refused, "fmi3DeserializeFMUState accepted truncated bytes"
-    a.freeFMUState(state)
-    a.terminate()
+    assert a.getFloat64([md_vr(md, "U")])[0] == U_FLUTTER
     a.freeInstance()
-    # a fresh instance of the same library: deserialized state, then simulate on (fmpy's fmu_state)
+    # a fresh instance of the same library: fmpy deserializes the bytes, sets the state, simulates on
     b = instance("restored")
     r = simulate_fmu(p3, start_time=t1, stop_time=t2, fmu_instance=b, fmu_state=data, **kw)
-    same(r, "fmi3DeserializeFMUState into a fresh instance")
+    same(r, ref, "fmi3DeserializeFMUState into a fresh instance")
     b.freeInstance()
+    w = ref["tip.deflection"]
+    assert np.max(np.abs(w)) > 0.02, "no flutter growth to compare"
     return {"t_state_s": t1, "t_end_s": t2, "serialized_bytes": len(data), "U_after_restore": u_restored,
-            "compared": watch, "equal": "bit-identical (same instance after a detour at U = 30 m/s; fresh instance)",
+            "compared": watch, "rows": len(ref),
+            "equal": "bit-identical (same instance after a detour at U = 30 m/s; fresh instance)",
             "truncated_bytes": "refused with an error"}
 
 
