@@ -1,8 +1,11 @@
 """FMU checks with real FMI hosts: fmpy (validate_fmu, simulate_fmu, a Python master driving
 networks on the ports), fmu-manipulation-toolbox (fmutool -check) and libcosim (libcosimpy).
+The FMI 3.0 FMUs go through fmpy's FMI 3 support (FMU3Slave), each against its FMI 2.0 twin (the
+FMI 2.0 FMU in DIR of the same model definition and port mode).
 
-Usage: python check_fmu.py DIR   (DIR holds fully_covered_voltage.fmu and fully_covered_current.fmu,
-written by `PIEZOFLAG_FMU_OUT=DIR cargo test --release --test fmi_export`).
+Usage: python check_fmu.py DIR   (DIR holds fully_covered_voltage.fmu, fully_covered_current.fmu
+and the FMI 3.0 FMUs with voltage and current ports, written by
+`PIEZOFLAG_FMU_OUT=DIR cargo test --release --test fmi_export`).
 Prints one line per check, a JSON report (DIR/report.json) and 'N passed, N failed'.
 """
 

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Export the FMUs and run the Python host checks (fmpy, fmutool, libcosimpy) on them.
+# Export the FMUs (FMI 2.0 and FMI 3.0) and run the Python host checks (fmpy, fmutool, libcosimpy) on them.
 # Usage (from anywhere): bash tests/python/run_checks.sh
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
