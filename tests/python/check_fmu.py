@@ -346,7 +346,7 @@ def _():
 # ----------------------------------------------------------------------------------- FMI 3.0
 # The FMI 3 FMUs in DIR (fmiVersion 3.0), each compared with its FMI 2 twin: the FMI 2 FMU in DIR
 # packaging the same model definition (resources/model.toml) with the same port mode.
-MDS = {p: read_model_description(p) for p in ALL}
+MDS = {p: read_model_description(p, validate=False) for p in ALL}  # validated by the checks
 FMI3 = [p for p in ALL if fmi_version(MDS[p]) == 3]
 FMI2 = [p for p in ALL if fmi_version(MDS[p]) == 2]
 H3 = 1e-3  # communication step of the FMI 3 runs, s
@@ -435,7 +435,7 @@ def _():
         covered = {v.name for vs in pairs.values() for v in vs}
         missing = [v.name for v in md2.modelVariables if v.name not in covered]
         assert not missing, f"FMI 2 variables without an FMI 3 counterpart: {missing}"
-        extra = sorted(set(v3) - set(pairs))
+        extra = sorted(n for n in set(v3) - set(pairs) if v3[n].causality != "independent")
         assert not extra, f"FMI 3 variables without an FMI 2 counterpart: {extra}"
         arrays = {}
         for name, vs in pairs.items():
@@ -517,7 +517,7 @@ def simulate_pair(p3, u, stop, host):
         if host:
             start["port.R"] = 0.0  # no built-in load: the host's resistor only
         res[p] = simulate_fmu(p, fmi_type="CoSimulation", stop_time=stop, output_interval=H3,
-                              start_values=expand(MDS[p], start), output=names,
+                              model_description=MDS[p], start_values=expand(MDS[p], start), output=names,
                               step_finished=host_network(port_mode(MDS[p])) if host else None)
     return res[p3], res[p2], {n: [v.name for v in pairs[n]] for n in names3}
 
@@ -532,9 +532,9 @@ def max_relative_difference(r3, r2, names):
         assert a.shape == b.shape, (n3, a.shape, b.shape)
         d, scale = float(np.max(np.abs(a - b))), float(np.max(np.abs(b)))
         rel = d / scale if scale > 0 else (0.0 if d == 0 else np.inf)
-        if rel > worst or where is None:
+        if rel > worst:
             worst, where = rel, n3
-    return worst, where
+    return worst, where or "none (all bit-identical)"
 
 
 @check(f"FMI 3 = FMI 2 (fmpy simulate_fmu, h = 1 ms, host resistor R = 750 kOhm on every port): U = 0 and {U_FLUTTER} m/s, voltage and current ports, to {TOL3:g} relative")
@@ -560,6 +560,10 @@ def _():
                 "worst_quantity": where, "tip_amplitude_last_1s_m": round(amp, 5),
                 f"max_abs_{host}_set_by_host": float(np.max(np.abs(r3[host])))}
     return out
+
+
+def md_vr(md, name):
+    return next(v.valueReference for v in md.modelVariables if v.name == name)
 
 
 @check(f"FMI 3: FMU state get/set and serialize/deserialize through fmpy FMU3Slave at U = {U_FLUTTER} m/s: continuing from the restored state is bit-identical")
@@ -621,10 +625,6 @@ def _():
             "truncated_bytes": "refused with an error"}
 
 
-def md_vr(md, name):
-    return next(v.valueReference for v in md.modelVariables if v.name == name)
-
-
 def run_instance(s, u, shaker, steps):
     """Set the flow speed and shaker, leave initialisation, step; rows of tip, port.v and q."""
     s.set_all({"U": u, "shaker.amplitude": shaker, "shaker.frequency": FREQ})
@@ -666,7 +666,7 @@ def _():
 
 
 def resolve(name, v3):
-    """A terminal member's variableName as (variable, element index or None)."""
+    """A terminal member's variableName as (variable, None), or (array, k) for `array[k]`."""
     if name in v3:
         return name, None
     m = re.match(r"^(.*)\[(\d+)\]$", name)
@@ -677,38 +677,60 @@ def resolve(name, v3):
     raise AssertionError(f"terminal member {name!r} names no variable of the model description")
 
 
-@check("FMI 3: terminalsAndIcons.xml valid against the FMI 3 schema; one terminal port[k] per port whose members are the port's voltage and current")
+def terminal_members(t, v3):
+    """What a terminal's members name: (variable, None) for a whole variable, (array, k) for
+    element k (1-based), from <TerminalMemberVariable> and from element-wise annotation members
+    (<Annotation><Member variableName element/>, the way to name one element of an array)."""
+    named = {resolve(m.get("variableName"), v3) for m in t.findall("TerminalMemberVariable")}
+    for m in t.findall("Annotations/Annotation/Member"):
+        name, k = m.get("variableName"), int(m.get("element"))
+        assert name in v3 and v3[name].shape, f"{t.get('name')}: {name!r} is no array variable"
+        assert 1 <= k <= int(np.prod(v3[name].shape)), f"{t.get('name')}: {name}[{k}] out of range"
+        named.add((name, k))
+    return named
+
+
+@check("FMI 3: terminalsAndIcons.xml valid against the FMI 3 schema; one terminal port[k] per port whose members are element k of the port voltage and current")
 def _():
+    import io
+
     import fmpy
+    from fmu_manipulation_toolbox.terminals import Terminals
     from lxml import etree
 
     xsd = etree.XMLSchema(etree.parse(os.path.join(os.path.dirname(fmpy.__file__), "schema", "fmi3",
                                                    "fmi3TerminalsAndIcons.xsd")))
     out = {}
     for p3 in fmi3_fmus():
-        md = MDS[p3]
-        v3 = {v.name: v for v in md.modelVariables}
+        v3 = {v.name: v for v in MDS[p3].modelVariables}
         nports = int(np.prod(v3["port.v"].shape))
         with zipfile.ZipFile(p3) as z:
-            doc = etree.fromstring(z.read("terminalsAndIcons/terminalsAndIcons.xml"))
-            files = set(z.namelist())
+            xml = z.read("terminalsAndIcons/terminalsAndIcons.xml")
+        doc = etree.fromstring(xml)
         assert xsd.validate(doc), str(xsd.error_log)
         assert doc.get("fmiVersion", "").startswith("3."), doc.get("fmiVersion")
-        terms = doc.findall("Terminals/Terminal")
-        assert [t.get("name") for t in terms] == [f"port[{k}]" for k in range(1, nports + 1)], \
-            [t.get("name") for t in terms]
-        kinds = set()
-        for k, t in enumerate(terms, 1):
-            members = t.findall("TerminalMemberVariable")
-            named = [resolve(m.get("variableName"), v3) for m in members]
-            has = lambda q: (q, k) in named or (f"port[{k}].{q[5:]}", None) in named  # noqa: E731
-            assert has("port.v") and has("port.i"), (t.get("name"), named)
-            kinds.add((t.get("terminalKind"), t.get("matchingRule"),
-                       tuple(sorted((m.get("memberName"), m.get("variableKind")) for m in members))))
-        out[os.path.basename(p3)] = {"terminals": len(terms), "ports": nports,
-                                     "port1_members": [m.get("variableName") for m in terms[0].findall("TerminalMemberVariable")],
-                                     "kind_rule_members": [list(x) for x in sorted(kinds, key=str)],
-                                     "icon_png": "terminalsAndIcons/icon.png" in files}
+        terms = list(doc.iter("Terminal"))
+        ports = [t for t in terms if re.fullmatch(r"port\[\d+\]", t.get("name"))]
+        assert [t.get("name") for t in ports] == [f"port[{k}]" for k in range(1, nports + 1)], \
+            [t.get("name") for t in ports]
+        for k, t in enumerate(ports, 1):
+            named = terminal_members(t, v3)
+            for q in ("v", "i"):
+                assert (f"port.{q}", k) in named or (f"port[{k}].{q}", None) in named, (t.get("name"), named)
+        # every terminal names existing variables; a whole array stands for all the ports
+        whole = sorted({n for t in terms for n, k in terminal_members(t, v3) if k is None})
+        for n in whole:
+            assert not v3[n].shape or int(np.prod(v3[n].shape)) == nports, (n, v3[n].shape)
+        # fmu-manipulation-toolbox's terminal reader finds the same terminals (nested ones are
+        # listed both on their own and under their parent)
+        tool = Terminals.from_xml_source(io.BytesIO(xml)).terminals
+        assert sorted(n for n in tool if n.startswith("port[")) == sorted(t.get("name") for t in ports), list(tool)
+        out[os.path.basename(p3)] = {
+            "port_terminals": len(ports), "ports": nports, "terminals": [t.get("name") for t in terms[:2]] + ["..."],
+            "whole_array_members": whole,
+            "port1": {"terminalKind": ports[0].get("terminalKind"), "matchingRule": ports[0].get("matchingRule"),
+                      "members": sorted(f"{n}[{k}]" if k else n for n, k in terminal_members(ports[0], v3))},
+            "fmutool_reader_terminals": len(tool)}
     return out
 
 

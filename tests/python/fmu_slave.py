@@ -54,7 +54,7 @@ class Slave:
     def __init__(self, path, name, unzip_dir=None, start_time=0.0):
         """path: the .fmu; name: the instance name; unzip_dir: an already extracted copy (several
         instances then share one loaded library)."""
-        self._describe(read_model_description(path))
+        self._describe(read_model_description(path, validate=False))  # validation: check_fmu.py
         self.dir = unzip_dir or extract(path)
         cls = FMU3Slave if self.version == 3 else FMU2Slave
         self.fmu = cls(guid=self.md.guid, unzipDirectory=self.dir,
