@@ -394,7 +394,8 @@ def counterparts(md2, md3):
     return out
 
 
-TYPES_2_TO_3 = {"Real": {"Float64"}, "Integer": {"Int32", "Int64"}, "Boolean": {"Boolean"},
+# an FMI 2 Integer of codes may be an FMI 3 Enumeration of the same codes
+TYPES_2_TO_3 = {"Real": {"Float64"}, "Integer": {"Int32", "Int64", "Enumeration"}, "Boolean": {"Boolean"},
                 "Enumeration": {"Enumeration"}}
 
 
@@ -410,7 +411,7 @@ def starts(v, n):
     return [str(int(x)) for x in items]
 
 
-@check("FMI 3: fmpy validate_fmu (FMI 3 schema), package layout, every variable the FMI 2 twin's (indexed scalars as one array)")
+@check("FMI 3: fmpy validate_fmu (FMI 3 schema), package layout, every variable (and its value after initialisation) the FMI 2 twin's (indexed scalars as one array)")
 def _():
     out = {}
     for p3 in fmi3_fmus():
@@ -437,7 +438,7 @@ def _():
         assert not missing, f"FMI 2 variables without an FMI 3 counterpart: {missing}"
         extra = sorted(n for n in set(v3) - set(pairs) if v3[n].causality != "independent")
         assert not extra, f"FMI 3 variables without an FMI 2 counterpart: {extra}"
-        arrays = {}
+        arrays, enums = {}, {}
         for name, vs in pairs.items():
             a, n = v3[name], len(vs)
             shape = tuple(a.shape) if a.shape else ()
@@ -453,12 +454,25 @@ def _():
             s2 = [starts(v, 1) for v in vs]
             s2 = None if all(s is None for s in s2) else [x for s in s2 for x in s]
             assert starts(a, n) == s2, (name, a.start, [v.start for v in vs])
-            if a.type == "Enumeration":
+            if a.type == "Enumeration" and vs[0].type == "Enumeration":
                 items = lambda t: [(i.name, int(i.value)) for i in t.items]  # noqa: E731
                 assert items(a.declaredType) == items(vs[0].declaredType), name
+            elif a.type == "Enumeration":  # the FMI 2 start code is one of the items
+                codes = [int(i.value) for i in a.declaredType.items]
+                assert vs[0].start is None or int(vs[0].start) in codes, (name, vs[0].start, codes)
+                enums[name] = [f"{i.value}={i.name}" for i in a.declaredType.items]
+        # every value after initialisation (Float64, Int32, Int64 enumeration codes, Boolean) = FMI 2's
+        s3, s2 = Slave(p3, "values3"), Slave(p2, "values2")
+        s3.exit_init()
+        s2.exit_init()
+        for name in pairs:
+            x3, x2 = s3.get(name), s2.get(name)
+            assert np.array_equal(np.asarray(x3, dtype=float), np.asarray(x2, dtype=float)), (name, x3, x2)
+        s3.close()
+        s2.close()
         out[os.path.basename(p3)] = {"twin": os.path.basename(p2), "ports": port_mode(md3),
                                      "variables": len(v3), "fmi2_variables": len(md2.modelVariables),
-                                     "arrays": arrays}
+                                     "arrays": arrays, "enumerations": enums}
     return out
 
 
