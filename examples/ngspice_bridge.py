@@ -576,7 +576,7 @@ def run_case(name, stop, out, force=None, u=None, compare=False, ports=None, tma
         flag.close()
     label = (f"forced: shaker {force} N at 8.6 Hz" if name == "forced" else
              f"LCO: U = {u} m/s (default physics)")
-    png = os.path.join(out, f"ngspice_{name}.png")
+    png = os.path.join(out, f"ngspice_{name}{'_fmi3' if fmi == 3 else ''}.png")
     plot(res, ports, res_ohm, f"{label}; DF04S bridge, C0 = 22 µF", png, ref)
     print(f"== {label} (FMI {fmi}.0 FMU): {stop} s, {len(res['t'])} accepted ngspice points, "
           f"{res['fmu_steps']} FMU steps, {res['rollbacks']} rollbacks, {res['wall_s']:.1f} s wall")
