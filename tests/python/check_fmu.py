@@ -472,6 +472,7 @@ def _():
         s2.close()
         out[os.path.basename(p3)] = {"twin": os.path.basename(p2), "ports": port_mode(md3),
                                      "variables": len(v3), "fmi2_variables": len(md2.modelVariables),
+                                     "independent": [n for n in v3 if v3[n].causality == "independent"],
                                      "arrays": arrays, "enumerations": enums}
     return out
 
