@@ -680,6 +680,37 @@ def _():
             "values_per_step": seq[0].shape[1], "threaded_wall_s": round(wall, 2), "equal": "bit-identical"}
 
 
+@check("FMI 3: output derivatives (fmi3GetOutputDerivatives, order 1) = FMI 2's fmi2GetRealOutputDerivatives (bit-identical); d(tip.deflection)/dt = tip.velocity")
+def _():
+    out = {}
+    outputs = ["tip.deflection", "tip.velocity", "port.v", "port.i", "q", "P_total"]
+    for p3 in fmi3_fmus():
+        p2 = twin(p3)
+        s3, s2 = Slave(p3, "der3"), Slave(p2, "der2")
+        names = [n for n in outputs if s3.vars[n].causality == "output"]
+        for s in (s3, s2):
+            s.set("U", U_FLUTTER)
+            s.exit_init()
+        worst, n_checked = 0.0, 0
+        for n in range(1, 1001):
+            for s in (s3, s2):
+                s.step((n - 1) * H3, H3)
+            if n % 100:
+                continue
+            for name in names:
+                d3, d2 = s3.output_derivative(name), s2.output_derivative(name)
+                assert np.array_equal(d3, d2), (name, n * H3, d3, d2)
+                n_checked += 1
+            v, dw = s3.get("tip.velocity"), s3.output_derivative("tip.deflection")
+            worst = max(worst, abs(dw - v) / max(abs(v), 1e-300))
+        s3.close()
+        s2.close()
+        assert worst <= 1e-12, worst
+        out[os.path.basename(p3)] = {"outputs": names, "comparisons": n_checked,
+                                     "dtip_dt_vs_tip_velocity_max_rel": worst}
+    return out
+
+
 def resolve(name, v3):
     """A terminal member's variableName as (variable, None), or (array, k) for `array[k]`."""
     if name in v3:

@@ -19,7 +19,7 @@ from ctypes import byref
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2FMUstate
-from fmpy.fmi3 import FMU3Slave, fmi3FMUState
+from fmpy.fmi3 import FMU3Slave, fmi3Float64, fmi3FMUState, fmi3Int32, fmi3ValueReference
 
 _INDEXED = re.compile(r"^(.*?)\[(\d+)\](.*)$")
 
@@ -119,6 +119,22 @@ class Slave:
     def set_all(self, values):
         for name, value in values.items():
             self.set(name, value)
+
+    def output_derivative(self, name, order=1):
+        """The order-th time derivative of an output (a NumPy array for an array variable).
+        FMI 3: fmi3GetOutputDerivatives with nValues = the element count (fmpy 0.3.32's
+        FMU3Slave.getOutputDerivatives passes nValues = the number of value references, which
+        the FMU refuses with fmi3Error for an array variable)."""
+        kind, vrs, n, array = self._access(name)
+        if self.version == 3:
+            values = (fmi3Float64 * n)()
+            self.fmu.fmi3GetOutputDerivatives(self.fmu.component, (fmi3ValueReference * len(vrs))(*vrs),
+                                              len(vrs), (fmi3Int32 * len(vrs))(*[order] * len(vrs)),
+                                              values, n)
+            values = list(values)
+        else:
+            values = self.fmu.getRealOutputDerivatives(vrs, [order] * len(vrs))
+        return np.array(values) if array else values[0]
 
     # ---------------------------------------------------------------------- life cycle
     def exit_init(self):
