@@ -2,6 +2,9 @@
 
 Usage: python scripts/run_fmu.py FMU [--u 22] [--stop 10] [--step 1e-3] [--cubic [--inertia off|consistent|printed]]
 
+FMU may be an FMI 2.0 or an FMI 3.0 export: in FMI 3 the port voltages are the one array
+variable `port.v`, in FMI 2 the scalars `port[k].v`.
+
 The default runs the FMU's own physics (the geometrically exact beam with the exact aerodynamic
 coupling and cross-flow drag) just above the fully covered flag's flutter speed (20.7 m/s),
 where the flag settles on a bounded limit cycle. `--cubic` switches the FMU to the cubic beam
@@ -37,9 +40,16 @@ def main() -> int:
         if a.inertia:
             start["nonlinear.inertia"] = {"off": 0, "consistent": 1, "printed": 2}[a.inertia]
             physics += f", nonlinear.inertia = {a.inertia}"
-    ports = sorted({v.name.split("]")[0] + "]" for v in md.modelVariables if v.name.startswith("port[")},
-                   key=lambda s: int(s[5:-1]))
-    outputs = ["tip.deflection", "tip.acceleration", "lift", "P_total"] + [p + ".v" for p in ports]
+    fmi3 = md.fmiVersion.startswith("3.")
+    if fmi3:
+        dims = next(v.dimensions for v in md.modelVariables if v.name == "port.v")
+        ports = [f"port[{k + 1}]" for k in range(int(dims[0].start))]
+        voltages = ["port.v"]
+    else:
+        ports = sorted({v.name.split("]")[0] + "]" for v in md.modelVariables if v.name.startswith("port[")},
+                       key=lambda s: int(s[5:-1]))
+        voltages = [p + ".v" for p in ports]
+    outputs = ["tip.deflection", "tip.acceleration", "lift", "P_total"] + voltages
     messages = []
 
     def logger(component, instance, status, category, message):
@@ -56,13 +66,13 @@ def main() -> int:
     t = res["time"]
     tail = t >= t[-1] - 0.4 * (t[-1] - t[0])
     tip = res["tip.deflection"][tail]
-    print(f"{md.modelName}: {len(md.modelVariables)} variables, {len(ports)} ports, fmpy co-simulation "
+    print(f"{md.modelName}: FMI {md.fmiVersion}, {len(md.modelVariables)} variables, {len(ports)} ports, fmpy co-simulation "
           f"to t = {t[-1]:.3f} s at U = {a.u} m/s (h = {a.step} s, {physics})")
     print(f"  tip deflection amplitude  {0.5 * (tip.max() - tip.min()):.5f} m over the last 40 %")
     print(f"  tip acceleration max      {np.abs(res['tip.acceleration'][tail]).max() / 9.80665:.4f} g")
     print(f"  mean total power          {res['P_total'][tail].mean():.4e} W")
-    for p in ports[:4]:
-        v = res[p + ".v"][tail]
+    for k, p in enumerate(ports[:4]):
+        v = res["port.v"][tail, k] if fmi3 else res[p + ".v"][tail]
         print(f"  {p}.v amplitude           {0.5 * (v.max() - v.min()):.5f} V")
     if len(ports) > 4:
         print(f"  ... ({len(ports) - 4} more ports)")
