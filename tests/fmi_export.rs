@@ -407,3 +407,339 @@ fn a_shockley_bridge_port_exports_its_dc_voltage() {
         (api.free)(c);
     }
 }
+
+/// One element of an XML document: its name, attributes and parent (index in the list).
+#[derive(Debug)]
+struct Element {
+    name: String,
+    attrs: Vec<(String, String)>,
+    parent: Option<usize>,
+}
+
+impl Element {
+    fn attr(&self, key: &str) -> Option<&str> {
+        self.attrs
+            .iter()
+            .find(|(k, _)| k == key)
+            .map(|(_, v)| v.as_str())
+    }
+}
+
+/// The elements of `text` in document order (a well-formedness check on the way: every end
+/// tag closes the open element).
+fn elements(text: &str) -> Vec<Element> {
+    use quick_xml::events::Event;
+    let mut reader = quick_xml::Reader::from_str(text);
+    let (mut out, mut open): (Vec<Element>, Vec<usize>) = (Vec::new(), Vec::new());
+    loop {
+        let (e, empty) = match reader.read_event().expect("well-formed XML") {
+            Event::Start(e) => (e, false),
+            Event::Empty(e) => (e, true),
+            Event::End(e) => {
+                let i = open.pop().expect("an open element");
+                assert_eq!(out[i].name.as_str(), e.name().as_ref(), "end tag");
+                continue;
+            }
+            Event::Eof => break,
+            _ => continue,
+        };
+        let attrs = e
+            .attributes()
+            .map(|a| {
+                let a = a.unwrap();
+                (
+                    a.key.as_ref().to_string(),
+                    a.normalized_value(quick_xml::XmlVersion::Implicit1_0)
+                        .unwrap()
+                        .into_owned(),
+                )
+            })
+            .collect();
+        out.push(Element {
+            name: e.name().as_ref().to_string(),
+            attrs,
+            parent: open.last().copied(),
+        });
+        if !empty {
+            open.push(out.len() - 1);
+        }
+    }
+    assert!(open.is_empty(), "unclosed elements");
+    out
+}
+
+/// The `<ModelVariables>` of a description: (tag, name, valueReference, causality,
+/// variability, `<Dimension start>`s).
+type ModelVar = (String, String, u32, String, String, Vec<usize>);
+
+fn model_variables(xml: &str) -> Vec<ModelVar> {
+    let e = elements(xml);
+    let list = e.iter().position(|x| x.name == "ModelVariables").unwrap();
+    let mut out: Vec<(usize, ModelVar)> = Vec::new();
+    for (i, x) in e.iter().enumerate() {
+        if x.parent == Some(list) {
+            out.push((
+                i,
+                (
+                    x.name.clone(),
+                    x.attr("name").unwrap().into(),
+                    x.attr("valueReference").unwrap().parse().unwrap(),
+                    x.attr("causality").unwrap_or("local").into(),
+                    x.attr("variability").unwrap_or("continuous").into(),
+                    vec![],
+                ),
+            ));
+        } else if x.name == "Dimension"
+            && let Some(v) = out.iter_mut().find(|(j, _)| Some(*j) == x.parent)
+        {
+            v.1.5.push(x.attr("start").unwrap().parse().unwrap());
+        }
+    }
+    out.into_iter().map(|(_, v)| v).collect()
+}
+
+/// The FMI 3 scalar port layout (`fmi3_ports = scalars`), checked on the packages of the
+/// default model (24 ports) without fmpy or an XSD:
+/// - the variables are the FMI 2 package's, the per-mode ones (`q[i]`, `f[i]`,
+///   `structure.initial_shape.modal[i]`) folded into arrays of `modes` elements, plus `time`;
+///   names and value references unique;
+/// - causality per port mode: voltage ports take `port[k].i` and give `port[k].v`, current
+///   ports the reverse; `port[k].P` (= v·i) depends on `port[k].i` (voltage ports) or
+///   `port[k].v` (current ports) only;
+/// - `terminalsAndIcons.xml`: exactly P top-level terminals `port[1]`…`port[P]`, none nested,
+///   each with the members v → `port[k].v` (signal) and i → `port[k].i` (outflow) only, both
+///   scalar variables of the description, with the matchingRule and terminalKind of the
+///   per-port terminals of the array layout;
+/// - `resources/export.toml` holds the layout, and the token differs from the array layout's.
+#[test]
+fn fmi3_scalar_port_layout_package() {
+    use piezoflag::fmu::PortLayout;
+    let dir = common::scratch("export_pkg3_scalars");
+    let def = ModelDefinition::default_model();
+    let opts = |fmi, fmi3_ports| ExportOptions {
+        fmi,
+        fmi3_ports,
+        ..Default::default()
+    };
+    let arrays = export(
+        &def,
+        &dir.join("arrays.fmu"),
+        PortMode::Voltage,
+        &opts(FmiVersion::Fmi3, PortLayout::Arrays),
+    )
+    .unwrap();
+    let two = export(
+        &def,
+        &dir.join("two.fmu"),
+        PortMode::Voltage,
+        &ExportOptions::default(),
+    )
+    .unwrap();
+    let ports = arrays.ports;
+    let arrays_terminals = entries(&arrays.path)
+        .into_iter()
+        .find(|(n, _)| n == "terminalsAndIcons/terminalsAndIcons.xml")
+        .unwrap()
+        .1;
+    let nested = elements(std::str::from_utf8(&arrays_terminals).unwrap());
+    let nested_port = nested
+        .iter()
+        .find(|x| x.name == "Terminal" && x.attr("name") == Some("port[1]"))
+        .unwrap();
+    let two_vars = model_variables(
+        std::str::from_utf8(
+            &entries(&two.path)
+                .into_iter()
+                .find(|(n, _)| n == "modelDescription.xml")
+                .unwrap()
+                .1,
+        )
+        .unwrap(),
+    );
+    for mode in [PortMode::Voltage, PortMode::Current] {
+        let path = dir.join(format!("scalars_{mode:?}.fmu"));
+        let rep = export(
+            &def,
+            &path,
+            mode,
+            &opts(FmiVersion::Fmi3, PortLayout::Scalars),
+        )
+        .unwrap();
+        let again = export(
+            &def,
+            &dir.join("again.fmu"),
+            mode,
+            &opts(FmiVersion::Fmi3, PortLayout::Scalars),
+        )
+        .unwrap();
+        assert_eq!(rep.guid, again.guid, "the token is deterministic");
+        if mode == PortMode::Voltage {
+            assert_ne!(rep.guid, arrays.guid, "the layout changes the token");
+        }
+        let e = entries(&path);
+        let get = |n: &str| std::str::from_utf8(&e.iter().find(|(x, _)| x == n).unwrap().1);
+        let settings = get("resources/export.toml").unwrap();
+        assert!(
+            settings.lines().any(|l| l == r#"fmi3_ports = "scalars""#),
+            "{settings}"
+        );
+        let xml = get("modelDescription.xml").unwrap();
+        let vars = model_variables(xml);
+        assert_eq!(vars.len(), rep.variables);
+        let mut names: Vec<&str> = vars.iter().map(|v| v.1.as_str()).collect();
+        let mut vrs: Vec<u32> = vars.iter().map(|v| v.2).collect();
+        names.sort_unstable();
+        names.dedup();
+        vrs.sort_unstable();
+        vrs.dedup();
+        assert_eq!(
+            (names.len(), vrs.len()),
+            (vars.len(), vars.len()),
+            "unique names and value references"
+        );
+        let var = |name: &str| {
+            vars.iter()
+                .find(|v| v.1 == name)
+                .unwrap_or_else(|| panic!("{name} missing"))
+        };
+        // the FMI 2 variables (of the voltage package; the current one has the same names)
+        let modes = var("q").5[0];
+        assert!(modes >= 1);
+        let mut want: Vec<String> = vec!["time".into()];
+        for v in &two_vars {
+            let name = &v.1;
+            let folded = ["q[", "f[", "structure.initial_shape.modal["]
+                .iter()
+                .find(|p| name.starts_with(**p));
+            match folded {
+                Some(p) if name == &format!("{p}1]") => want.push(p[..p.len() - 1].into()),
+                Some(_) => {}
+                None => want.push(name.clone()),
+            }
+        }
+        let mut got: Vec<String> = vars.iter().map(|v| v.1.clone()).collect();
+        want.sort();
+        got.sort();
+        assert_eq!(got, want, "the FMI 2 names, per-mode quantities as arrays");
+        for a in ["q", "f", "structure.initial_shape.modal"] {
+            assert_eq!(var(a).5, vec![modes], "{a}");
+        }
+        let (input, output) = match mode {
+            PortMode::Voltage => ("i", "v"),
+            PortMode::Current => ("v", "i"),
+        };
+        for k in 1..=ports {
+            for (q, causality, variability) in [
+                (input, "input", "continuous"),
+                (output, "output", "continuous"),
+                ("P", "output", "continuous"),
+                ("P_load", "output", "continuous"),
+                ("R", "parameter", "tunable"),
+                ("C", "calculatedParameter", "fixed"),
+                ("Theta", "calculatedParameter", "fixed"),
+            ] {
+                let v = var(&format!("port[{k}].{q}"));
+                assert_eq!(
+                    (v.0.as_str(), v.3.as_str(), v.4.as_str(), v.5.len()),
+                    ("Float64", causality, variability, 0),
+                    "port[{k}].{q}"
+                );
+            }
+        }
+        // the host power P_k = v_k i_k depends on the port's input alone
+        let md = elements(xml);
+        let structure = md.iter().position(|x| x.name == "ModelStructure").unwrap();
+        for k in [1, ports] {
+            let vr = var(&format!("port[{k}].P")).2.to_string();
+            let out = md
+                .iter()
+                .find(|x| {
+                    x.parent == Some(structure)
+                        && x.name == "Output"
+                        && x.attr("valueReference") == Some(vr.as_str())
+                })
+                .unwrap();
+            assert_eq!(
+                out.attr("dependencies"),
+                Some(var(&format!("port[{k}].{input}")).2.to_string().as_str()),
+                "port[{k}].P"
+            );
+        }
+        // terminals: one pin pair per port
+        let t = elements(get("terminalsAndIcons/terminalsAndIcons.xml").unwrap());
+        assert_eq!(t[0].name, "fmiTerminalsAndIcons");
+        assert_eq!(t[0].attr("fmiVersion"), Some("3.0"));
+        let list = t.iter().position(|x| x.name == "Terminals").unwrap();
+        let terminals: Vec<usize> = (0..t.len()).filter(|&i| t[i].name == "Terminal").collect();
+        assert_eq!(terminals.len(), ports, "P terminals");
+        for (k, &ti) in terminals.iter().enumerate() {
+            let term = &t[ti];
+            assert_eq!(term.parent, Some(list), "a top-level terminal");
+            assert_eq!(term.attr("name"), Some(format!("port[{}]", k + 1).as_str()));
+            for key in ["matchingRule", "terminalKind"] {
+                assert_eq!(term.attr(key), nested_port.attr(key), "{key}");
+            }
+            let children: Vec<&Element> = t.iter().filter(|x| x.parent == Some(ti)).collect();
+            assert!(
+                children.iter().all(|x| x.name == "TerminalMemberVariable"),
+                "only member variables: {children:?}"
+            );
+            let members: Vec<(&str, &str, &str)> = children
+                .iter()
+                .map(|m| {
+                    (
+                        m.attr("memberName").unwrap(),
+                        m.attr("variableName").unwrap(),
+                        m.attr("variableKind").unwrap(),
+                    )
+                })
+                .collect();
+            let (v, i) = (format!("port[{}].v", k + 1), format!("port[{}].i", k + 1));
+            assert_eq!(
+                members,
+                [("v", v.as_str(), "signal"), ("i", i.as_str(), "outflow")]
+            );
+            for (_, name, _) in members {
+                let var = var(name);
+                assert!(var.5.is_empty(), "{name} is a scalar");
+                assert_eq!(var.0, "Float64");
+            }
+        }
+    }
+    // FMI 2 has no FMI 3 layout to choose
+    let err = export(
+        &def,
+        &dir.join("bad.fmu"),
+        PortMode::Voltage,
+        &opts(FmiVersion::Fmi2, PortLayout::Scalars),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(err, ExportError::Invalid { .. })
+            && err.to_string().contains("fmi3_ports = scalars"),
+        "{err}"
+    );
+    assert!(!dir.join("bad.fmu").exists());
+    // the array layout's resources are those of before: no layout key
+    let e = entries(&arrays.path);
+    let settings = &e
+        .iter()
+        .find(|(n, _)| n == "resources/export.toml")
+        .unwrap()
+        .1;
+    assert!(
+        !std::str::from_utf8(settings)
+            .unwrap()
+            .contains("fmi3_ports")
+    );
+    if let Ok(out) = std::env::var("PIEZOFLAG_FMU_OUT") {
+        let out = std::path::PathBuf::from(out);
+        std::fs::create_dir_all(&out).unwrap();
+        for (mode, name) in [
+            ("Voltage", "flag3_scalars.fmu"),
+            ("Current", "flag3_scalars_current.fmu"),
+        ] {
+            std::fs::copy(dir.join(format!("scalars_{mode}.fmu")), out.join(name)).unwrap();
+        }
+    }
+}

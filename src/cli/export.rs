@@ -1,7 +1,7 @@
 //! `piezoflag export`: write the model as an FMI 2.0 or FMI 3.0 Co-Simulation FMU.
 
 use super::{ModelArgs, limits};
-use crate::fmu::{ExportOptions, FmiVersion, export};
+use crate::fmu::{ExportOptions, FmiVersion, PortLayout, export};
 use crate::system::PortMode;
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
@@ -15,6 +15,17 @@ pub enum PortsArg {
     /// Input host voltage `port[k].v` (V), output source current `port[k].i` (A); the host holds
     /// the capacitance.
     Current,
+}
+
+/// FMI 3 declaration of the per-port quantities.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Fmi3PortsArg {
+    /// One array variable per quantity (`port.v`, `port.i`, … with P elements); the per-port
+    /// terminals name the elements in an annotation only.
+    Arrays,
+    /// Scalars with the FMI 2 names (`port[k].v`, `port[k].i`, …); each per-port terminal
+    /// `port[k]` has `port[k].v` and `port[k].i` as members, a pin pair for circuit tools.
+    Scalars,
 }
 
 /// Arguments of `export`.
@@ -32,6 +43,12 @@ pub struct ExportArgs {
     /// the same library serves both (default 2).
     #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
     pub fmi: u8,
+    /// FMI 3 only: declare the per-port quantities as arrays (`port.v[P]`, …) or as scalars
+    /// with the FMI 2 names (`port[k].v`, …, one terminal per port with its voltage and
+    /// current as members); per-mode quantities stay arrays (default arrays; refused with
+    /// `--fmi 2`).
+    #[arg(long, value_enum)]
+    pub fmi3_ports: Option<Fmi3PortsArg>,
     /// DefaultExperiment stop time, s, above 0 and at most 1e5 (default 10).
     #[arg(long)]
     pub stop_time: Option<f64>,
@@ -62,6 +79,18 @@ pub fn run(args: &ExportArgs) -> Result<(), String> {
             limits::num(stop_or_default)
         ));
     }
+    if let Some(layout) = args.fmi3_ports
+        && args.fmi != 3
+    {
+        return Err(format!(
+            "--fmi3-ports {}: only with --fmi 3 (FMI {} declares every port quantity as a scalar)",
+            match layout {
+                Fmi3PortsArg::Arrays => "arrays",
+                Fmi3PortsArg::Scalars => "scalars",
+            },
+            args.fmi
+        ));
+    }
     let def = args.model.load()?;
     let mode = match args.ports {
         PortsArg::Voltage => PortMode::Voltage,
@@ -72,6 +101,10 @@ pub fn run(args: &ExportArgs) -> Result<(), String> {
         stop_time: args.stop_time,
         step_size: args.step_size,
         no_build: args.no_build,
+        fmi3_ports: match args.fmi3_ports {
+            None | Some(Fmi3PortsArg::Arrays) => PortLayout::Arrays,
+            Some(Fmi3PortsArg::Scalars) => PortLayout::Scalars,
+        },
         fmi: if args.fmi == 3 {
             FmiVersion::Fmi3
         } else {

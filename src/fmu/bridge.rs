@@ -84,7 +84,8 @@ impl Exported {
                 def.name, settings.port_mode
             ),
         })?;
-        let table = VariableTable::build(&model, settings.port_mode);
+        let table =
+            VariableTable::build_with_layout(&model, settings.port_mode, settings.fmi3_ports);
         let info = super::description_info(&def, &settings);
         let resources = [def.to_toml(), settings.to_toml()];
         let resources = [resources[0].as_str(), resources[1].as_str()];

@@ -34,6 +34,10 @@ fn table(head: &[&str], rows: Vec<Vec<String>>) -> String {
 /// What FMI 3 changes on the page: the names of the array variables.
 const FMI3_NOTE: &str = "<p>FMI 3.0 names: the tables below give the FMI 2.0 names of this model's variables. In the FMI 3.0 description the per-port and per-mode Reals are array variables whose element k is the FMI 2.0 variable with index k: <code>port.v</code>, <code>port.i</code>, <code>port.P</code>, <code>port.P_load</code>, <code>port.R</code>, <code>port.C</code>, <code>port.Theta</code>, <code>q</code>, <code>f</code>, <code>structure.initial_shape.modal</code> (<code>port[k].Vdc</code> stays a scalar); <code>time</code> (vr 0) is the independent variable; the integer codes are enumerations, read and written with <code>fmi3GetInt64</code>/<code>fmi3SetInt64</code>. The FMI 2.0 function names below stand for their FMI 3.0 counterparts; FMI 3.0 has no input derivatives (inputs are held over a step). The terminals in <code>terminalsAndIcons/terminalsAndIcons.xml</code> group <code>port.v</code> and <code>port.i</code> per port.</p>";
 
+/// What FMI 3 changes on the page in the scalar port layout
+/// ([`super::table::PortLayout::Scalars`]).
+const FMI3_NOTE_SCALARS: &str = "<p>FMI 3.0 names (scalar port layout): the per-port quantities keep the FMI 2.0 names of the tables below (<code>port[k].v</code>, <code>port[k].i</code>, <code>port[k].P</code>, …); the per-mode Reals are array variables whose element i is the FMI 2.0 variable with index i: <code>q</code>, <code>f</code>, <code>structure.initial_shape.modal</code>; <code>time</code> (vr 0) is the independent variable; the integer codes are enumerations, read and written with <code>fmi3GetInt64</code>/<code>fmi3SetInt64</code>. The FMI 2.0 function names below stand for their FMI 3.0 counterparts; FMI 3.0 has no input derivatives (inputs are held over a step). Each port is a terminal <code>port[k]</code> in <code>terminalsAndIcons/terminalsAndIcons.xml</code> whose members are <code>port[k].v</code> and <code>port[k].i</code>.</p>";
+
 /// Render the page; `fmi3` for the FMI 3.0 package (`guid` is then its instantiation token).
 pub fn render(
     model: &CoupledModel,
@@ -178,7 +182,14 @@ pub fn render(
             "{{id_kind}}",
             if fmi3 { "instantiation token" } else { "GUID" },
         )
-        .replace("{{fmi3_note}}", if fmi3 { FMI3_NOTE } else { "" })
+        .replace(
+            "{{fmi3_note}}",
+            match (fmi3, t.port_layout) {
+                (false, _) => "",
+                (true, super::table::PortLayout::Arrays) => FMI3_NOTE,
+                (true, super::table::PortLayout::Scalars) => FMI3_NOTE_SCALARS,
+            },
+        )
         .replace("{{port_mode_text}}", &esc(mode))
         .replace("{{ports}}", &ports)
         .replace("{{sheets}}", &sheets)

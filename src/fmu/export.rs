@@ -1,7 +1,7 @@
 //! Packaging: write the `.fmu` zip.
 
 use super::bridge::Exported;
-use super::{ExportSettings, build_id, doc, png, xml, xml3};
+use super::{ExportSettings, PortLayout, build_id, doc, png, xml, xml3};
 use crate::spec::ModelDefinition;
 use crate::system::PortMode;
 use std::io::Write;
@@ -81,6 +81,10 @@ pub struct ExportOptions {
     pub step_size: Option<f64>,
     /// FMI version of the package: 2 (default) or 3 ([`FmiVersion`]).
     pub fmi: FmiVersion,
+    /// FMI 3 only: how the per-port quantities are declared ([`PortLayout`], default
+    /// arrays; stored in `resources/export.toml`). [`PortLayout::Scalars`] with FMI 2 is
+    /// refused.
+    pub fmi3_ports: PortLayout,
     /// Never run cargo: fail when the library next to the executable is missing or stale.
     /// By default (false), an executable that lives in this crate's cargo target directory runs
     /// `cargo build --lib` with its own profile once to (re)build the library, then checks the
@@ -289,6 +293,14 @@ pub fn export(
     if let Some(h) = options.step_size {
         settings.step_size = h;
     }
+    if options.fmi == FmiVersion::Fmi2 && options.fmi3_ports != PortLayout::Arrays {
+        return Err(ExportError::Invalid {
+            name: "fmi3_ports",
+            value: options.fmi3_ports.as_str().into(),
+            expected: "arrays (the default) with FMI 2: the port layout is an FMI 3 option, FMI 2 declares every port quantity as a scalar".into(),
+        });
+    }
+    settings.fmi3_ports = options.fmi3_ports;
     ExportSettings::from_toml(&settings.to_toml()).map_err(|e| ExportError::Invalid {
         name: "experiment",
         value: format!(
@@ -342,7 +354,10 @@ pub fn export(
         .iter()
         .map(|p| p.name.clone())
         .collect();
-    let terminals = xml3::terminals_and_icons(&port_names);
+    let terminals = match settings.fmi3_ports {
+        PortLayout::Arrays => xml3::terminals_and_icons(&port_names),
+        PortLayout::Scalars => xml3::terminals_and_icons_scalars(&exported.table, &port_names),
+    };
 
     let io = |source| ExportError::Io {
         path: out.to_path_buf(),

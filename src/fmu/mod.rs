@@ -60,6 +60,7 @@ pub mod xml3;
 
 pub use bridge::FlagSlave;
 pub use export::{ExportError, ExportOptions, ExportReport, FmiVersion, export};
+pub use table::PortLayout;
 
 use crate::spec::ModelDefinition;
 use crate::system::PortMode;
@@ -99,6 +100,11 @@ pub struct ExportSettings {
     pub stop_time: f64,
     /// DefaultExperiment communication step, s.
     pub step_size: f64,
+    /// FMI 3 port layout ([`PortLayout`]); written only when it is not the default
+    /// `"arrays"`, so that the resources (and the GUID, the token) of the array layout and of
+    /// FMI 2 packages stay as they were.
+    #[serde(default, skip_serializing_if = "PortLayout::is_arrays")]
+    pub fmi3_ports: PortLayout,
 }
 
 mod port_mode_serde {
@@ -127,6 +133,7 @@ impl ExportSettings {
             port_mode,
             stop_time: 10.0,
             step_size: 1e-3,
+            fmi3_ports: PortLayout::Arrays,
         }
     }
     /// Parse `export.toml`.

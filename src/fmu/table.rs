@@ -260,6 +260,59 @@ pub fn array_of(b: Binding, mode: PortMode) -> Option<ArrayElement> {
     })
 }
 
+/// FMI 3: how the per-port quantities are declared (`fmi3_ports` in `resources/export.toml`,
+/// `piezoflag export --fmi3-ports`). The per-mode quantities are arrays in both layouts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PortLayout {
+    /// One array variable per quantity, element k-1 is port k: `port.v[P]`, `port.i[P]`, … The
+    /// per-port terminals can only name the elements in an annotation ([`super::xml3`]).
+    #[default]
+    Arrays,
+    /// Scalars with the FMI 2 names, `port[k].v`, `port[k].i`, …: every per-port terminal
+    /// `port[k]` has the port's voltage and current as its member variables (a pin pair).
+    Scalars,
+}
+
+impl PortLayout {
+    /// Name as written in `export.toml` and on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PortLayout::Arrays => "arrays",
+            PortLayout::Scalars => "scalars",
+        }
+    }
+    /// Whether this is the default layout (not written to `export.toml`).
+    pub fn is_arrays(&self) -> bool {
+        *self == PortLayout::Arrays
+    }
+}
+
+/// Whether a binding is a per-port quantity (one of each per port).
+fn is_per_port(b: Binding) -> bool {
+    matches!(
+        b,
+        Binding::PortInput(_)
+            | Binding::PortOutput(_)
+            | Binding::PortHostPower(_)
+            | Binding::PortLoadPower(_)
+            | Binding::PortDcVoltage(_)
+            | Binding::PortResistance(_)
+            | Binding::PortCapacitance(_)
+            | Binding::PortCoupling(_)
+    )
+}
+
+/// FMI 3: the array variable of a binding in port layout `layout`: [`array_of`] for
+/// [`PortLayout::Arrays`]; with [`PortLayout::Scalars`] the per-port quantities are no array
+/// elements (they keep their FMI 2 scalar names) and only the per-mode ones are.
+pub fn array_of_layout(b: Binding, mode: PortMode, layout: PortLayout) -> Option<ArrayElement> {
+    match layout {
+        PortLayout::Scalars if is_per_port(b) => None,
+        _ => array_of(b, mode),
+    }
+}
+
 /// FMI 3: the enumeration type of an Integer binding (`None`: a plain `Int32`).
 pub fn enumeration_of(b: Binding) -> Option<&'static EnumerationType> {
     match b {
@@ -313,6 +366,8 @@ pub struct VariableTable {
     pub ports: usize,
     /// Number of modes exported (`q[i]`, `f[i]`).
     pub modes: usize,
+    /// FMI 3 port layout of the view ([`VariableTable::build_with_layout`]).
+    pub port_layout: PortLayout,
     /// The FMI 3 view ([`VariableTable::fmi3_variables`]).
     fmi3: Vec<Variable3>,
     /// Per table position: FMI 3 variable index and element index.
@@ -460,8 +515,15 @@ pub const MAX_PORT_INPUT: f64 = 1e6;
 pub const MAX_SHAKER_FREQUENCY: f64 = 1e6;
 
 impl VariableTable {
-    /// Build the table of `model` for port mode `mode`.
+    /// Build the table of `model` for port mode `mode` (FMI 3 view: [`PortLayout::Arrays`]).
     pub fn build(model: &CoupledModel, mode: PortMode) -> Self {
+        Self::build_with_layout(model, mode, PortLayout::Arrays)
+    }
+
+    /// Build the table of `model` for port mode `mode` whose FMI 3 view declares the per-port
+    /// quantities in `layout`. The table itself (FMI 2 variables, bindings, value references
+    /// of the slave) does not depend on the layout; only the FMI 3 view does.
+    pub fn build_with_layout(model: &CoupledModel, mode: PortMode, layout: PortLayout) -> Self {
         let def: &ModelDefinition = model.definition();
         let ports = model.ports();
         let n = model.mode_count();
@@ -886,7 +948,7 @@ impl VariableTable {
             v.nominal = nominal_of(v.binding, &scales, mode, start);
         }
         for v in b.vars.iter_mut() {
-            v.array = array_of(v.binding, mode);
+            v.array = array_of_layout(v.binding, mode, layout);
         }
         let mut by_vr: [Vec<usize>; 4] = Default::default();
         for (i, v) in b.vars.iter().enumerate() {
@@ -899,6 +961,7 @@ impl VariableTable {
             mode,
             ports: ports.len(),
             modes: n,
+            port_layout: layout,
             fmi3,
             fmi3_of,
             fmi3_time: crate::fmi3::VariableInfo {

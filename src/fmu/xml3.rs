@@ -622,3 +622,107 @@ pub fn terminals_and_icons(port_names: &[String]) -> String {
         },
     })
 }
+
+/// A top-level terminal of the scalar port layout: a pin pair.
+#[derive(Debug, Serialize)]
+struct PinTerminal {
+    #[serde(rename = "@name")]
+    name: String,
+    #[serde(rename = "@matchingRule")]
+    matching_rule: &'static str,
+    #[serde(rename = "@terminalKind")]
+    terminal_kind: &'static str,
+    #[serde(rename = "@description")]
+    description: String,
+    #[serde(rename = "TerminalMemberVariable")]
+    members: Vec<PinMember>,
+}
+
+#[derive(Debug, Serialize)]
+struct PinMember {
+    #[serde(rename = "@variableName")]
+    variable_name: String,
+    #[serde(rename = "@memberName")]
+    member_name: &'static str,
+    #[serde(rename = "@variableKind")]
+    variable_kind: &'static str,
+}
+
+#[derive(Debug, Serialize)]
+#[serde(rename = "fmiTerminalsAndIcons")]
+struct PinTerminalsAndIcons {
+    #[serde(rename = "@fmiVersion")]
+    fmi_version: &'static str,
+    #[serde(rename = "Terminals")]
+    terminals: PinTerminals,
+}
+
+#[derive(Debug, Serialize)]
+struct PinTerminals {
+    #[serde(rename = "Terminal")]
+    terminals: Vec<PinTerminal>,
+}
+
+/// The FMI 3 names of the voltage and the current variable of port `k` (0-based) in the FMI 3
+/// view of `table`: the port output and input, which of them is the voltage depending on the
+/// port mode.
+pub fn port_pin_names(table: &VariableTable, k: usize) -> (String, String) {
+    use super::table::Binding;
+    use crate::system::PortMode;
+    let (v, i) = match table.mode {
+        PortMode::Voltage => (Binding::PortOutput(k), Binding::PortInput(k)),
+        PortMode::Current => (Binding::PortInput(k), Binding::PortOutput(k)),
+    };
+    let name = |b| {
+        let position = table
+            .index_of(b)
+            .expect("every port has its voltage and current")
+            - 1;
+        let v = &table.fmi3_variables()[table.fmi3_position(position).0];
+        debug_assert!(!v.info.is_array(), "{}: a scalar pin", v.info.name);
+        v.info.name.clone()
+    };
+    (name(v), name(i))
+}
+
+/// `terminalsAndIcons/terminalsAndIcons.xml` of the scalar port layout
+/// ([`super::table::PortLayout::Scalars`]): one top-level terminal `port[k]` per port
+/// (`matchingRule="bus"`, `terminalKind="_piezoflag_ElectricalPort"`, as the nested terminals
+/// of the array layout), whose two `<TerminalMemberVariable>`s are the port's own scalars
+/// ([`port_pin_names`]): `port[k].v` (`memberName="v"`, `variableKind="signal"`) and
+/// `port[k].i` (`memberName="i"`, `variableKind="outflow"`: positive current flows out of the
+/// FMU into the host's network, in both port modes). `port_names[k]` is the name of port k + 1.
+pub fn terminals_and_icons_scalars(table: &VariableTable, port_names: &[String]) -> String {
+    let terminals = port_names
+        .iter()
+        .enumerate()
+        .map(|(k, name)| {
+            let (v, i) = port_pin_names(table, k);
+            PinTerminal {
+                name: format!("port[{}]", k + 1),
+                matching_rule: "bus",
+                terminal_kind: "_piezoflag_ElectricalPort",
+                description: format!(
+                    "Port {} ({name}): voltage {v} (V) and current {i} out of the FMU (A)",
+                    k + 1
+                ),
+                members: vec![
+                    PinMember {
+                        variable_name: v,
+                        member_name: "v",
+                        variable_kind: "signal",
+                    },
+                    PinMember {
+                        variable_name: i,
+                        member_name: "i",
+                        variable_kind: "outflow",
+                    },
+                ],
+            }
+        })
+        .collect();
+    to_xml(&PinTerminalsAndIcons {
+        fmi_version: "3.0",
+        terminals: PinTerminals { terminals },
+    })
+}
