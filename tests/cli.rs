@@ -705,3 +705,22 @@ fn a_steady_march_shorter_than_a_sample_is_summarised() {
     assert_eq!(v["ports"].as_array().unwrap().len(), 24);
     assert_eq!(v["tip_amplitude_over_length"], 0.0);
 }
+
+#[test]
+fn fmi3_ports_needs_fmi3() {
+    let dir = scratch("fmi3ports");
+    let o = dir.join("x.fmu");
+    let o = o.to_str().unwrap();
+    for args in [
+        vec!["export", "-o", o, "--fmi3-ports", "scalars"],
+        vec!["export", "-o", o, "--fmi", "2", "--fmi3-ports", "arrays"],
+    ] {
+        assert_one_line_error(&args, &["--fmi3-ports", "only with --fmi 3"]);
+    }
+    assert_one_line_error(
+        &["export", "-o", o, "--fmi", "3", "--fmi3-ports", "pins"],
+        &["'pins'", "arrays", "scalars"],
+    );
+    assert!(!dir.join("x.fmu").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

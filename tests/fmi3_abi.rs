@@ -1130,3 +1130,190 @@ fn a_discarded_step_keeps_step_mode_at_last_successful_time() {
         i.log.text()
     );
 }
+
+/// The FMI 3 package of the small model, voltage ports, in the scalar port layout
+/// (`fmi3_ports = scalars`).
+fn pkg3_scalars() -> &'static Pkg {
+    static F: OnceLock<Pkg> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = scratch(&format!("abi3_scalars_{}", std::process::id()));
+        let fmu = dir.join("model.fmu");
+        let opts = ExportOptions {
+            fmi: FmiVersion::Fmi3,
+            fmi3_ports: piezoflag::fmu::PortLayout::Scalars,
+            ..Default::default()
+        };
+        let rep = export(&small_model(), &fmu, PortMode::Voltage, &opts).expect("export");
+        let unpacked = dir.join("unpacked");
+        zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap())
+            .unwrap()
+            .extract(&unpacked)
+            .unwrap();
+        Pkg {
+            xml: std::fs::read_to_string(unpacked.join("modelDescription.xml")).unwrap(),
+            lib: unpacked.join(format!("binaries/x86_64-linux/{}.so", rep.model_identifier)),
+            dir: unpacked,
+            token: rep.guid,
+        }
+    })
+}
+
+impl Inst {
+    /// An instance of package `p` (its library, token and resources).
+    fn of(p: &Pkg) -> Inst {
+        let api = Api::load(&p.lib);
+        let log = Box::<Log>::default();
+        let c = instantiate(&api, &p.token, &p.resources(), &log, false);
+        assert!(!c.is_null(), "instantiate failed: {}", log.text());
+        Inst { api, c, log }
+    }
+}
+
+/// The scalar port layout through the C ABI: the same 150 steps (force pulses, port currents
+/// of both signs, a tunable resistor changed at step 50, the flow switched on at step 100) on
+/// the scalar-layout FMU, the array-layout FMU and the FMI 2 FMU give the same outputs bit
+/// for bit after every step; `port[k].P` depends on `port[k].i` alone
+/// (`fmi3GetVariableDependencies`, P_k = v_k i_k); the array layout's token is refused by the
+/// scalar layout's resources, which rebuild their own layout at instantiation.
+#[test]
+fn scalar_port_layout_results_equal_the_array_layout_and_fmi2() {
+    let (ps, pa, p2) = (pkg3_scalars(), pkg3(), pkg2());
+    let ports = small_model_ports();
+    let n_modes: usize = {
+        let s = ps.xml.split("name=\"q\"").nth(1).unwrap();
+        s[s.find("<Dimension start=\"").unwrap() + 18..]
+            .split('"')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert!(
+        !ps.xml.contains("name=\"port.v\"") && ps.xml.contains("name=\"port[1].v\""),
+        "scalar ports"
+    );
+    let (is, ia) = (Inst::of(ps), Inst::of(pa));
+    is.init();
+    ia.init();
+    let api2 = fmi_common::Api::load(&p2.lib);
+    let log2 = Log::default();
+    let cb = fmi_common::callbacks(&log2);
+    let uri = piezoflag::fmi2::uri::path_to_uri(&p2.dir.join("resources"));
+    let c2 = api2.instantiate_with("two", &p2.token, &uri, &cb, false);
+    assert!(!c2.is_null(), "{}", log2.text());
+    api2.init(c2);
+    let scalars = [
+        "tip.deflection",
+        "tip.velocity",
+        "tip.acceleration",
+        "P_total",
+        "lift",
+    ];
+    // the same values in the three packages' terms, in the same order
+    let mut vrs_s: Vec<u32> = scalars.iter().map(|n| ps.vr(n)).collect();
+    let mut vrs_2: Vec<u32> = scalars.iter().map(|n| p2.vr(n)).collect();
+    let mut vrs_a: Vec<u32> = scalars.iter().map(|n| pa.vr(n)).collect();
+    for q in ["v", "P", "P_load", "C", "Theta"] {
+        vrs_s.extend((1..=ports).map(|k| ps.vr(&format!("port[{k}].{q}"))));
+        vrs_2.extend((1..=ports).map(|k| p2.vr(&format!("port[{k}].{q}"))));
+        vrs_a.push(pa.vr(&format!("port.{q}")));
+    }
+    vrs_s.push(ps.vr("q"));
+    vrs_a.push(pa.vr("q"));
+    vrs_2.extend((1..=n_modes).map(|i| p2.vr(&format!("q[{i}]"))));
+    let n = scalars.len() + 5 * ports + n_modes;
+    assert_eq!(vrs_2.len(), n);
+    let cur_s: Vec<u32> = (1..=ports)
+        .map(|k| ps.vr(&format!("port[{k}].i")))
+        .collect();
+    let cur_2: Vec<u32> = (1..=ports)
+        .map(|k| p2.vr(&format!("port[{k}].i")))
+        .collect();
+    let mut t = 0.0;
+    let mut moved = [0.0f64; 2];
+    for step in 0..150 {
+        let f = 0.05 * ((step as f64) * 0.3).sin();
+        let cur: Vec<f64> = (0..ports)
+            .map(|j| 1e-7 * (((step + 3 * j) as f64) * 0.2).cos())
+            .collect();
+        assert_eq!(is.set(&[ps.vr("force")], &[f]), OK);
+        assert_eq!(ia.set(&[pa.vr("force")], &[f]), OK);
+        assert_eq!(api2.set(c2, p2.vr("force"), f), OK);
+        assert_eq!(is.set(&cur_s, &cur), OK, "{}", is.log.text());
+        assert_eq!(ia.set(&[pa.vr("port.i")], &cur), OK);
+        unsafe {
+            assert_eq!(
+                (api2.set_real)(c2, cur_2.as_ptr(), cur_2.len(), cur.as_ptr()),
+                OK
+            );
+        }
+        if step == 50 {
+            // a tunable parameter of one port, in step mode
+            let mut r = ia.get(&[pa.vr("port.R")], ports);
+            r[0] = 1e5;
+            assert_eq!(
+                is.set(&[ps.vr("port[1].R")], &[1e5]),
+                OK,
+                "{}",
+                is.log.text()
+            );
+            assert_eq!(ia.set(&[pa.vr("port.R")], &r), OK);
+            assert_eq!(api2.set(c2, p2.vr("port[1].R"), 1e5), OK);
+        }
+        if step == 100 {
+            assert_eq!(is.set(&[ps.vr("U")], &[8.0]), OK);
+            assert_eq!(ia.set(&[pa.vr("U")], &[8.0]), OK);
+            assert_eq!(api2.set(c2, p2.vr("U"), 8.0), OK);
+        }
+        assert_eq!(is.step(t, 1e-3), (OK, t + 1e-3), "{}", is.log.text());
+        assert_eq!(ia.step(t, 1e-3), (OK, t + 1e-3), "{}", ia.log.text());
+        unsafe { assert_eq!((api2.do_step)(c2, t, 1e-3, 1), OK) };
+        t += 1e-3;
+        let s: Vec<u64> = is.get(&vrs_s, n).iter().map(|x| x.to_bits()).collect();
+        let a: Vec<u64> = ia.get(&vrs_a, n).iter().map(|x| x.to_bits()).collect();
+        let two: Vec<u64> = api2.get(c2, &vrs_2).iter().map(|x| x.to_bits()).collect();
+        assert_eq!(s, a, "scalar vs array layout at t = {t}");
+        assert_eq!(s, two, "FMI 3 scalar layout vs FMI 2 at t = {t}");
+        moved[0] = moved[0].max(f64::from_bits(s[0]).abs());
+        moved[1] = moved[1].max(f64::from_bits(s[scalars.len()]).abs());
+    }
+    assert!(
+        moved[0] > 0.0 && moved[1] > 0.0,
+        "the run moves the tip and the ports"
+    );
+    unsafe { (api2.free)(c2) };
+    // dependencies: port[k].P on port[k].i, element indices 0 (scalars)
+    for k in [1, ports] {
+        let vr = ps.vr(&format!("port[{k}].P"));
+        let mut m = usize::MAX;
+        unsafe {
+            assert_eq!((is.api.n_deps)(is.c, vr, &mut m), OK, "{}", is.log.text());
+            assert_eq!(m, 1);
+            let (mut e, mut d, mut de, mut kind) = ([9usize], [0u32], [9usize], [0 as c_int]);
+            assert_eq!(
+                (is.api.deps)(
+                    is.c,
+                    vr,
+                    e.as_mut_ptr(),
+                    d.as_mut_ptr(),
+                    de.as_mut_ptr(),
+                    kind.as_mut_ptr(),
+                    1
+                ),
+                OK
+            );
+            assert_eq!(
+                (e[0], d[0], de[0], kind[0]),
+                (0, ps.vr(&format!("port[{k}].i")), 0, 5)
+            );
+        }
+    }
+    // the scalar layout's resources rebuild the scalar layout: the array layout's token fails
+    let log = Box::<Log>::default();
+    let c = instantiate(&is.api, &pa.token, &ps.resources(), &log, false);
+    assert!(
+        c.is_null(),
+        "the array token against scalar-layout resources"
+    );
+    assert!(log.contains("instantiationToken"), "{}", log.text());
+}

@@ -39,6 +39,11 @@
 //! `terminalsAndIcons/icon.png` and `terminalsAndIcons/terminalsAndIcons.xml` (terminals per
 //! port, see [`xml3`]).
 //!
+//! [`ExportOptions::fmi3_ports`] = [`PortLayout::Scalars`] keeps the per-port Reals FMI 3 scalars
+//! with their FMI 2 names (`port[k].v`, …; only the per-mode Reals are arrays), and each port's
+//! terminal then has `port[k].v` and `port[k].i` as its members
+//! ([`xml3::terminals_and_icons_scalars`]). The layout is stored in `resources/export.toml`.
+//!
 //! # Loading it in fmpy
 //! ```text
 //! from fmpy import simulate_fmu

@@ -1362,4 +1362,43 @@ mod tests {
             );
         }
     }
+
+    /// The scalar port layout: every per-port quantity is an FMI 3 scalar with its FMI 2 name,
+    /// the per-mode quantities the same arrays as in the array layout, and the table itself
+    /// (FMI 2 names, value references, bindings) does not depend on the layout.
+    #[test]
+    fn the_scalar_port_layout_keeps_the_per_port_scalars() {
+        let def = ModelDefinition::from_toml_with_overrides(
+            crate::spec::DEFAULT_MODEL_TOML,
+            &["mesh.elements=20".to_string()],
+        )
+        .unwrap();
+        let model = CoupledModel::new(&def).unwrap();
+        for mode in [PortMode::Voltage, PortMode::Current] {
+            let a = VariableTable::build(&model, mode);
+            let s = VariableTable::build_with_layout(&model, mode, PortLayout::Scalars);
+            assert_eq!(s.port_layout, PortLayout::Scalars);
+            let info = |t: &VariableTable| {
+                t.variables()
+                    .iter()
+                    .map(|v| (v.info.clone(), v.binding))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(info(&a), info(&s), "the layout changes the FMI 3 view only");
+            for v in s.fmi3_variables() {
+                let first = &s.variables()[v.members[0]];
+                if is_per_port(first.binding) {
+                    assert!(!v.info.is_array(), "{}", v.info.name);
+                    assert_eq!(v.info.name, first.info.name);
+                } else if v.info.is_array() {
+                    assert_eq!(v.info.dimensions, vec![s.modes], "{}", v.info.name);
+                }
+            }
+            assert_eq!(
+                s.fmi3_variables().len(),
+                s.variables().len() - 3 * (s.modes - 1),
+                "only the 3 mode arrays replace their elements"
+            );
+        }
+    }
 }
