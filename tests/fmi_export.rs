@@ -511,6 +511,9 @@ fn model_variables(xml: &str) -> Vec<ModelVar> {
 ///   scalar variables of the description, with the matchingRule and terminalKind of the
 ///   per-port terminals of the array layout;
 /// - `resources/export.toml` holds the layout, and the token differs from the array layout's.
+///
+/// With `PIEZOFLAG_FMU_OUT=DIR` it writes `DIR/scalar_ports/flag3_scalars.fmu` (voltage ports) and
+/// `DIR/scalar_ports/flag3_scalars_current.fmu`.
 #[test]
 fn fmi3_scalar_port_layout_package() {
     use piezoflag::fmu::PortLayout;
@@ -733,7 +736,8 @@ fn fmi3_scalar_port_layout_package() {
             .contains("fmi3_ports")
     );
     if let Ok(out) = std::env::var("PIEZOFLAG_FMU_OUT") {
-        let out = std::path::PathBuf::from(out);
+        // in a subdirectory: the host checks take every FMU of DIR itself as an array-layout one
+        let out = std::path::PathBuf::from(out).join("scalar_ports");
         std::fs::create_dir_all(&out).unwrap();
         for (mode, name) in [
             ("Voltage", "flag3_scalars.fmu"),
