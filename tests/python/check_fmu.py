@@ -1,11 +1,13 @@
 """FMU checks with real FMI hosts: fmpy (validate_fmu, simulate_fmu, a Python master driving
 networks on the ports), fmu-manipulation-toolbox (fmutool -check) and libcosim (libcosimpy).
 The FMI 3.0 FMUs go through fmpy's FMI 3 support (FMU3Slave), each against its FMI 2.0 twin (the
-FMI 2.0 FMU in DIR of the same model definition and port mode).
+FMI 2.0 FMU in DIR of the same model definition and port mode), in both FMI 3 port layouts:
+`arrays` (`port.v[P]`, ...) and `scalars` (`port[k].v`, ...), told apart by the variables.
 
 Usage: python check_fmu.py DIR   (DIR holds fully_covered_voltage.fmu, fully_covered_current.fmu
-and the FMI 3.0 FMUs with voltage and current ports, written by
-`PIEZOFLAG_FMU_OUT=DIR cargo test --release --test fmi_export`).
+and the FMI 3.0 FMUs with voltage and current ports in both port layouts, written by
+`PIEZOFLAG_FMU_OUT=DIR cargo test --release --test fmi_export`; run_checks.sh moves the
+scalar-layout ones from DIR/scalar_ports into DIR).
 Prints one line per check, a JSON report (DIR/report.json) and 'N passed, N failed'.
 """
 
@@ -15,6 +17,7 @@ import re
 import subprocess
 import sys
 import time
+import tomllib
 import traceback
 import zipfile
 
@@ -356,9 +359,31 @@ U_FLUTTER = 23.0  # m/s, above the flutter speed of the default model
 
 def port_mode(md):
     """'voltage' when the port voltage is an output, 'current' when it is an input."""
-    name = "port.v" if fmi_version(md) == 3 else "port[1].v"
-    v = next(v for v in md.modelVariables if v.name == name)
+    v = next(v for v in md.modelVariables if v.name in ("port.v", "port[1].v"))
     return {"output": "voltage", "input": "current"}[v.causality]
+
+
+def fmi3_layout(md):
+    """The FMI 3 port layout: 'arrays' (one array variable `port.v` ...) or 'scalars' (`port[k].v` ...)."""
+    return "arrays" if any(v.name == "port.v" for v in md.modelVariables) else "scalars"
+
+
+def nports(md):
+    v = next((v for v in md.modelVariables if v.name == "port.v"), None)
+    return int(np.prod(v.shape)) if v is not None else len(indexed_groups(md)["port.v"])
+
+
+def columns(md, names):
+    """simulate_fmu output names of array names: the array variable, or its indexed scalars."""
+    have, groups = {v.name for v in md.modelVariables}, indexed_groups(md)
+    return [x for n in names for x in ([n] if n in have else [v.name for v in groups[n]])]
+
+
+def column(r, md, name):
+    """A simulate_fmu result by array name: the array variable's column, or its indexed scalars stacked."""
+    if name in r.dtype.names:
+        return np.asarray(r[name])
+    return np.column_stack([r[v.name] for v in indexed_groups(md)[name]])
 
 
 def model_toml(path):
@@ -375,14 +400,17 @@ def twin(p3):
 
 
 def fmi3_fmus():
-    modes = sorted(port_mode(MDS[p]) for p in FMI3)
-    assert "voltage" in modes and "current" in modes, \
-        f"expected FMI 3 FMUs with voltage and current ports in {DIR}, found {[os.path.basename(p) for p in FMI3]}"
+    found = {(fmi3_layout(MDS[p]), port_mode(MDS[p])) for p in FMI3}
+    want = {(layout, mode) for layout in ("arrays", "scalars") for mode in ("voltage", "current")}
+    assert want <= found, (f"expected FMI 3 FMUs with voltage and current ports in both port layouts in {DIR}, "
+                           f"missing {sorted(want - found)}, found {[os.path.basename(p) for p in FMI3]}")
     return FMI3
 
 
 def fmi3_voltage():
-    return next(p for p in fmi3_fmus() if port_mode(MDS[p]) == "voltage")
+    """The FMI 3 FMUs with voltage ports: one per port layout."""
+    return [next(p for p in fmi3_fmus() if port_mode(MDS[p]) == "voltage" and fmi3_layout(MDS[p]) == layout)
+            for layout in ("arrays", "scalars")]
 
 
 def counterparts(md2, md3):
@@ -411,7 +439,7 @@ def starts(v, n):
     return [str(int(x)) for x in items]
 
 
-@check("FMI 3: fmpy validate_fmu (FMI 3 schema), package layout, every variable (and its value after initialisation) the FMI 2 twin's (indexed scalars as one array)")
+@check("FMI 3: fmpy validate_fmu (FMI 3 schema), package layout, every variable (and its value after initialisation) the FMI 2 twin's (indexed scalars as one array in the array port layout, as themselves in the scalar one)")
 def _():
     out = {}
     for p3 in fmi3_fmus():
@@ -426,6 +454,13 @@ def _():
         assert md3.guid, "empty instantiationToken"
         with zipfile.ZipFile(p3) as z:
             files = set(z.namelist())
+            export = tomllib.loads(z.read("resources/export.toml").decode())
+        layout = fmi3_layout(md3)
+        assert export.get("fmi3_ports", "arrays") == layout, (export, layout)
+        per_port = ("port.v", "port.i", "port.P", "port.P_load", "port.R", "port.C", "port.Theta")
+        if layout == "scalars":  # the per-port quantities are scalars with the FMI 2 names, no arrays
+            assert not [v.name for v in md3.modelVariables if v.name in per_port], "port arrays in the scalar layout"
+            assert all(len(indexed_groups(md3).get(n, [])) == nports(md2) for n in per_port), "missing port scalars"
         for need in (f"binaries/x86_64-linux/{mid}.so", "documentation/index.html",
                      "terminalsAndIcons/terminalsAndIcons.xml", "resources/model.toml"):
             assert need in files, (need, sorted(files))
@@ -470,7 +505,7 @@ def _():
             assert np.array_equal(np.asarray(x3, dtype=float), np.asarray(x2, dtype=float)), (name, x3, x2)
         s3.close()
         s2.close()
-        out[os.path.basename(p3)] = {"twin": os.path.basename(p2), "ports": port_mode(md3),
+        out[os.path.basename(p3)] = {"twin": os.path.basename(p2), "ports": port_mode(md3), "layout": layout,
                                      "variables": len(v3), "fmi2_variables": len(md2.modelVariables),
                                      "independent": [n for n in v3 if v3[n].causality == "independent"],
                                      "arrays": arrays, "enumerations": enums}
@@ -478,13 +513,15 @@ def _():
 
 
 def expand(md, values):
-    """start_values for simulate_fmu from array names: FMI 3 takes the list, FMI 2 the indexed names."""
-    if fmi_version(md) == 3:
-        sizes = {v.name: int(np.prod(v.shape)) for v in md.modelVariables if v.shape}
-        return {k: [x] * sizes[k] if k in sizes and np.isscalar(x) else x for k, x in values.items()}
+    """start_values for simulate_fmu from array names: an array variable (FMI 3) takes the list,
+    indexed scalars (FMI 2, FMI 3 scalar port layout) one value each."""
+    names = {v.name for v in md.modelVariables}
+    sizes = {v.name: int(np.prod(v.shape)) for v in md.modelVariables if v.shape}
     groups, out = indexed_groups(md), {}
     for k, x in values.items():
-        if k in groups:
+        if k in sizes:
+            out[k] = [x] * sizes[k] if np.isscalar(x) else x
+        elif k not in names and k in groups:
             out.update({v.name: float(y) for v, y in zip(groups[k], np.broadcast_to(x, (len(groups[k]),)))})
         else:
             out[k] = x
@@ -519,22 +556,28 @@ def recorded(md3):
     return [v.name for v in md3.modelVariables if v.causality in ("output", "input", "calculatedParameter")]
 
 
+_runs2 = {}  # FMI 2 runs by (FMU, U, stop, host): one twin serves both FMI 3 port layouts
+
+
 def simulate_pair(p3, u, stop, host):
     """fmpy simulate_fmu of the FMI 3 FMU and its FMI 2 twin with the same start values, steps and
     host network. Returns (FMI 3 result, FMI 2 result, {FMI 3 name: FMI 2 names})."""
     p2 = twin(p3)
     names3 = recorded(MDS[p3])
     pairs = counterparts(MDS[p2], MDS[p3])
-    names2 = [v.name for n in names3 for v in pairs[n]]
-    res = {}
-    for p, names in ((p3, names3), (p2, names2)):
+
+    def run(p, names):
         start = {"U": u}
         if host:
             start["port.R"] = 0.0  # no built-in load: the host's resistor only
-        res[p] = simulate_fmu(p, fmi_type="CoSimulation", stop_time=stop, output_interval=H3,
-                              model_description=MDS[p], start_values=expand(MDS[p], start), output=names,
-                              step_finished=host_network(port_mode(MDS[p])) if host else None)
-    return res[p3], res[p2], {n: [v.name for v in pairs[n]] for n in names3}
+        return simulate_fmu(p, fmi_type="CoSimulation", stop_time=stop, output_interval=H3,
+                            model_description=MDS[p], start_values=expand(MDS[p], start), output=names,
+                            step_finished=host_network(port_mode(MDS[p])) if host else None)
+
+    key = (p2, u, stop, host)
+    if key not in _runs2:  # the FMI 2 names of every FMI 3 name recorded (same causalities)
+        _runs2[key] = run(p2, recorded(MDS[p2]))
+    return run(p3, names3), _runs2[key], {n: [v.name for v in pairs[n]] for n in names3}
 
 
 def max_relative_difference(r3, r2, names):
@@ -552,7 +595,7 @@ def max_relative_difference(r3, r2, names):
     return worst, where or "none (all bit-identical)"
 
 
-@check(f"FMI 3 = FMI 2 (fmpy simulate_fmu, h = 1 ms, host resistor R = 750 kOhm on every port): U = 0 and {U_FLUTTER} m/s, voltage and current ports, to {TOL3:g} relative")
+@check(f"FMI 3 = FMI 2 (fmpy simulate_fmu, h = 1 ms, host resistor R = 750 kOhm on every port): U = 0 and {U_FLUTTER} m/s, voltage and current ports, both port layouts, to {TOL3:g} relative")
 def _():
     out = {}
     stop = 4.0
@@ -569,11 +612,13 @@ def _():
             else:  # still air: the free vibration of the seed decays
                 assert amp < 0.01, (u, amp)
             host = "port.i" if port_mode(MDS[p3]) == "voltage" else "port.v"
-            assert np.max(np.abs(r3[host])) > 0.0, f"the host network left {host} at zero"
+            x = column(r3, MDS[p3], host)
+            assert x.shape[1:] == (nports(MDS[p3]),) and np.max(np.abs(x)) > 0.0, \
+                f"the host network left {host} at zero"
             out[f"{os.path.basename(p3)} U={u}"] = {
                 "rows": len(r3), "quantities": len(names), "max_relative_difference": rel,
                 "worst_quantity": where, "tip_amplitude_last_1s_m": round(amp, 5),
-                f"max_abs_{host}_set_by_host": float(np.max(np.abs(r3[host])))}
+                f"max_abs_{host}_set_by_host": float(np.max(np.abs(x)))}
     return out
 
 
@@ -581,11 +626,9 @@ def md_vr(md, name):
     return next(v.valueReference for v in md.modelVariables if v.name == name)
 
 
-@check(f"FMI 3: FMU state get/set and serialize/deserialize through fmpy FMU3Slave at U = {U_FLUTTER} m/s: continuing from the restored state is bit-identical")
-def _():
-    p3 = fmi3_voltage()
+def state_round_trip(p3):
     md = MDS[p3]
-    watch = ["tip.deflection", "tip.velocity", "port.v", "q", "P_total"]
+    watch = columns(md, ["tip.deflection", "tip.velocity", "port.v", "q", "P_total"])
     t1, t2 = 1.0, 1.5
     # no stop time declared to the FMU: the instance goes on after each segment
     kw = dict(fmi_type="CoSimulation", output_interval=H3, output=watch, model_description=md, set_stop_time=False)
@@ -635,9 +678,14 @@ def _():
     w = ref["tip.deflection"]
     assert np.max(np.abs(w)) > 0.02, "no flutter growth to compare"
     return {"t_state_s": t1, "t_end_s": t2, "serialized_bytes": len(data), "U_after_restore": u_restored,
-            "compared": watch, "rows": len(ref),
+            "compared": len(watch), "rows": len(ref),
             "equal": "bit-identical (same instance after a detour at U = 30 m/s; fresh instance)",
             "truncated_bytes": "refused with an error"}
+
+
+@check(f"FMI 3: FMU state get/set and serialize/deserialize through fmpy FMU3Slave at U = {U_FLUTTER} m/s, both port layouts: continuing from the restored state is bit-identical")
+def _():
+    return {os.path.basename(p3): state_round_trip(p3) for p3 in fmi3_voltage()}
 
 
 def run_instance(s, u, shaker, steps):
@@ -651,11 +699,9 @@ def run_instance(s, u, shaker, steps):
     return np.array(rows)
 
 
-@check("FMI 3: two FMU3Slave instances of one loaded library in two threads give the results of one after the other (bit-identical)")
-def _():
+def two_threads(p3):
     from concurrent.futures import ThreadPoolExecutor
 
-    p3 = fmi3_voltage()
     unzip = extract(p3)
     cases = [(U_FLUTTER, 0.0), (0.0, F0)]  # (U m/s, shaker N): a fluttering and a shaken flag
     steps = 2000
@@ -680,14 +726,19 @@ def _():
             "values_per_step": seq[0].shape[1], "threaded_wall_s": round(wall, 2), "equal": "bit-identical"}
 
 
-@check("FMI 3: output derivatives (fmi3GetOutputDerivatives, order 1) = FMI 2's fmi2GetRealOutputDerivatives (bit-identical); d(tip.deflection)/dt = tip.velocity")
+@check("FMI 3: two FMU3Slave instances of one loaded library in two threads give the results of one after the other (bit-identical), both port layouts")
+def _():
+    return {os.path.basename(p3): two_threads(p3) for p3 in fmi3_voltage()}
+
+
+@check("FMI 3: output derivatives (fmi3GetOutputDerivatives, order 1) = FMI 2's fmi2GetRealOutputDerivatives (bit-identical), both port layouts; d(tip.deflection)/dt = tip.velocity")
 def _():
     out = {}
     outputs = ["tip.deflection", "tip.velocity", "port.v", "port.i", "q", "P_total"]
     for p3 in fmi3_fmus():
         p2 = twin(p3)
         s3, s2 = Slave(p3, "der3"), Slave(p2, "der2")
-        names = [n for n in outputs if s3.vars[n].causality == "output"]
+        names = [n for n in outputs if s3.variable(n).causality == "output"]
         for s in (s3, s2):
             s.set("U", U_FLUTTER)
             s.exit_init()
@@ -736,7 +787,7 @@ def terminal_members(t, v3):
     return named
 
 
-@check("FMI 3: terminalsAndIcons.xml valid against the FMI 3 schema; one terminal port[k] per port whose members are element k of the port voltage and current")
+@check("FMI 3: terminalsAndIcons.xml valid against the FMI 3 schema; one terminal port[k] per port whose members are the port's voltage (signal) and current (outflow) with the causalities of the port mode: nested in the bus `ports` as element k (array layout), top-level with the scalars port[k].v, port[k].i (scalar layout)")
 def _():
     import io
 
@@ -748,34 +799,53 @@ def _():
                                                    "fmi3TerminalsAndIcons.xsd")))
     out = {}
     for p3 in fmi3_fmus():
-        v3 = {v.name: v for v in MDS[p3].modelVariables}
-        nports = int(np.prod(v3["port.v"].shape))
+        md = MDS[p3]
+        v3 = {v.name: v for v in md.modelVariables}
+        layout, n = fmi3_layout(md), nports(md)
         with zipfile.ZipFile(p3) as z:
             xml = z.read("terminalsAndIcons/terminalsAndIcons.xml")
         doc = etree.fromstring(xml)
         assert xsd.validate(doc), str(xsd.error_log)
         assert doc.get("fmiVersion", "").startswith("3."), doc.get("fmiVersion")
         terms = list(doc.iter("Terminal"))
-        ports = [t for t in terms if re.fullmatch(r"port\[\d+\]", t.get("name"))]
-        assert [t.get("name") for t in ports] == [f"port[{k}]" for k in range(1, nports + 1)], \
+        top = doc.findall("Terminals/Terminal")
+        if layout == "arrays":  # one bus `ports` of the whole arrays, the port terminals inside it
+            assert [t.get("name") for t in top] == ["ports"], [t.get("name") for t in top]
+            assert terminal_members(top[0], v3) == {("port.v", None), ("port.i", None)}, terminal_members(top[0], v3)
+            ports = top[0].findall("Terminal")
+        else:  # the port terminals at the top level, each a pin pair of two scalars
+            ports = top
+        assert len(terms) == len(ports) + (layout == "arrays"), len(terms)
+        assert [t.get("name") for t in ports] == [f"port[{k}]" for k in range(1, n + 1)], \
             [t.get("name") for t in ports]
+        # (voltage, current) causalities: voltage ports take the current, current ports the voltage
+        causal = {"voltage": ("output", "input"), "current": ("input", "output")}[port_mode(md)]
         for k, t in enumerate(ports, 1):
-            named = terminal_members(t, v3)
-            for q in ("v", "i"):
-                assert (f"port.{q}", k) in named or (f"port[{k}].{q}", None) in named, (t.get("name"), named)
-        # every terminal names existing variables; a whole array stands for all the ports
-        whole = sorted({n for t in terms for n, k in terminal_members(t, v3) if k is None})
-        for n in whole:
-            assert not v3[n].shape or int(np.prod(v3[n].shape)) == nports, (n, v3[n].shape)
+            assert not t.findall("Terminal"), f"{t.get('name')}: nested terminals"
+            if layout == "arrays":
+                assert not t.findall("TerminalMemberVariable"), t.get("name")
+                members = [(m.get("variableName"), m.get("element"), m.get("memberName"), m.get("variableKind"))
+                           for m in t.findall("Annotations/Annotation/Member")]
+                want = [("port.v", str(k), "v", "signal"), ("port.i", str(k), "i", "outflow")]
+            else:
+                members = [(m.get("variableName"), m.get("memberName"), m.get("variableKind"))
+                           for m in t.findall("TerminalMemberVariable")]
+                want = [(f"port[{k}].v", "v", "signal"), (f"port[{k}].i", "i", "outflow")]
+            assert members == want, (t.get("name"), members)
+            named = {name[-1]: name for name, _ in terminal_members(t, v3)}  # {"v": variable, "i": variable}
+            assert (v3[named["v"]].causality, v3[named["i"]].causality) == causal, (t.get("name"), named, causal)
+            for name in named.values():  # arrays in the array layout, scalars in the scalar one
+                assert bool(v3[name].shape) == (layout == "arrays"), (name, v3[name].shape)
         # fmu-manipulation-toolbox's terminal reader finds the same terminals (nested ones are
         # listed both on their own and under their parent)
         tool = Terminals.from_xml_source(io.BytesIO(xml)).terminals
-        assert sorted(n for n in tool if n.startswith("port[")) == sorted(t.get("name") for t in ports), list(tool)
+        assert sorted(t for t in tool if t.startswith("port[")) == sorted(t.get("name") for t in ports), list(tool)
         out[os.path.basename(p3)] = {
-            "port_terminals": len(ports), "ports": nports, "terminals": [t.get("name") for t in terms[:2]] + ["..."],
-            "whole_array_members": whole,
+            "layout": layout, "ports": port_mode(md), "top_level_terminals": len(top), "terminals": len(terms),
+            "port_terminals": len(ports),
             "port1": {"terminalKind": ports[0].get("terminalKind"), "matchingRule": ports[0].get("matchingRule"),
-                      "members": sorted(f"{n}[{k}]" if k else n for n, k in terminal_members(ports[0], v3))},
+                      "members": sorted(f"{m}[{k}]" if k else m for m, k in terminal_members(ports[0], v3)),
+                      "causalities (v, i)": causal},
             "fmutool_reader_terminals": len(tool)}
     return out
 

@@ -6,9 +6,10 @@ examples/ngspice_bridge.py.
 Variables are addressed by name through one interface for both versions:
 
 * a scalar by its name (`U`, `tip.deflection`, `modes`, `nonlinear.stiffness`, ...);
-* a per-port or per-mode quantity by its array name (`port.v`, `port.R`, `q`, `f`, ...): in FMI 3
-  that is one array variable, in FMI 2 the indexed scalars `port[1].v` ... `port[P].v` (the index
-  removed from the name gives the array name), element k-1 being index k in both.
+* a per-port or per-mode quantity by its array name (`port.v`, `port.R`, `q`, `f`, ...): one array
+  variable where the FMU declares one (FMI 3, the `arrays` port layout), else the indexed scalars
+  `port[1].v` ... `port[P].v` (FMI 2, and the per-port quantities of the FMI 3 `scalars` port
+  layout; the index removed from the name gives the array name), element k-1 being index k.
 
 `get` returns a float/int/bool for a scalar and a NumPy array for an array; `set` takes the same.
 `fmu`, `vr` and `refs` give the raw fmpy object and value references for version-specific calls.
@@ -35,7 +36,7 @@ def fmi_version(md):
 
 
 def indexed_groups(md):
-    """FMI 2 indexed scalars grouped as arrays: {array name: [variable, ...] by index 1..n}.
+    """Indexed scalars (FMI 2, or FMI 3 scalars) grouped as arrays: {array name: [variable, ...] by index 1..n}.
     Only complete groups (indices 1..n without gaps) are returned."""
     groups = {}
     for v in md.modelVariables:
@@ -71,7 +72,7 @@ class Slave:
         self.version = fmi_version(md)
         self.vars = {v.name: v for v in md.modelVariables}
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
-        self.groups = indexed_groups(md) if self.version == 2 else {}
+        self.groups = indexed_groups(md)
 
     @classmethod
     def bind(cls, md, fmu):
@@ -85,6 +86,11 @@ class Slave:
     def refs(self, pattern, n):
         return [self.vr[pattern.format(k + 1)] for k in range(n)]
 
+    def variable(self, name):
+        """The model description's variable of a name (of an indexed group: its first element)."""
+        v = self.vars.get(name)
+        return v if v is not None else self.groups[name][0]
+
     def size(self, name):
         """Number of elements: 1 for a scalar, the array length otherwise."""
         v = self.vars.get(name)
@@ -95,14 +101,14 @@ class Slave:
     def _access(self, name):
         """(accessor suffix, value references, element count, is array) of a name."""
         v = self.vars.get(name)
+        table = _ACCESSOR3 if self.version == 3 else _ACCESSOR
         if v is not None:
-            table = _ACCESSOR3 if self.version == 3 else _ACCESSOR
             if v.shape:
                 return table[v.type], [v.valueReference], int(np.prod(v.shape)), True
             return table[v.type], [v.valueReference], 1, False
         if name in self.groups:
             vs = self.groups[name]
-            return _ACCESSOR[vs[0].type], [v.valueReference for v in vs], len(vs), True
+            return table[vs[0].type], [v.valueReference for v in vs], len(vs), True
         raise KeyError(f"{name!r}: no such variable or array in {self.md.modelName}")
 
     def get(self, name):
