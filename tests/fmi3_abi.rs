@@ -62,6 +62,18 @@ impl Pkg {
         let v = rest.find("valueReference=\"").unwrap() + 16;
         rest[v..v + rest[v..].find('"').unwrap()].parse().unwrap()
     }
+    /// The `start` attribute of a named Float64 variable (modelDescription.xml), one value per
+    /// element.
+    fn start(&self, name: &str) -> Vec<f64> {
+        let key = format!("name=\"{name}\"");
+        let rest = &self.xml[self.xml.find(&key).expect("variable")..];
+        let rest = &rest[..rest.find('>').unwrap()];
+        let s = rest.find(" start=\"").expect("a start value") + 8;
+        rest[s..s + rest[s..].find('"').unwrap()]
+            .split_whitespace()
+            .map(|x| x.parse().unwrap())
+            .collect()
+    }
 }
 
 fn unpack(fmi: FmiVersion, mode: PortMode, dir: &Path) -> Pkg {
@@ -562,14 +574,8 @@ fn the_call_sequence_table_is_enforced() {
     let u = p.vr("U");
     let mut x = [0.0];
     unsafe {
-        // not before initialization
-        assert_eq!((i.api.get_f64)(i.c, &u, 1, x.as_mut_ptr(), 1), ERROR);
-        assert!(
-            i.log
-                .contains("fmi3GetFloat64: illegal call sequence (state Instantiated)"),
-            "{}",
-            i.log.text()
-        );
+        // getters are allowed in Instantiated (the start values), a step is not
+        assert_eq!((i.api.get_f64)(i.c, &u, 1, x.as_mut_ptr(), 1), OK);
         assert_eq!(i.step(0.0, 1e-3).0, ERROR);
         assert!(
             i.log
@@ -624,6 +630,30 @@ fn the_call_sequence_table_is_enforced() {
             "getters after terminate"
         );
     }
+}
+
+/// FMI 3.0, state Instantiated: `fmi3Get{VariableType}` gives the start values of
+/// modelDescription.xml, and after an `fmi3Set{VariableType}` the value set.
+#[test]
+fn getters_in_instantiated_give_the_start_values() {
+    let p = pkg3();
+    let i = Inst::new();
+    for name in ["U", "air_density", "shaker.frequency", "port.R", "port.i"] {
+        let start = p.start(name);
+        let got = i.get(&[p.vr(name)], start.len());
+        assert_eq!(
+            got, start,
+            "{name}: fmi3GetFloat64 in Instantiated vs its start"
+        );
+    }
+    let r = p.vr("port.R");
+    let n = p.start("port.R").len();
+    let new: Vec<f64> = (0..n).map(|k| 1e5 + k as f64).collect();
+    assert_eq!(i.set(&[r], &new), OK, "{}", i.log.text());
+    assert_eq!(i.get(&[r], n), new);
+    // still Instantiated: initialization starts from there
+    i.init();
+    assert_eq!(i.get(&[r], n), new);
 }
 
 #[test]
@@ -1050,7 +1080,7 @@ fn random_call_sequences_follow_the_standard_state_machine() {
                 3 => ((i.api.reset)(i.c), true, Instantiated),
                 4 => (
                     (i.api.get_f64)(i.c, &u, 1, x.as_mut_ptr(), 1),
-                    matches!(phase, Initialization | Step | Terminated),
+                    matches!(phase, Instantiated | Initialization | Step | Terminated),
                     phase,
                 ),
                 5 => (

@@ -175,7 +175,9 @@ impl Call {
             ExitInitializationMode => INIT,
             Terminate => STEP,
             Reset => LIVE,
-            Get(_) => INIT | STEP | TERM | ERR,
+            // Instantiated too: the standard's table of that state lists fmi3Get{VariableType}
+            // for the start values (and whatever was set since instantiation)
+            Get(_) => INST | INIT | STEP | TERM | ERR,
             Set(_) => INST | INIT | STEP,
             GetNumberOfVariableDependencies | GetVariableDependencies => LIVE,
             GetFmuState
@@ -293,7 +295,8 @@ mod tests {
         assert!(Call::DoStep.allowed_in(Phase::StepMode));
         assert!(!Call::DoStep.allowed_in(Phase::Instantiated));
         assert!(!Call::DoStep.allowed_in(Phase::Terminated));
-        assert!(!Call::Get(Access::Float64).allowed_in(Phase::Instantiated));
+        assert!(Call::Get(Access::Float64).allowed_in(Phase::Instantiated));
+        assert!(!Call::Get(Access::Float64).allowed_in(Phase::Fatal));
         assert!(Call::Get(Access::Float64).allowed_in(Phase::Error));
         assert!(Call::Set(Access::Float64).allowed_in(Phase::Instantiated));
         assert!(!Call::Set(Access::Float64).allowed_in(Phase::Terminated));
