@@ -125,6 +125,9 @@ fn fmi3_package_contents_and_token() {
     assert!(xml.contains(r#"fmiVersion="3.0""#));
     assert!(xml.contains(&format!(r#"instantiationToken="{}""#, a.guid)));
     assert!(!xml.contains("<ModelExchange") && !xml.contains("<ScheduledExecution"));
+    // an FMI 3 description names no FMI 2 function or status (category and variable texts)
+    let fmi2: Vec<&str> = xml.lines().filter(|l| l.contains("fmi2")).collect();
+    assert!(fmi2.is_empty(), "{fmi2:#?}");
     let ports = a.ports;
     for name in [
         "port.v",

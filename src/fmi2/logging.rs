@@ -10,10 +10,10 @@ pub const CATEGORIES: &[(&str, &str)] = &[
         "Model events: rebuilds, parameter changes, state restores",
     ),
     ("logCalls", "Every FMI function call with its arguments"),
-    ("logStatusWarning", "Calls that returned fmi2Warning"),
-    ("logStatusDiscard", "Calls that returned fmi2Discard"),
-    ("logStatusError", "Calls that returned fmi2Error"),
-    ("logStatusFatal", "Calls that returned fmi2Fatal"),
+    ("logStatusWarning", "Calls that returned the status Warning"),
+    ("logStatusDiscard", "Calls that returned the status Discard"),
+    ("logStatusError", "Calls that returned the status Error"),
+    ("logStatusFatal", "Calls that returned the status Fatal"),
 ];
 
 /// The category a status is logged under.

@@ -827,7 +827,7 @@ impl VariableTable {
             Fixed,
             Binding::MaxTipRatio,
             "1",
-            "Divergence limit on |w(L)|/L: beyond it fmi2DoStep returns fmi2Discard",
+            "Divergence limit on |w(L)|/L: beyond it the step returns the status Discard",
             def.simulation.max_tip_deflection_ratio,
             POS,
         );
