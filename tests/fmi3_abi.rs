@@ -802,6 +802,35 @@ fn bad_token_event_mode_and_other_interfaces_are_refused() {
         log.text()
     );
     log.clear();
+    // instanceName must have a character that is not white space
+    let (blank, tok, res) = (
+        CString::new(" \t").unwrap(),
+        CString::new(p.token.clone()).unwrap(),
+        CString::new(p.resources()).unwrap(),
+    );
+    let c = unsafe {
+        (api.instantiate)(
+            blank.as_ptr(),
+            tok.as_ptr(),
+            res.as_ptr(),
+            0,
+            1,
+            0,
+            0,
+            std::ptr::null(),
+            0,
+            &log as *const Log as *mut c_void,
+            Some(record),
+            std::ptr::null(),
+        )
+    };
+    assert!(c.is_null());
+    assert!(
+        log.contains("instanceName is NULL, empty or only white space"),
+        "{}",
+        log.text()
+    );
+    log.clear();
     let (n, t) = (
         CString::new("me").unwrap(),
         CString::new(p.token.clone()).unwrap(),

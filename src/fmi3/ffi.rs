@@ -209,8 +209,12 @@ pub mod generic {
                 std::ptr::null_mut()
             };
             // SAFETY: strings from the host.
-            let Some(name) = (unsafe { string(instance_name) }).filter(|n| !n.is_empty()) else {
-                return fail(format!("{f}: instanceName is NULL or empty"));
+            // FMI 3.0: at least one character that is not a white space
+            let Some(name) = (unsafe { string(instance_name) }).filter(|n| !n.trim().is_empty())
+            else {
+                return fail(format!(
+                    "{f}: instanceName is NULL, empty or only white space"
+                ));
             };
             if event_mode_used != 0 {
                 return fail(format!(
