@@ -259,6 +259,17 @@ struct Inst {
 }
 
 fn instantiate(api: &Api, token: &str, resources: &str, log: &Log, event_mode: bool) -> I {
+    instantiate_logging(api, token, resources, log, event_mode, true)
+}
+
+fn instantiate_logging(
+    api: &Api,
+    token: &str,
+    resources: &str,
+    log: &Log,
+    event_mode: bool,
+    logging_on: bool,
+) -> I {
     let n = CString::new("inst").unwrap();
     let t = CString::new(token).unwrap();
     let r = CString::new(resources).unwrap();
@@ -268,7 +279,7 @@ fn instantiate(api: &Api, token: &str, resources: &str, log: &Log, event_mode: b
             t.as_ptr(),
             r.as_ptr(),
             0,
-            1,
+            u8::from(logging_on),
             u8::from(event_mode),
             0,
             std::ptr::null(),
@@ -1188,4 +1199,34 @@ fn a_discarded_step_keeps_step_mode_at_last_successful_time() {
         "{}",
         i.log.text()
     );
+}
+
+/// FMI 3.0, status codes and logging: with `loggingOn = fmi3False` the FMU calls the logger
+/// for fmi3Error and fmi3Fatal only, so a discarded step is silent and an error is not.
+#[test]
+fn with_logging_off_only_errors_are_logged() {
+    let p = pkg3();
+    let api = Api::load(&p.lib);
+    let log = Box::<Log>::default();
+    let c = instantiate_logging(&api, &p.token, &p.resources(), &log, false, false);
+    assert!(!c.is_null(), "{}", log.text());
+    let i = Inst { api, c, log };
+    assert_eq!(
+        i.set(&[p.vr("simulation.max_tip_deflection_ratio")], &[0.05]),
+        OK
+    );
+    i.init();
+    assert_eq!(i.set(&[p.vr("force")], &[1.0]), OK);
+    assert_eq!(i.step(0.0, 0.5).0, 2, "fmi3Discard");
+    assert!(
+        i.log.lines.lock().unwrap().is_empty(),
+        "nothing is logged with logging off: {}",
+        i.log.text()
+    );
+    // an error is logged all the same (fmi3Error: the reason must reach the host)
+    assert_eq!(i.step(0.0, 0.5).0, ERROR);
+    let lines = i.log.lines.lock().unwrap().clone();
+    assert_eq!(lines.len(), 1, "{}", i.log.text());
+    assert_eq!((lines[0].0, lines[0].1.as_str()), (ERROR, "logStatusError"));
+    assert!(lines[0].2.contains("currentCommunicationPoint = 0e0 s"));
 }

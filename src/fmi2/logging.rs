@@ -77,16 +77,20 @@ impl LogFilter {
         }
         Ok(())
     }
+    /// Whether debug logging is on and `category` enabled, whatever the status.
+    pub fn category_on(&self, category: &str) -> bool {
+        self.on
+            && CATEGORIES
+                .iter()
+                .position(|(n, _)| *n == category)
+                .is_some_and(|i| self.enabled[i])
+    }
     /// Whether a debug message of `category` goes out. Messages for non-OK statuses always go
     /// out (the host must learn why a call failed).
     pub fn passes(&self, status: Status, category: &str) -> bool {
         if !matches!(status, Status::Ok | Status::Pending) {
             return true;
         }
-        self.on
-            && CATEGORIES
-                .iter()
-                .position(|(n, _)| *n == category)
-                .is_some_and(|i| self.enabled[i])
+        self.category_on(category)
     }
 }

@@ -257,9 +257,16 @@ impl<S: Model> Instance<S> {
 
     /// Log `err` and move to the state the standard prescribes; returns the status to hand
     /// back. An illegal call sequence leaves the state as it was (it did nothing).
+    ///
+    /// FMI 3.0 (status codes and logging): `fmi3Error` and `fmi3Fatal` are logged whatever the
+    /// logging settings; `fmi3Warning` and `fmi3Discard` only with logging on and their
+    /// category enabled (`loggingOn`, `fmi3SetDebugLogging`).
     pub fn fail(&mut self, err: Fmi3Error) -> Status {
         let status = err.status();
-        self.sink.log(status, category_of(status), &err.to_string());
+        let category = category_of(status);
+        if matches!(status, Status::Error | Status::Fatal) || self.filter.category_on(category) {
+            self.sink.log(status, category, &err.to_string());
+        }
         match (&err, status) {
             (Fmi3Error::IllegalCall { .. }, _) => {}
             (_, Status::Error) => self.phase = Phase::Error,
