@@ -931,6 +931,45 @@ fn variable_dependencies_per_element() {
             (0..n).map(|j| (e[j], d[j], de[j], k[j])).collect()
         }
     };
+    // before fmi3ExitInitializationMode: the initial dependencies, of an InitialUnknown on
+    // every known of Initialization Mode (modelDescription.xml: the independent variable, the
+    // inputs, the variables with initial="exact"), element 0 = all elements
+    let model_vars =
+        &p.xml[p.xml.find("<ModelVariables>").unwrap()..p.xml.find("</ModelVariables>").unwrap()];
+    let mut knowns: Vec<(usize, u32, usize, c_int)> = model_vars
+        .lines()
+        .filter(|l| l.contains(" valueReference=\""))
+        .filter(|l| {
+            l.contains(r#"causality="independent""#)
+                || l.contains(r#"causality="input""#)
+                || l.contains(r#"initial="exact""#)
+        })
+        .map(|l| {
+            let s = &l[l.find(" valueReference=\"").unwrap() + 17..];
+            (0, s[..s.find('"').unwrap()].parse().unwrap(), 0, 5)
+        })
+        .collect();
+    knowns.sort();
+    assert!(knowns.len() > 20 && knowns[0].1 == 0, "{knowns:?}");
+    for vr in [pw, v, acc, p.vr("port.C"), p.vr("f")] {
+        let mut d = deps(vr);
+        d.sort();
+        assert_eq!(d, knowns, "initial dependencies of vr {vr}");
+    }
+    assert_eq!(deps(iv), vec![], "an input is no initial unknown");
+    assert_eq!(deps(p.vr("air_density")), vec![]);
+    unsafe {
+        assert_eq!((i.api.enter)(i.c, 0, 0.0, 0.0, 0, 0.0), OK);
+    }
+    assert_eq!(
+        deps(acc).len(),
+        knowns.len(),
+        "still initial in Initialization Mode"
+    );
+    unsafe {
+        assert_eq!((i.api.exit)(i.c), OK);
+    }
+    // in Step Mode: the runtime dependencies of the outputs, per element
     let want: Vec<_> = (1..=ports).map(|k| (k, iv, k, 5)).collect();
     assert_eq!(deps(pw), want);
     assert_eq!(deps(v), vec![]);
@@ -939,10 +978,21 @@ fn variable_dependencies_per_element() {
     let mut want = vec![(0, p.vr("U"), 0, 5), (0, p.vr("force"), 0, 5)];
     want.sort();
     assert_eq!(a, want);
-    // an input has no dependencies to give
+    // a variable that is no unknown has no dependencies; a value reference of no variable is
+    // an error
+    assert_eq!(deps(iv), vec![]);
+    assert_eq!(
+        deps(p.vr("port.C")),
+        vec![],
+        "no Output: no runtime dependencies"
+    );
     let mut n = 0;
-    unsafe { assert_eq!((i.api.n_deps)(i.c, iv, &mut n), ERROR) };
-    assert!(i.log.contains("expected an output"), "{}", i.log.text());
+    unsafe { assert_eq!((i.api.n_deps)(i.c, 9999, &mut n), ERROR) };
+    assert!(
+        i.log.contains("expected the value reference of a variable"),
+        "{}",
+        i.log.text()
+    );
 }
 
 fn run(i: &Inst, t0: f64, steps: usize, vrs: &[u32], n: usize) -> Vec<Vec<u64>> {

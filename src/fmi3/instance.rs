@@ -6,7 +6,7 @@ use super::logging::{LogFilter, LogSink, category_of};
 use super::model::{Dependency, Model};
 use super::state::{Call, Phase};
 use super::types::Status;
-use super::variables::{Access, Causality, VarType3, Variability, VariableInfo};
+use super::variables::{Access, Causality, Initial, VarType3, Variability, VariableInfo};
 use crate::fmi2::{InstantiateArgs, SlaveError};
 
 /// Errors of the generic layer; every message names the function and the values.
@@ -634,6 +634,14 @@ impl<S: Model> Instance<S> {
         self.finish(r)
     }
 
+    /// The dependencies of variable `vr` as `fmi3GetVariableDependencies` gives them (FMI 3.0,
+    /// dependencies of variables): before `fmi3ExitInitializationMode` the initial dependencies
+    /// of an `<InitialUnknown>` (an output with initial calculated or approx, a calculated
+    /// parameter) on every known of Initialization Mode (the independent variable, the inputs
+    /// and the variables with initial exact, element index 0 = all elements), as the
+    /// description's `<InitialUnknown>` without a `dependencies` list declares; afterwards the
+    /// per-element dependencies of an `<Output>`. A variable that is no unknown in the current
+    /// state has none.
     fn output(&self, call: Call, vr: u32) -> Result<Vec<Dependency>, Fmi3Error> {
         let f = call.name();
         let v = self.slave.variable3(vr).ok_or(Fmi3Error::InvalidArgument {
@@ -642,14 +650,31 @@ impl<S: Model> Instance<S> {
             value: vr.to_string(),
             expected: "the value reference of a variable".into(),
         })?;
-        self.slave
-            .dependencies3(vr)
-            .ok_or_else(|| Fmi3Error::InvalidArgument {
-                function: f,
-                name: "dependent",
-                value: format!("{vr} ({}, causality {})", v.name, v.causality),
-                expected: "an output (<ModelStructure><Output>)".into(),
-            })
+        if matches!(self.phase, Phase::Instantiated | Phase::InitializationMode) {
+            let initial_unknown = (v.causality == Causality::Output
+                && !matches!(v.initial, Some(Initial::Exact)))
+                || v.causality == Causality::CalculatedParameter;
+            if !initial_unknown {
+                return Ok(Vec::new());
+            }
+            return Ok(self
+                .slave
+                .variables3()
+                .into_iter()
+                .filter(|w| {
+                    matches!(w.causality, Causality::Independent | Causality::Input)
+                        || (w.initial == Some(Initial::Exact)
+                            && w.variability != Variability::Constant)
+                })
+                .map(|w| Dependency {
+                    element: 0,
+                    independent: w.vr,
+                    independent_element: 0,
+                    kind: super::types::dependency_kind::DEPENDENT,
+                })
+                .collect());
+        }
+        Ok(self.slave.dependencies3(vr).unwrap_or_default())
     }
 
     /// `fmi3GetNumberOfVariableDependencies`.

@@ -22,6 +22,8 @@ pub struct Dependency {
 pub trait Model: Slave {
     /// The FMI 3 variable with value reference `vr`.
     fn variable3(&self, vr: u32) -> Option<&VariableInfo>;
+    /// Every FMI 3 variable (the independent variable included), in `<ModelVariables>` order.
+    fn variables3(&self) -> Vec<&VariableInfo>;
     /// The dependencies of an output per element (the same as `<ModelStructure><Output
     /// dependencies>`, refined to elements); `None` for a variable that is no output.
     fn dependencies3(&self, vr: u32) -> Option<Vec<Dependency>>;

@@ -1461,6 +1461,13 @@ impl crate::fmi3::Model for FlagSlave {
         self.exported.table.find3(vr).map(|v| &v.info)
     }
 
+    fn variables3(&self) -> Vec<&crate::fmi3::VariableInfo> {
+        let t = &self.exported.table;
+        std::iter::once(t.fmi3_time())
+            .chain(t.fmi3_variables().iter().map(|v| &v.info))
+            .collect()
+    }
+
     fn dependencies3(&self, vr: u32) -> Option<Vec<crate::fmi3::Dependency>> {
         let d = self.exported.table.output_dependencies3(vr)?;
         Some(
