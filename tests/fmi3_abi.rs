@@ -1220,11 +1220,12 @@ fn random_call_sequences_follow_the_standard_state_machine() {
     unsafe { (i.api.free_state)(i.c, &mut state) };
 }
 
-/// A step beyond the model's range returns fmi3Discard: the FMU stays in Step Mode at
-/// lastSuccessfulTime (0 < lastSuccessfulTime < t + h, equal to the independent variable), its
-/// outputs can be read, and a further step must start from there.
+/// FMI 3.0: a step that returns fmi3Discard leaves the FMU in the same state as before the call
+/// (Step Mode, time t, the same outputs): lastSuccessfulTime = t, and the host may repeat the
+/// step from t, here with a smaller step that succeeds. The outputs after the discarded call
+/// equal those before it bit for bit.
 #[test]
-fn a_discarded_step_keeps_step_mode_at_last_successful_time() {
+fn a_discarded_step_leaves_the_state_as_before_the_call() {
     let p = pkg3();
     let i = Inst::new();
     // a tight divergence limit (settable before initialization) and a strong push
@@ -1233,19 +1234,47 @@ fn a_discarded_step_keeps_step_mode_at_last_successful_time() {
         OK
     );
     i.init();
-    assert_eq!(i.set(&[p.vr("force")], &[1.0]), OK);
-    let (st, last) = i.step(0.0, 0.5);
+    // with the flow on: the lattice's wake is part of what the discarded step must undo
+    assert_eq!(i.set(&[p.vr("force"), p.vr("U")], &[20.0, 15.0]), OK);
+    let outs = [p.vr("tip.deflection"), p.vr("tip.velocity"), p.vr("q")];
+    let n = 2 + p.start("structure.initial_shape.modal").len();
+    assert_eq!(i.step(0.0, 1e-3), (OK, 1e-3), "{}", i.log.text());
+    let before = i.get(&outs, n);
+    let (st, last) = i.step(1e-3, 0.5);
     assert_eq!(st, 2, "fmi3Discard: {}", i.log.text());
-    assert!(last > 0.0 && last < 0.5, "lastSuccessfulTime = {last}");
-    assert!(i.log.contains("fmi3DoStep"), "{}", i.log.text());
-    assert_eq!(i.get(&[0], 1)[0], last);
-    assert!(i.get(&[p.vr("tip.deflection")], 1)[0].is_finite());
-    // still in Step Mode: a step from the original time is refused as a time mismatch, not
-    // as an illegal call sequence
-    assert_eq!(i.step(0.0, 0.5).0, ERROR);
+    assert_eq!(last, 1e-3, "lastSuccessfulTime is the time before the call");
     assert!(
         i.log
-            .contains("currentCommunicationPoint = 0e0 s but the FMU is at t ="),
+            .contains("the FMU is back at t = 0.001 s, as before the call"),
+        "{}",
+        i.log.text()
+    );
+    assert_eq!(i.get(&[0], 1)[0], 1e-3, "the independent variable");
+    let after = i.get(&outs, n);
+    assert_eq!(
+        before.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+        after.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+        "outputs as before the discarded call"
+    );
+    // still in Step Mode at t: the step is repeated from there with a smaller h, and gives
+    // bit for bit what an instance that never tried the big step gives
+    assert_eq!(i.step(1e-3, 1e-3), (OK, 2e-3), "{}", i.log.text());
+    let j = Inst::new();
+    assert_eq!(
+        j.set(&[p.vr("simulation.max_tip_deflection_ratio")], &[0.05]),
+        OK
+    );
+    j.init();
+    assert_eq!(j.set(&[p.vr("force"), p.vr("U")], &[20.0, 15.0]), OK);
+    assert_eq!(j.step(0.0, 1e-3), (OK, 1e-3));
+    assert_eq!(j.step(1e-3, 1e-3), (OK, 2e-3));
+    let bits = |x: Vec<f64>| x.into_iter().map(f64::to_bits).collect::<Vec<_>>();
+    assert_eq!(bits(i.get(&outs, n)), bits(j.get(&outs, n)));
+    // and a step from the time the discarded step had reached is a time mismatch
+    assert_eq!(i.step(0.25, 1e-3).0, ERROR);
+    assert!(
+        i.log
+            .contains("currentCommunicationPoint = 2.5e-1 s but the FMU is at t = 2e-3 s"),
         "{}",
         i.log.text()
     );
@@ -1274,9 +1303,9 @@ fn with_logging_off_only_errors_are_logged() {
         i.log.text()
     );
     // an error is logged all the same (fmi3Error: the reason must reach the host)
-    assert_eq!(i.step(0.0, 0.5).0, ERROR);
+    assert_eq!(i.step(5.0, 0.5).0, ERROR);
     let lines = i.log.lines.lock().unwrap().clone();
     assert_eq!(lines.len(), 1, "{}", i.log.text());
     assert_eq!((lines[0].0, lines[0].1.as_str()), (ERROR, "logStatusError"));
-    assert!(lines[0].2.contains("currentCommunicationPoint = 0e0 s"));
+    assert!(lines[0].2.contains("currentCommunicationPoint = 5e0 s"));
 }

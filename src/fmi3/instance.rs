@@ -761,8 +761,9 @@ impl<S: Model> Instance<S> {
 
     /// `fmi3DoStep`: checks t against the FMU's time (tolerance 1e-9·max(1, |t|)), h > 0, and
     /// that t + h does not pass a defined stop time (relative tolerance 1e-9). Returns the
-    /// status and `lastSuccessfulTime`. After `fmi3Discard` the FMU stays in Step Mode at the
-    /// last good time (FMI 3.0 §4.2.x).
+    /// status and `lastSuccessfulTime`. `fmi3Discard` leaves the FMU as it was before the call
+    /// (FMI 3.0: the FMU is in the same state as before the call), in Step Mode at t
+    /// (`lastSuccessfulTime` = t): the host may repeat the step from t, e.g. with a smaller h.
     pub fn do_step(&mut self, t: f64, h: f64) -> (Status, f64) {
         self.debug("logCalls", || format!("fmi3DoStep(t={t}, h={h})"));
         let f = Call::DoStep.name();
@@ -793,10 +794,28 @@ impl<S: Model> Instance<S> {
                 return (self.fail(Fmi3Error::PastStopTime { t, h, end, stop }), now);
             }
         }
+        let before = self.slave.step_checkpoint();
         match self.slave.do_step(t, h) {
             Ok(()) => {
                 self.flush_events();
                 (Status::Ok, self.slave.time())
+            }
+            Err(source) if Status::from_fmi2(source.status()) == Status::Discard => {
+                // back to the state at t; if even that fails the step is an error
+                let r = self.slave.step_rollback(before).map_err(model_err(f));
+                self.flush_events();
+                if let Err(e) = r {
+                    return (self.fail(e), self.slave.time());
+                }
+                let st = self.fail(Fmi3Error::Model {
+                    function: f,
+                    source: SlaveError::Discard {
+                        message: format!(
+                            "{source}; the FMU is back at t = {now} s, as before the call"
+                        ),
+                    },
+                });
+                (st, self.slave.time())
             }
             Err(source) => {
                 let st = self.fail(Fmi3Error::Model {

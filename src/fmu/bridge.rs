@@ -849,7 +849,7 @@ impl Slave for FlagSlave {
             Err(e) => Err(match sim_error(e) {
                 SlaveError::Discard { message } => SlaveError::Discard {
                     message: format!(
-                        "step t = {t} s, h = {h} s: {message}; the state at t = {} s is kept",
+                        "step t = {t} s, h = {h} s: {message}; the step stopped at t = {} s",
                         self.time
                     ),
                 },
@@ -1453,7 +1453,34 @@ pub const MAX_INPUT_DERIVATIVE_ORDER: i32 = 2;
 /// `maxOutputDerivativeOrder`: first derivatives of every continuous output.
 pub const MAX_OUTPUT_DERIVATIVE_ORDER: i32 = 1;
 
+/// What one `fmi3DoStep` changes: the simulator's dynamic state (the one
+/// `fmi3SerializeFMUState` stores), the host's values and the time (the definition and the
+/// built model stay as they are during a step).
+pub struct FlagStepCheckpoint {
+    state: crate::system::SimState,
+    values: Values,
+    time: f64,
+}
+
 impl crate::fmi3::Model for FlagSlave {
+    type StepCheckpoint = FlagStepCheckpoint;
+
+    fn step_checkpoint(&self) -> FlagStepCheckpoint {
+        FlagStepCheckpoint {
+            state: self.sim.snapshot(),
+            values: self.values.clone(),
+            time: self.time,
+        }
+    }
+
+    fn step_rollback(&mut self, c: FlagStepCheckpoint) -> Result<(), SlaveError> {
+        self.sim.restore(&c.state).map_err(sim_error)?;
+        self.values = c.values;
+        self.time = c.time;
+        self.cache = Outputs::default();
+        Ok(())
+    }
+
     fn variable3(&self, vr: u32) -> Option<&crate::fmi3::VariableInfo> {
         if vr == super::table::TIME_VR {
             return Some(self.exported.table.fmi3_time());
