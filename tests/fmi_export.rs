@@ -128,6 +128,11 @@ fn fmi3_package_contents_and_token() {
     // an FMI 3 description names no FMI 2 function or status (category and variable texts)
     let fmi2: Vec<&str> = xml.lines().filter(|l| l.contains("fmi2")).collect();
     assert!(fmi2.is_empty(), "{fmi2:#?}");
+    let html = std::str::from_utf8(get("documentation/index.html")).unwrap();
+    assert!(
+        html.contains("<code>fmi3Discard</code> leaves the FMU as it was before the call"),
+        "the FMI 3 documentation states the FMI 3 meaning of a discarded step"
+    );
     let ports = a.ports;
     for name in [
         "port.v",
