@@ -110,7 +110,6 @@
 pub mod dense;
 pub mod lattice;
 
-use crate::numeric::dot;
 use crate::spec::AeroOptions;
 use crate::structure::ModeSet;
 use faer::Mat;
@@ -312,6 +311,8 @@ pub struct AeroModel {
     out: Vec<f64>,
     /// Scratch: the wake in logical order, N_w N_s.
     gather: Vec<f64>,
+    /// The vector instruction set of the wake's matrix–vector products, detected once.
+    arch: pulp::Arch,
 }
 
 /// Largest number of influence coefficients (symmetric plate × (plate + wake)) accepted:
@@ -422,6 +423,7 @@ impl AeroModel {
             out: vec![0.0; pre.nr],
             gather: vec![0.0; nw * ns],
             pre: Arc::new(pre),
+            arch: pulp::Arch::new(),
         }
     }
 
@@ -625,10 +627,7 @@ impl AeroModel {
     #[inline(always)]
     fn station_inputs(&mut self, w: &[f64]) {
         let pre = &*self.pre;
-        let nx = pre.lat.nx;
-        for (r, o) in self.out.iter_mut().enumerate() {
-            *o = dot(&pre.z_phi[r * nx..(r + 1) * nx], w);
-        }
+        crate::numeric::matrix_rows_with(self.arch, &pre.z_phi, w, &mut self.out, false);
     }
 
     /// out −= M_w Γw (current wake).
@@ -644,10 +643,7 @@ impl AeroModel {
         g[..w - h].copy_from_slice(&self.ring[h..]);
         g[w - h..w].copy_from_slice(&self.ring[..h]);
         g[w..].copy_from_slice(&self.acc);
-        let len = nw * ns;
-        for (r, o) in self.out.iter_mut().enumerate() {
-            *o -= dot(&pre.mw[r * len..(r + 1) * len], g);
-        }
+        crate::numeric::matrix_rows_with(self.arch, &pre.mw, g, &mut self.out, true);
     }
 
     /// Generalised forces Q_k of the last step (n entries, N; empty in the station form).

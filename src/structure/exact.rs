@@ -50,7 +50,7 @@
 
 use super::ModeSet;
 use super::cross_section::CrossSection;
-use crate::numeric::dot;
+use crate::numeric::{dot, sin_cos_slice};
 
 /// Fewest Chebyshev–Lobatto nodes on one segment.
 pub const MIN_SEGMENT_NODES: usize = 6;
@@ -68,9 +68,11 @@ struct Segment {
     len: usize,
     /// Cumulative integration, p × p row-major: ∫_{s_first}^{s_{first+r}} f ≈ Σ_l q_rl f_l.
     integration: Vec<f64>,
-    /// The columns of `integration`, each padded with zeros to [`PANEL_NODES`] (column l at
-    /// l·PANEL_NODES).
+    /// The columns of `integration`, each padded with zeros to `stride` (column l at
+    /// l·stride).
     columns: Vec<f64>,
+    /// p rounded up to a multiple of 4 (8, 12 or 16).
+    stride: usize,
 }
 
 /// Geometrically exact beam: quadrature grid, mode slopes and shapes on it, and masses.
@@ -116,6 +118,10 @@ pub struct ExactWork {
     integrand: Vec<f64>,
     f: Vec<f64>,
     f2: Vec<f64>,
+    /// θ, sin θ and cos θ at the load stations of [`ExactBeam::project_station_forces`].
+    station_theta: Vec<f64>,
+    station_sin: Vec<f64>,
+    station_cos: Vec<f64>,
     /// The (q, q̇) the results above belong to (NaN before the first `evaluate`): a repeated
     /// evaluation of the same state (the lattice update and the next RK4 stage) is skipped.
     state: Vec<f64>,
@@ -323,10 +329,11 @@ impl ExactBeam {
                 weight.push(wk);
                 weight_mass.push(wk * m);
             }
-            let mut columns = vec![0.0; p * PANEL_NODES];
+            let stride = p.next_multiple_of(4);
+            let mut columns = vec![0.0; p * stride];
             for r in 0..p {
                 for c in 0..p {
-                    columns[c * PANEL_NODES + r] = integration[r * p + c];
+                    columns[c * stride + r] = integration[r * p + c];
                 }
             }
             segments.push(Segment {
@@ -334,6 +341,7 @@ impl ExactBeam {
                 len: p,
                 integration,
                 columns,
+                stride,
             });
         }
         let total = s.len();
@@ -457,6 +465,9 @@ impl ExactBeam {
             integrand: zn,
             f: z.clone(),
             f2: z,
+            station_theta: Vec::new(),
+            station_sin: Vec::new(),
+            station_cos: Vec::new(),
             state: vec![f64::NAN; 2 * self.n],
         }
     }
@@ -491,24 +502,17 @@ impl ExactBeam {
     }
 
     #[inline(always)]
-    fn evaluate_kernel(&self, q: &[f64], qd: &[f64], w: &mut ExactWork) {
+    fn evaluate_kernel<S: pulp::Simd>(&self, simd: S, q: &[f64], qd: &[f64], w: &mut ExactWork) {
         let n = self.n;
         let nn = self.s.len();
         w.theta.fill(0.0);
         w.theta_dot.fill(0.0);
         for i in 0..n {
             let psi = &self.psi[i * nn..(i + 1) * nn];
-            let (qi, qdi) = (q[i], qd[i]);
-            for ((th, thd), &p) in w.theta.iter_mut().zip(w.theta_dot.iter_mut()).zip(psi) {
-                *th += p * qi;
-                *thd += p * qdi;
-            }
+            saxpy(simd, q[i], psi, &mut w.theta);
+            saxpy(simd, qd[i], psi, &mut w.theta_dot);
         }
-        for k in 0..nn {
-            let (s, c) = w.theta[k].sin_cos();
-            w.sin[k] = s;
-            w.cos[k] = c;
-        }
+        sin_cos_slice(&w.theta, &mut w.sin, &mut w.cos);
         let (fx, rest) = w.integrand.split_at_mut(n * nn);
         let (fy, fc) = rest.split_at_mut(n * nn);
         for i in 0..n {
@@ -526,9 +530,7 @@ impl ExactBeam {
             cx[k] = -t2 * w.cos[k];
             cy[k] = -t2 * w.sin[k];
         }
-        for (f, out) in w.integrand.chunks_exact(nn).zip(w.kin.chunks_exact_mut(nn)) {
-            cumulative_kernel(&self.segments, f, out);
-        }
+        cumulative_kernel(simd, &self.segments, nn, &w.integrand, &mut w.kin);
         for i in 0..n {
             let ay = &mut w.kin[(n + i) * nn..(n + i + 1) * nn];
             for (a, &p) in ay.iter_mut().zip(&self.phi[i * nn..(i + 1) * nn]) {
@@ -572,13 +574,13 @@ impl ExactBeam {
     /// M_ij = Σ_k μ_k a_i·a_j over the nodes (μ_k = W_k m_k) and the point masses, plus the
     /// constant shift diag(M_i) − M_h(0).
     #[inline(always)]
-    fn mass_kernel(&self, w: &ExactWork, m: &mut [f64]) {
+    fn mass_kernel<S: pulp::Simd>(&self, simd: S, w: &ExactWork, m: &mut [f64]) {
         let n = self.n;
         for i in 0..n {
             let (xi, yi) = self.rows(w, i);
             for j in i..n {
                 let (xj, yj) = self.rows(w, j);
-                let mut v = weighted_dot2(&self.weight_mass, xi, xj, yi, yj);
+                let mut v = weighted_dot2(simd, &self.weight_mass, xi, xj, yi, yj);
                 for &(node, mass) in &self.point_masses {
                     v += mass * (xi[node] * xj[node] + yi[node] * yj[node]);
                 }
@@ -594,7 +596,7 @@ impl ExactBeam {
     }
 
     #[inline(always)]
-    fn inertial_kernel(&self, w: &mut ExactWork, rhs: &mut [f64]) {
+    fn inertial_kernel<S: pulp::Simd>(&self, simd: S, w: &mut ExactWork, rhs: &mut [f64]) {
         let n = self.n;
         let nn = self.s.len();
         let b = 2 * n * nn;
@@ -608,7 +610,7 @@ impl ExactBeam {
         }
         for (i, r) in rhs.iter_mut().enumerate().take(n) {
             let (x, y) = self.rows(w, i);
-            *r -= dot(x, &w.f) + dot(y, &w.f2);
+            *r -= sdot(simd, x, &w.f) + sdot(simd, y, &w.f2);
         }
     }
 
@@ -706,8 +708,9 @@ impl ExactBeam {
     }
 
     #[inline(always)]
-    fn drag_kernel(
+    fn drag_kernel<S: pulp::Simd>(
         &self,
+        simd: S,
         qd: &[f64],
         drag: DragParameters,
         w: &mut ExactWork,
@@ -723,10 +726,8 @@ impl ExactBeam {
                 &w.kin[i * nn..(i + 1) * nn],
                 &w.kin[(n + i) * nn..(n + i + 1) * nn],
             );
-            for k in 0..nn {
-                w.f[k] += x[k] * v;
-                w.f2[k] += y[k] * v;
-            }
+            saxpy(simd, v, x, &mut w.f);
+            saxpy(simd, v, y, &mut w.f2);
         }
         // the force density times the weight, resolved on x and y: F n = F (−sin θ, cos θ)
         for k in 0..nn {
@@ -738,7 +739,7 @@ impl ExactBeam {
         let mut power = 0.0;
         for i in 0..n {
             let (x, y) = self.rows(w, i);
-            let s = dot(x, &w.f) + dot(y, &w.f2);
+            let s = sdot(simd, x, &w.f) + sdot(simd, y, &w.f2);
             rhs[i] += s;
             power += s * qd[i];
         }
@@ -834,6 +835,29 @@ impl ExactBeam {
         theta: &mut [f64],
         velocity: &mut [[f64; 2]],
     ) {
+        self.arch.dispatch(StationVelocities {
+            beam: self,
+            st,
+            q,
+            qd,
+            w,
+            theta,
+            velocity,
+        })
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn station_velocities_kernel<S: pulp::Simd>(
+        &self,
+        simd: S,
+        st: &StationRows,
+        q: &[f64],
+        qd: &[f64],
+        w: &mut ExactWork,
+        theta: &mut [f64],
+        velocity: &mut [[f64; 2]],
+    ) {
         let nn = st.nodes;
         let n = self.n;
         for k in 0..nn {
@@ -842,14 +866,14 @@ impl ExactBeam {
         }
         for r in 0..st.count {
             let row = &st.rows[r * nn..(r + 1) * nn];
-            let mut vy = dot(row, &w.f2);
+            let mut vy = sdot(simd, row, &w.f2);
             let mut th = 0.0;
             for i in 0..n {
                 vy += qd[i] * st.phi[r * n + i];
                 th += q[i] * st.psi[r * n + i];
             }
             theta[r] = th;
-            velocity[r] = [dot(row, &w.f), vy];
+            velocity[r] = [sdot(simd, row, &w.f), vy];
         }
     }
 
@@ -863,6 +887,26 @@ impl ExactBeam {
         w: &mut ExactWork,
         out: &mut [f64],
     ) {
+        self.arch.dispatch(ProjectStationForces {
+            beam: self,
+            st,
+            q,
+            forces,
+            w,
+            out,
+        })
+    }
+
+    #[inline(always)]
+    fn project_station_forces_kernel<S: pulp::Simd>(
+        &self,
+        simd: S,
+        st: &StationRows,
+        q: &[f64],
+        forces: &[f64],
+        w: &mut ExactWork,
+        out: &mut [f64],
+    ) {
         let nn = st.nodes;
         let n = self.n;
         // n·a_i(s*) = −sin θ* a_ix + cos θ* a_iy, a_ix = −∫ψ_i sin θ, a_iy = φ_i + ∫ψ_i(cos θ − 1):
@@ -870,75 +914,201 @@ impl ExactBeam {
         w.f.iter_mut().for_each(|v| *v = 0.0);
         w.f2.iter_mut().for_each(|v| *v = 0.0);
         out.iter_mut().for_each(|v| *v = 0.0);
-        for r in 0..st.count {
+        let count = st.count;
+        w.station_theta.resize(count, 0.0);
+        w.station_sin.resize(count, 0.0);
+        w.station_cos.resize(count, 0.0);
+        for r in 0..count {
             let mut th = 0.0;
             for i in 0..n {
                 th += q[i] * st.psi[r * n + i];
             }
-            let (s, c) = th.sin_cos();
+            w.station_theta[r] = th;
+        }
+        sin_cos_slice(&w.station_theta, &mut w.station_sin, &mut w.station_cos);
+        for r in 0..count {
+            let (s, c) = (w.station_sin[r], w.station_cos[r]);
             let (alpha, beta) = (-forces[r] * s, forces[r] * c);
             let row = &st.rows[r * nn..(r + 1) * nn];
-            for k in 0..nn {
-                w.f[k] += alpha * row[k];
-                w.f2[k] += beta * row[k];
-            }
+            saxpy(simd, alpha, row, &mut w.f);
+            saxpy(simd, beta, row, &mut w.f2);
             for i in 0..n {
                 out[i] += beta * st.phi[r * n + i];
             }
         }
+        for k in 0..nn {
+            w.f[k] = -w.sin[k] * w.f[k] + (w.cos[k] - 1.0) * w.f2[k];
+        }
         for i in 0..n {
-            let psi = &self.psi[i * nn..(i + 1) * nn];
-            let mut acc = 0.0;
-            for k in 0..nn {
-                acc += psi[k] * (-w.sin[k] * w.f[k] + (w.cos[k] - 1.0) * w.f2[k]);
-            }
-            out[i] += acc;
+            out[i] += sdot(simd, &self.psi[i * nn..(i + 1) * nn], &w.f);
         }
     }
 }
 
-/// Cumulative integral from the clamp of the nodal values f of one function into out, panel by
-/// panel: each panel's integral is the sum of the (padded) integration columns weighted by f.
+/// Most rows (functions) [`cumulative_kernel`] integrates at once: 2n + 2 for n ≤ 12 modes.
+const MAX_ROWS: usize = 26;
+
+/// Cumulative integrals from the clamp of the rows of nodal values f (function-major, `nn`
+/// values a row) into out, panel by panel: each panel's integral is the sum of its (padded)
+/// integration columns weighted by f (fused multiply-adds on the CPU's vectors, four rows at a
+/// time sharing the column loads), plus the row's value at the end of the previous panel.
 #[inline(always)]
-fn cumulative_kernel(segments: &[Segment], f: &[f64], out: &mut [f64]) {
-    let mut base = 0.0;
+fn cumulative_kernel<S: pulp::Simd>(
+    simd: S,
+    segments: &[Segment],
+    nn: usize,
+    f: &[f64],
+    out: &mut [f64],
+) {
+    let rows = f.len() / nn;
+    assert!(rows <= MAX_ROWS && out.len() == f.len());
+    let mut base = [0.0f64; MAX_ROWS];
     for sg in segments {
-        let p = sg.len;
-        let mut acc = [0.0f64; PANEL_NODES];
-        for (&fc, col) in f[sg.first..sg.first + p]
-            .iter()
-            .zip(sg.columns.chunks_exact(PANEL_NODES))
-        {
-            for (a, &c) in acc.iter_mut().zip(col) {
-                *a += fc * c;
-            }
+        match sg.stride {
+            8 => panel_rows::<S, 8>(simd, sg, nn, rows, f, out, &mut base),
+            12 => panel_rows::<S, 12>(simd, sg, nn, rows, f, out, &mut base),
+            _ => panel_rows::<S, 16>(simd, sg, nn, rows, f, out, &mut base),
         }
-        let o = &mut out[sg.first..sg.first + p];
-        for (o, &a) in o.iter_mut().zip(&acc) {
-            *o = base + a;
-        }
-        base = o[p - 1];
     }
 }
 
-/// Σ_k μ_k (a_k b_k + c_k d_k) with four accumulators.
+/// One panel of [`cumulative_kernel`] for every row, columns padded to P.
 #[inline(always)]
-fn weighted_dot2(mu: &[f64], a: &[f64], b: &[f64], c: &[f64], d: &[f64]) -> f64 {
-    let nn = mu.len();
-    let (a, b, c, d) = (&a[..nn], &b[..nn], &c[..nn], &d[..nn]);
-    let mut acc = [0.0f64; 4];
-    let full = nn - nn % 4;
-    for k0 in (0..full).step_by(4) {
-        for t in 0..4 {
-            let k = k0 + t;
-            acc[t] += mu[k] * (a[k] * b[k] + c[k] * d[k]);
+fn panel_rows<S: pulp::Simd, const P: usize>(
+    simd: S,
+    sg: &Segment,
+    nn: usize,
+    rows: usize,
+    f: &[f64],
+    out: &mut [f64],
+    base: &mut [f64; MAX_ROWS],
+) {
+    let mut r0 = 0;
+    while r0 + 4 <= rows {
+        panel_block::<S, P, 4>(simd, sg, nn, r0, f, out, base);
+        r0 += 4;
+    }
+    while r0 < rows {
+        panel_block::<S, P, 1>(simd, sg, nn, r0, f, out, base);
+        r0 += 1;
+    }
+}
+
+/// Rows r0..r0 + R of one panel: out = base + Σ_c f_c column_c.
+#[inline(always)]
+fn panel_block<S: pulp::Simd, const P: usize, const R: usize>(
+    simd: S,
+    sg: &Segment,
+    nn: usize,
+    r0: usize,
+    f: &[f64],
+    out: &mut [f64],
+    base: &mut [f64; MAX_ROWS],
+) {
+    let p = sg.len.min(P);
+    let lanes = S::F64_LANES;
+    let mut acc = [[0.0f64; P]; R];
+    if P % lanes == 0 {
+        let nv = P / lanes;
+        let zero = simd.splat_f64s(0.0);
+        let mut vacc = [[zero; P]; R];
+        for c in 0..p {
+            let (col, _) = S::as_simd_f64s(&sg.columns[c * P..(c + 1) * P]);
+            for r in 0..R {
+                let fc = simd.splat_f64s(f[(r0 + r) * nn + sg.first + c]);
+                for v in 0..nv {
+                    vacc[r][v] = simd.mul_add_f64s(fc, col[v], vacc[r][v]);
+                }
+            }
+        }
+        for r in 0..R {
+            let (dst, _) = S::as_mut_simd_f64s(&mut acc[r]);
+            dst[..nv].copy_from_slice(&vacc[r][..nv]);
+        }
+    } else {
+        for (c, col) in sg.columns.chunks_exact(P).take(p).enumerate() {
+            for r in 0..R {
+                let fc = f[(r0 + r) * nn + sg.first + c];
+                for k in 0..P {
+                    acc[r][k] = fc.mul_add(col[k], acc[r][k]);
+                }
+            }
         }
     }
-    let mut tail = 0.0;
-    for k in full..nn {
-        tail += mu[k] * (a[k] * b[k] + c[k] * d[k]);
+    for r in 0..R {
+        let o = &mut out[(r0 + r) * nn + sg.first..][..p];
+        let b = base[r0 + r];
+        for (o, &a) in o.iter_mut().zip(&acc[r]) {
+            *o = b + a;
+        }
+        base[r0 + r] = o[p - 1];
     }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// Σ_k a_k b_k on the CPU's vectors (fused multiply-adds, two vector accumulators).
+#[inline(always)]
+fn sdot<S: pulp::Simd>(simd: S, a: &[f64], b: &[f64]) -> f64 {
+    let len = a.len().min(b.len());
+    let (av, at) = S::as_simd_f64s(&a[..len]);
+    let (bv, bt) = S::as_simd_f64s(&b[..len]);
+    let (mut acc0, mut acc1) = (simd.splat_f64s(0.0), simd.splat_f64s(0.0));
+    let mut k = 0;
+    while k + 2 <= av.len() {
+        acc0 = simd.mul_add_f64s(av[k], bv[k], acc0);
+        acc1 = simd.mul_add_f64s(av[k + 1], bv[k + 1], acc1);
+        k += 2;
+    }
+    if k < av.len() {
+        acc0 = simd.mul_add_f64s(av[k], bv[k], acc0);
+    }
+    let mut s = simd.reduce_sum_f64s(simd.add_f64s(acc0, acc1));
+    for (x, y) in at.iter().zip(bt) {
+        s = x.mul_add(*y, s);
+    }
+    s
+}
+
+/// Σ_k μ_k (a_k b_k + c_k d_k) on the CPU's vectors.
+#[inline(always)]
+fn weighted_dot2<S: pulp::Simd>(
+    simd: S,
+    mu: &[f64],
+    a: &[f64],
+    b: &[f64],
+    c: &[f64],
+    d: &[f64],
+) -> f64 {
+    let nn = mu.len();
+    let (mv, mt) = S::as_simd_f64s(mu);
+    let (av, at) = S::as_simd_f64s(&a[..nn]);
+    let (bv, bt) = S::as_simd_f64s(&b[..nn]);
+    let (cv, ct) = S::as_simd_f64s(&c[..nn]);
+    let (dv, dt) = S::as_simd_f64s(&d[..nn]);
+    let mut acc = [simd.splat_f64s(0.0); 2];
+    for k in 0..mv.len() {
+        let t = simd.mul_add_f64s(cv[k], dv[k], simd.mul_f64s(av[k], bv[k]));
+        acc[k % 2] = simd.mul_add_f64s(mv[k], t, acc[k % 2]);
+    }
+    let mut s = simd.reduce_sum_f64s(simd.add_f64s(acc[0], acc[1]));
+    for k in 0..mt.len() {
+        s = mt[k].mul_add(ct[k].mul_add(dt[k], at[k] * bt[k]), s);
+    }
+    s
+}
+
+/// y += α x on the CPU's vectors.
+#[inline(always)]
+fn saxpy<S: pulp::Simd>(simd: S, alpha: f64, x: &[f64], y: &mut [f64]) {
+    let len = x.len().min(y.len());
+    let (xv, xt) = S::as_simd_f64s(&x[..len]);
+    let (yv, yt) = S::as_mut_simd_f64s(&mut y[..len]);
+    let a = simd.splat_f64s(alpha);
+    for (y, &x) in yv.iter_mut().zip(xv) {
+        *y = simd.mul_add_f64s(a, x, *y);
+    }
+    for (y, &x) in yt.iter_mut().zip(xt) {
+        *y = alpha.mul_add(x, *y);
+    }
 }
 
 // The kernels as `pulp::WithSimd` operations: `with_simd` is inlined into pulp's
@@ -955,8 +1125,8 @@ struct Evaluate<'a> {
 impl pulp::WithSimd for Evaluate<'_> {
     type Output = ();
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) {
-        self.beam.evaluate_kernel(self.q, self.qd, self.w)
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        self.beam.evaluate_kernel(simd, self.q, self.qd, self.w)
     }
 }
 
@@ -968,8 +1138,8 @@ struct Mass<'a> {
 impl pulp::WithSimd for Mass<'_> {
     type Output = ();
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) {
-        self.beam.mass_kernel(self.w, self.m)
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        self.beam.mass_kernel(simd, self.w, self.m)
     }
 }
 
@@ -981,8 +1151,8 @@ struct Inertial<'a> {
 impl pulp::WithSimd for Inertial<'_> {
     type Output = ();
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) {
-        self.beam.inertial_kernel(self.w, self.rhs)
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        self.beam.inertial_kernel(simd, self.w, self.rhs)
     }
 }
 
@@ -996,7 +1166,56 @@ struct Drag<'a> {
 impl pulp::WithSimd for Drag<'_> {
     type Output = f64;
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, _: S) -> f64 {
-        self.beam.drag_kernel(self.qd, self.drag, self.w, self.rhs)
+    fn with_simd<S: pulp::Simd>(self, simd: S) -> f64 {
+        self.beam
+            .drag_kernel(simd, self.qd, self.drag, self.w, self.rhs)
+    }
+}
+
+struct StationVelocities<'a> {
+    beam: &'a ExactBeam,
+    st: &'a StationRows,
+    q: &'a [f64],
+    qd: &'a [f64],
+    w: &'a mut ExactWork,
+    theta: &'a mut [f64],
+    velocity: &'a mut [[f64; 2]],
+}
+impl pulp::WithSimd for StationVelocities<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        self.beam.station_velocities_kernel(
+            simd,
+            self.st,
+            self.q,
+            self.qd,
+            self.w,
+            self.theta,
+            self.velocity,
+        )
+    }
+}
+
+struct ProjectStationForces<'a> {
+    beam: &'a ExactBeam,
+    st: &'a StationRows,
+    q: &'a [f64],
+    forces: &'a [f64],
+    w: &'a mut ExactWork,
+    out: &'a mut [f64],
+}
+impl pulp::WithSimd for ProjectStationForces<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, simd: S) {
+        self.beam.project_station_forces_kernel(
+            simd,
+            self.st,
+            self.q,
+            self.forces,
+            self.w,
+            self.out,
+        )
     }
 }

@@ -134,22 +134,27 @@ impl Simulator {
     /// normal projected on a_i(s) out. The exact coupling also checks the flat lattice's range
     /// |θ| ≤ `aero.max_rotation` at the collocation stations.
     pub(super) fn aero_update(&mut self, start: bool) -> Result<(), SimError> {
+        // the tip ratio only for a report: the update changes neither q nor q̇
+        self.lattice_update(start)
+            .map_err(|(reason, kind)| SimError::Diverged {
+                time: self.state.time,
+                tip_ratio: self.tip_ratio(),
+                reason,
+                kind,
+            })
+    }
+
+    /// [`Simulator::aero_update`] without the report's tip ratio.
+    fn lattice_update(&mut self, start: bool) -> Result<(), (String, ResponseKind)> {
         let n = self.n;
-        let t = self.state.time;
         let u = self.state.inputs.flow_speed;
-        let tip_ratio = self.tip_ratio();
         let model = &self.model;
         let Some(clock) = &mut self.state.aero else {
             return Ok(());
         };
         let (q, qd) = self.state.y.split_at(n);
         let qd = &qd[..n];
-        let diverged = |reason: String, kind: ResponseKind| SimError::Diverged {
-            time: t,
-            tip_ratio,
-            reason,
-            kind,
-        };
+        let diverged = |reason: String, kind: ResponseKind| (reason, kind);
         let forces = &mut self.state.inputs.aero_force;
         let beam = &model.beam;
         match &model.stations {
@@ -185,10 +190,17 @@ impl Simulator {
                         ResponseKind::Unphysical,
                     ));
                 }
+                w.station_sin.resize(nc, 0.0);
+                w.station_cos.resize(nc, 0.0);
+                crate::numeric::sin_cos_slice_with(
+                    pulp::Arch::new(),
+                    &w.station_theta,
+                    &mut w.station_sin,
+                    &mut w.station_cos,
+                );
                 for r in 0..nc {
-                    let (s, c) = w.station_theta[r].sin_cos();
                     let [vx, vy] = w.station_velocity[r];
-                    w.downwash[r] = (u - vx) * s + vy * c;
+                    w.downwash[r] = (u - vx) * w.station_sin[r] + vy * w.station_cos[r];
                 }
                 let rows = if start {
                     clock.model.start_stations(&w.downwash)

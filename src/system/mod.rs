@@ -663,6 +663,8 @@ impl Simulator {
             station_theta: Vec::new(),
             station_velocity: Vec::new(),
             downwash: Vec::new(),
+            station_sin: Vec::new(),
+            station_cos: Vec::new(),
         };
         let mut offsets = Vec::with_capacity(np);
         let mut acc = 0;

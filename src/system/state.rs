@@ -58,6 +58,9 @@ pub(super) struct Work {
     pub(super) station_theta: Vec<f64>,
     pub(super) station_velocity: Vec<[f64; 2]>,
     pub(super) downwash: Vec<f64>,
+    /// sin θ and cos θ at the collocation stations.
+    pub(super) station_sin: Vec<f64>,
+    pub(super) station_cos: Vec<f64>,
 }
 
 impl Simulator {
