@@ -965,16 +965,16 @@ fn cumulative_kernel<S: pulp::Simd>(
     let mut base = [0.0f64; MAX_ROWS];
     for sg in segments {
         match sg.stride {
-            8 => panel_rows::<S, 8>(simd, sg, nn, rows, f, out, &mut base),
-            12 => panel_rows::<S, 12>(simd, sg, nn, rows, f, out, &mut base),
-            _ => panel_rows::<S, 16>(simd, sg, nn, rows, f, out, &mut base),
+            8 => panel_rows::<S, 8, 2>(simd, sg, nn, rows, f, out, &mut base),
+            12 => panel_rows::<S, 12, 3>(simd, sg, nn, rows, f, out, &mut base),
+            _ => panel_rows::<S, 16, 4>(simd, sg, nn, rows, f, out, &mut base),
         }
     }
 }
 
-/// One panel of [`cumulative_kernel`] for every row, columns padded to P.
+/// One panel of [`cumulative_kernel`] for every row, columns padded to P = 4V.
 #[inline(always)]
-fn panel_rows<S: pulp::Simd, const P: usize>(
+fn panel_rows<S: pulp::Simd, const P: usize, const V: usize>(
     simd: S,
     sg: &Segment,
     nn: usize,
@@ -985,18 +985,19 @@ fn panel_rows<S: pulp::Simd, const P: usize>(
 ) {
     let mut r0 = 0;
     while r0 + 4 <= rows {
-        panel_block::<S, P, 4>(simd, sg, nn, r0, f, out, base);
+        panel_block::<S, P, V, 4>(simd, sg, nn, r0, f, out, base);
         r0 += 4;
     }
     while r0 < rows {
-        panel_block::<S, P, 1>(simd, sg, nn, r0, f, out, base);
+        panel_block::<S, P, V, 1>(simd, sg, nn, r0, f, out, base);
         r0 += 1;
     }
 }
 
-/// Rows r0..r0 + R of one panel: out = base + Σ_c f_c column_c.
+/// Rows r0..r0 + R of one panel: out = base + Σ_c f_c column_c, on V vectors of 4 lanes (a
+/// plain loop where the CPU's vectors are not 4 wide).
 #[inline(always)]
-fn panel_block<S: pulp::Simd, const P: usize, const R: usize>(
+fn panel_block<S: pulp::Simd, const P: usize, const V: usize, const R: usize>(
     simd: S,
     sg: &Segment,
     nn: usize,
@@ -1006,24 +1007,23 @@ fn panel_block<S: pulp::Simd, const P: usize, const R: usize>(
     base: &mut [f64; MAX_ROWS],
 ) {
     let p = sg.len.min(P);
-    let lanes = S::F64_LANES;
     let mut acc = [[0.0f64; P]; R];
-    if P % lanes == 0 {
-        let nv = P / lanes;
+    if S::F64_LANES * V == P {
         let zero = simd.splat_f64s(0.0);
-        let mut vacc = [[zero; P]; R];
+        let mut vacc = [[zero; V]; R];
         for c in 0..p {
             let (col, _) = S::as_simd_f64s(&sg.columns[c * P..(c + 1) * P]);
+            let col: &[S::f64s; V] = col.try_into().expect("V vectors");
             for r in 0..R {
                 let fc = simd.splat_f64s(f[(r0 + r) * nn + sg.first + c]);
-                for v in 0..nv {
+                for v in 0..V {
                     vacc[r][v] = simd.mul_add_f64s(fc, col[v], vacc[r][v]);
                 }
             }
         }
         for r in 0..R {
             let (dst, _) = S::as_mut_simd_f64s(&mut acc[r]);
-            dst[..nv].copy_from_slice(&vacc[r][..nv]);
+            dst[..V].copy_from_slice(&vacc[r]);
         }
     } else {
         for (c, col) in sg.columns.chunks_exact(P).take(p).enumerate() {

@@ -30,37 +30,51 @@ pub(super) struct NotPositiveDefinite;
 /// Solve A x = b in place for a small SPD matrix (row-major n×n); b becomes x. A non-positive
 /// or NaN pivot stops the factorisation with an error (A and b partly overwritten).
 fn cholesky_solve(a: &mut [f64], b: &mut [f64], n: usize) -> Result<(), NotPositiveDefinite> {
+    let (a, b) = (&mut a[..n * n], &mut b[..n]);
+    // the reciprocals of the pivots: one division per column instead of one per entry
+    let mut inv = [0.0f64; 16];
+    let inv = if n <= 16 {
+        &mut inv[..n]
+    } else {
+        &mut vec![0.0; n][..]
+    };
     for j in 0..n {
-        let mut d = a[j * n + j];
+        let row_j = &mut a[j * n..(j + 1) * n];
+        let mut d = row_j[j];
         for k in 0..j {
-            d -= a[j * n + k] * a[j * n + k];
+            d -= row_j[k] * row_j[k];
         }
         if d.is_nan() || d <= 0.0 {
             return Err(NotPositiveDefinite);
         }
         let d = d.sqrt();
-        a[j * n + j] = d;
+        row_j[j] = d;
+        inv[j] = 1.0 / d;
         for i in j + 1..n {
-            let mut s = a[i * n + j];
+            let (upper, lower) = a.split_at_mut(i * n);
+            let row_j = &upper[j * n..j * n + j];
+            let row_i = &mut lower[..n];
+            let mut s = row_i[j];
             for k in 0..j {
-                s -= a[i * n + k] * a[j * n + k];
+                s -= row_i[k] * row_j[k];
             }
-            a[i * n + j] = s / d;
+            row_i[j] = s * inv[j];
         }
     }
     for i in 0..n {
+        let row = &a[i * n..i * n + i];
         let mut s = b[i];
         for k in 0..i {
-            s -= a[i * n + k] * b[k];
+            s -= row[k] * b[k];
         }
-        b[i] = s / a[i * n + i];
+        b[i] = s * inv[i];
     }
     for i in (0..n).rev() {
         let mut s = b[i];
         for k in i + 1..n {
             s -= a[k * n + i] * b[k];
         }
-        b[i] = s / a[i * n + i];
+        b[i] = s * inv[i];
     }
     Ok(())
 }
