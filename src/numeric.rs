@@ -174,6 +174,7 @@ fn sin_cos_fast(x: f64) -> (f64, f64, bool) {
 
 /// sin(x + y) for |x| ≤ π/4, |y| ≤ ulp(x)/2 (fdlibm `__kernel_sin`, error < 1 ulp).
 #[inline(always)]
+#[allow(clippy::excessive_precision)] // fdlibm's constants as published
 fn kernel_sin(x: f64, y: f64) -> f64 {
     const S1: f64 = -1.666_666_666_666_663_243_48e-1;
     const S2: f64 = 8.333_333_333_322_489_461_24e-3;
@@ -189,6 +190,7 @@ fn kernel_sin(x: f64, y: f64) -> f64 {
 
 /// cos(x + y) for |x| ≤ π/4, |y| ≤ ulp(x)/2 (fdlibm `__kernel_cos`, error < 1 ulp).
 #[inline(always)]
+#[allow(clippy::excessive_precision)] // fdlibm's constants as published
 fn kernel_cos(x: f64, y: f64) -> f64 {
     const C1: f64 = 4.166_666_666_666_660_190_37e-2;
     const C2: f64 = -1.388_888_888_887_410_957_49e-3;

@@ -55,8 +55,9 @@ use crate::numeric::{dot, sin_cos_slice};
 /// Fewest Chebyshev–Lobatto nodes on one segment.
 pub const MIN_SEGMENT_NODES: usize = 6;
 
-/// Most Chebyshev–Lobatto nodes on one panel of the grid; also the padded length of the
-/// columns of a panel's integration matrix (the kernels work on fixed-size columns).
+/// Most Chebyshev–Lobatto nodes on one panel of the grid. The columns of a panel's integration
+/// matrix are padded to the next multiple of 4 (8, 12 or 16: the kernels work on fixed-size
+/// columns of 4-lane vectors).
 pub const PANEL_NODES: usize = 16;
 
 /// One segment of the quadrature grid.
