@@ -43,8 +43,15 @@ pub(crate) fn matrix_rows_with(
     arch.dispatch(Op(a, x, out, subtract));
 }
 
+/// [`matrix_rows_with`] inside code already dispatched for `simd`.
 #[inline(always)]
-fn matrix_rows<S: pulp::Simd>(simd: S, a: &[f64], x: &[f64], out: &mut [f64], subtract: bool) {
+pub(crate) fn matrix_rows<S: pulp::Simd>(
+    simd: S,
+    a: &[f64],
+    x: &[f64],
+    out: &mut [f64],
+    subtract: bool,
+) {
     let len = x.len();
     let rows = out.len();
     assert!(a.len() >= rows * len);

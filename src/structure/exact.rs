@@ -119,7 +119,8 @@ pub struct ExactWork {
     integrand: Vec<f64>,
     f: Vec<f64>,
     f2: Vec<f64>,
-    /// θ, sin θ and cos θ at the load stations of [`ExactBeam::project_station_forces`].
+    /// θ, sin θ and cos θ at the load stations of [`ExactBeam::project_station_forces`]
+    /// (sin and cos also scratch of [`ExactBeam::station_velocities`]).
     station_theta: Vec<f64>,
     station_sin: Vec<f64>,
     station_cos: Vec<f64>,
@@ -865,16 +866,22 @@ impl ExactBeam {
             w.f[k] = -w.theta_dot[k] * w.sin[k];
             w.f2[k] = w.theta_dot[k] * (w.cos[k] - 1.0);
         }
-        for r in 0..st.count {
-            let row = &st.rows[r * nn..(r + 1) * nn];
-            let mut vy = sdot(simd, row, &w.f2);
+        // the station rows times f and f2, four rows at a time
+        let count = st.count;
+        w.station_sin.resize(count, 0.0);
+        w.station_cos.resize(count, 0.0);
+        let rows = &st.rows[..count * nn];
+        crate::numeric::matrix_rows(simd, rows, &w.f, &mut w.station_sin, false);
+        crate::numeric::matrix_rows(simd, rows, &w.f2, &mut w.station_cos, false);
+        for r in 0..count {
+            let mut vy = w.station_cos[r];
             let mut th = 0.0;
             for i in 0..n {
                 vy += qd[i] * st.phi[r * n + i];
                 th += q[i] * st.psi[r * n + i];
             }
             theta[r] = th;
-            velocity[r] = [sdot(simd, row, &w.f), vy];
+            velocity[r] = [w.station_sin[r], vy];
         }
     }
 
