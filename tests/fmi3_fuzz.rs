@@ -19,7 +19,10 @@
 //! FMU's, steps past the stop time and NULL out-arguments; variable dependencies with the right
 //! and wrong counts; output derivatives of good and bad orders and references; FMU states got,
 //! set (also into another instance or model), freed, serialized with wrong sizes and
-//! deserialized from bit-flipped, poked, NaN-injected, truncated, extended or random bytes;
+//! deserialized from bit-flipped, poked, NaN-injected, truncated, extended or random bytes,
+//! and from forged ones (a byte changed and the checksum recomputed, so that the model's own
+//! validation of the payload is reached: the host then tracks that instance's state as unknown
+//! until a call pins it down);
 //! `fmi3Reset`, `fmi3Terminate` and `fmi3FreeInstance` at any point; the functions refused by
 //! design (event mode, configuration mode, clocks, Model Exchange, Scheduled Execution,
 //! directional and adjoint derivatives) at any point. Runs of the normal sequence (instantiate,
@@ -39,7 +42,9 @@
 //! count, a bad derivative order, a state of another model, a serialization buffer of the
 //! wrong size, or deserialized bytes that are not exactly what `fmi3SerializeFMUState` wrote;
 //! instantiation gives an instance exactly when its arguments are valid; a get of valid
-//! references in an allowed state succeeds; values read with `fmi3OK` are finite (Float64),
+//! references in an allowed state (not Error) succeeds, unless it reports that the state has
+//! left the model's range (extreme inputs within min/max can drive a step there, and the FMU
+//! refuses to return the non-finite output); values read with `fmi3OK` are finite (Float64),
 //! 0/1 (Boolean), items (enumerations), and vr 0 is the FMU's time; `fmi3DoStep` writes its
 //! four out-arguments (flags fmi3False, `lastSuccessfulTime` t + h after `fmi3OK`, within
 //! [t, t + h] after `fmi3Discard`); dependencies name known variables and elements.
@@ -184,15 +189,35 @@ pub enum Time {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Mutation {
     None,
-    Flip { pos: u32, bit: u8 },
-    Poke { pos: u32, xor: u8 },
-    Nan { pos: u32 },
-    Truncate { keep: u32 },
-    Extend { by: u32 },
-    Random { seed: u64 },
+    Flip {
+        pos: u32,
+        bit: u8,
+    },
+    Poke {
+        pos: u32,
+        xor: u8,
+    },
+    Nan {
+        pos: u32,
+    },
+    Truncate {
+        keep: u32,
+    },
+    Extend {
+        by: u32,
+    },
+    Random {
+        seed: u64,
+    },
     Zeros,
     Empty,
     Null,
+    /// A byte before the checksum changed and the CRC-32 recomputed: bytes a host could forge
+    /// that pass the envelope's checks and reach the model's own validation.
+    Forged {
+        pos: u32,
+        xor: u8,
+    },
 }
 
 /// Arrays passed to the get/set functions: as built, or NULL pointers with the counts.
@@ -605,7 +630,7 @@ const BUFS: u8 = 3;
 fn gen_vrs(r: &mut Rng, vars: &Vars, ty: u8, settable: bool) -> Vec<u32> {
     let wide = r.chance(0.2);
     let n = 1 + r.below(if wide { 5 } else { 2 });
-    let step_settable = settable && r.chance(0.5);
+    let step_settable = settable && r.chance(0.7) && !vars.tunable[ty as usize].is_empty();
     let pool = if step_settable {
         &vars.tunable[ty as usize]
     } else if settable {
@@ -665,10 +690,11 @@ fn gen_f64(r: &mut Rng) -> F {
     })
 }
 
-/// A Float64 for `vr` that the model is likely to accept (inside min/max), or a bad one.
-fn gen_f64_for(r: &mut Rng, vars: &Vars, vr: u32) -> F {
+/// A Float64 for `vr` that the model is likely to accept (inside min/max), or (`clean` false:
+/// half of the time) any one.
+fn gen_f64_for(r: &mut Rng, vars: &Vars, vr: u32, clean: bool) -> F {
     match vars.var(vr) {
-        Some(v) if r.chance(0.7) => {
+        Some(v) if clean || r.chance(0.5) => {
             let lo = v.min.unwrap_or(-1.0).max(-1e3);
             let hi = v
                 .max
@@ -684,20 +710,42 @@ fn gen_f64_for(r: &mut Rng, vars: &Vars, vr: u32) -> F {
 
 fn gen_vals(r: &mut Rng, vars: &Vars, ty: u8, vrs: &[u32]) -> Vals {
     let n = vars.total(ty, vrs) + 2;
+    // all values of a call plausible most of the time (one bad element of an array variable
+    // fails the whole call)
+    let clean = r.chance(0.8);
     match ty {
-        T_F64 => Vals::F64(
-            (0..n)
-                .map(|k| gen_f64_for(r, vars, vrs[k % vrs.len()]))
-                .collect(),
-        ),
+        T_F64 => {
+            // the variable of each element, as the values are laid out
+            let mut owner: Vec<u32> = vrs
+                .iter()
+                .flat_map(|&vr| std::iter::repeat_n(vr, vars.typed(ty, vr).map_or(1, |v| v.n)))
+                .collect();
+            owner.extend_from_slice(&vrs[..1]);
+            owner.extend_from_slice(&vrs[..1]);
+            Vals::F64(
+                owner
+                    .iter()
+                    .map(|&vr| gen_f64_for(r, vars, vr, clean))
+                    .collect(),
+            )
+        }
         T_I32 => Vals::I32(
             (0..n)
-                .map(|_| r.pick(&[1, 2, 3, 4, 5, 5, 0, 6, -1, i32::MAX, i32::MIN]))
+                .map(|_| {
+                    if clean {
+                        1 + r.below(5) as i32
+                    } else {
+                        r.pick(&[1, 5, 0, 6, -1, i32::MAX, i32::MIN])
+                    }
+                })
                 .collect(),
         ),
         T_I64 => Vals::I64(
             (0..n)
                 .map(|_| {
+                    if clean {
+                        return r.below(2) as i64;
+                    }
                     r.pick(&[
                         0,
                         1,
@@ -724,7 +772,7 @@ fn gen_vals(r: &mut Rng, vars: &Vars, ty: u8, vrs: &[u32]) -> Vals {
 }
 
 fn gen_step(r: &mut Rng) -> F {
-    if r.chance(0.5) {
+    if r.chance(0.8) {
         return F(r.log_uniform(1e-4, 2e-3));
     }
     F(match r.below(40) {
@@ -743,7 +791,15 @@ fn gen_step(r: &mut Rng) -> F {
 
 fn gen_mutation(r: &mut Rng) -> Mutation {
     let pos = r.next() as u32;
-    match r.below(14) {
+    match r.below(18) {
+        14..=17 => Mutation::Forged {
+            pos,
+            xor: if r.chance(0.5) {
+                1 << r.below(8)
+            } else {
+                1 + r.below(255) as u8
+            },
+        },
         0..=3 => Mutation::None,
         4 | 5 => Mutation::Flip {
             pos,
@@ -868,6 +924,17 @@ fn happy(r: &mut Rng, vars: &Vars, out: &mut Vec<Op>, live: &mut [bool]) {
             null_outs: 0,
         });
     }
+    if r.chance(0.2) {
+        out.push(Op::Terminate { slot: s });
+        let ty = r.pick(&[T_F64, T_F64, T_I32, T_I64, T_BOOL]);
+        out.push(Op::Get {
+            slot: s,
+            ty,
+            vrs: gen_vrs(r, vars, ty, false),
+            count: Count::Exact,
+            arr: Arr::Ok,
+        });
+    }
 }
 
 /// The calls of one episode.
@@ -881,9 +948,9 @@ fn generate(seed: u64, n: usize, vars: &Vars) -> Vec<Op> {
         let s = slot(&mut r);
         let st = r.below(STATES as usize) as u8;
         let buf = r.below(BUFS as usize) as u8;
-        let op = match r.below(104) {
-            100..=103 => Op::Reset { slot: s },
-            0..=4 | 96..=99 => {
+        let op = match r.below(112) {
+            100..=105 => Op::Reset { slot: s },
+            0..=4 | 96..=99 | 106..=111 => {
                 happy(&mut r, vars, &mut out, &mut live);
                 continue;
             }
@@ -1028,8 +1095,10 @@ fn generate(seed: u64, n: usize, vars: &Vars) -> Vec<Op> {
                 }
             }
             34..=45 => {
-                let ty = if r.chance(0.8) {
-                    r.pick(&[T_F64, T_F64, T_F64, T_I32, T_I64, T_I64, T_BOOL, T_STR])
+                let ty = if r.chance(0.9) {
+                    r.pick(&[
+                        T_F64, T_F64, T_F64, T_F64, T_F64, T_F64, T_I32, T_I64, T_BOOL, T_STR,
+                    ])
                 } else {
                     r.below(ACCESS.len()) as u8
                 };
@@ -1124,7 +1193,7 @@ fn generate(seed: u64, n: usize, vars: &Vars) -> Vec<Op> {
             71 => Op::GetVersion,
             _ => Op::DoStep {
                 slot: s,
-                t: match r.below(40) {
+                t: match r.below(80) {
                     0 | 1 => Time::NowRounded,
                     2 => Time::Ahead,
                     3 => Time::Given(r.pick(&[
@@ -1462,6 +1531,9 @@ struct Slot {
     logger: bool,
     debug_ever_on: bool,
     model: Model,
+    /// Whether the host knows the state and time: not after restoring a forged FMU state
+    /// (valid bytes with a recomputed checksum) until a call pins them down again.
+    tracked: bool,
 }
 
 #[derive(Clone, Copy)]
@@ -1469,6 +1541,9 @@ struct Meta {
     phase: Phase,
     time: f64,
     model: Model,
+    /// Forged (or taken from an instance whose state the host does not know): phase and time
+    /// unknown.
+    forged: bool,
 }
 
 /// What a successful call does to the host's picture of the instance, beyond its state.
@@ -1711,7 +1786,6 @@ impl<'a> Exec<'a> {
         if let Effect::Named(c) = self.effect {
             call = c;
         }
-        let illegal = before.is_some_and(|p| !call.allowed_in(p));
         let f = call.name();
         let Some(sl) = self.slots[s as usize].as_ref() else {
             // NULL instance: nothing to log through; it must be an error.
@@ -1721,9 +1795,14 @@ impl<'a> Exec<'a> {
             return Ok(());
         };
         let logger = sl.logger;
+        let tracked = sl.tracked;
         self.check_log(f, Some(s), st)?;
         let lines = self.log.text();
         let says_illegal = lines.contains(&format!("{f}: illegal call sequence"));
+        if !tracked {
+            return self.resync(s, call, st, says_illegal);
+        }
+        let illegal = before.is_some_and(|p| !call.allowed_in(p));
         if illegal {
             if st != ERROR || (logger && !says_illegal) {
                 return Err(Violation(format!(
@@ -1775,6 +1854,7 @@ impl<'a> Exec<'a> {
                     if let Effect::Restore(m) = effect {
                         sl.phase = m.phase;
                         sl.time = m.time;
+                        sl.tracked = !m.forged;
                     }
                 }
                 _ => {}
@@ -1784,10 +1864,49 @@ impl<'a> Exec<'a> {
         Ok(())
     }
 
+    /// After a call on an instance whose state the host does not know: learn it back from
+    /// calls whose outcome pins it down.
+    fn resync(&mut self, s: u8, call: Call, st: c_int, says_illegal: bool) -> Res3 {
+        let effect = std::mem::replace(&mut self.effect, Effect::None);
+        let sl = self.slots[s as usize].as_mut().unwrap();
+        match (st, call) {
+            (ERROR, _) if !says_illegal => {
+                sl.phase = Phase::Error;
+                sl.tracked = true;
+            }
+            (FATAL, _) => {
+                sl.phase = Phase::Fatal;
+                sl.tracked = true;
+            }
+            (OK, Call::Reset) => {
+                (sl.phase, sl.time, sl.stop, sl.tracked) = (Phase::Instantiated, 0.0, None, true);
+            }
+            (OK, Call::EnterInitializationMode) => {
+                if let Effect::Enter { start, stop } = effect {
+                    (sl.phase, sl.time, sl.stop, sl.tracked) =
+                        (Phase::InitializationMode, start, stop, true);
+                }
+            }
+            (OK | DISCARD, Call::DoStep) => {
+                if let Effect::Step { last } = effect {
+                    (sl.phase, sl.time, sl.tracked) = (Phase::StepMode, last, true);
+                }
+            }
+            (OK, Call::SetFmuState) => {
+                if let Effect::Restore(m) = effect {
+                    (sl.phase, sl.time, sl.tracked) = (m.phase, m.time, !m.forged);
+                }
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// Whether the host knows that `call` is allowed on slot `s` now.
     fn allowed(&self, s: u8, call: Call) -> bool {
         self.slots[s as usize]
             .as_ref()
-            .is_some_and(|x| call.allowed_in(x.phase))
+            .is_some_and(|x| x.tracked && call.allowed_in(x.phase))
     }
 
     /// Run one op; Some(status) of its main call on its slot.
@@ -1898,6 +2017,7 @@ impl<'a> Exec<'a> {
                     logger: *logger,
                     debug_ever_on: *logging,
                     model: model.unwrap(),
+                    tracked: true,
                 });
                 self.check_log("fmi3InstantiateCoSimulation", Some(*slot), OK)?;
                 return Ok(None);
@@ -2292,7 +2412,8 @@ impl<'a> Exec<'a> {
                 let st = self.status("fmi3DeserializeFMUState", st)?;
                 if st == OK {
                     let sl = self.slots[*slot as usize].as_ref().unwrap();
-                    if !exact || *null_state {
+                    let forged = matches!(mutation, Mutation::Forged { .. });
+                    if (!exact && !forged) || *null_state {
                         return Err(Violation(format!(
                             "fmi3DeserializeFMUState accepted changed bytes ({mutation:?}; NULL FMUState: {null_state})"
                         )));
@@ -2302,7 +2423,10 @@ impl<'a> Exec<'a> {
                             "fmi3DeserializeFMUState accepted a state of another model".into(),
                         ));
                     }
-                    self.states[*state as usize].1 = Some(meta);
+                    // forged bytes the model accepts are a state whose phase and time the
+                    // host does not know
+                    let forged = meta.forged || !exact;
+                    self.states[*state as usize].1 = Some(Meta { forged, ..meta });
                 }
                 st
             }
@@ -2436,8 +2560,8 @@ impl<'a> Exec<'a> {
                     let past_stop = sl
                         .stop
                         .is_some_and(|stop| t + h - stop > 1e-9 * stop.abs().max(h));
-                    let time_ok =
-                        t.is_finite() && (t - sl.time).abs() <= 1e-9 * sl.time.abs().max(1.0);
+                    let time_ok = !sl.tracked
+                        || (t.is_finite() && (t - sl.time).abs() <= 1e-9 * sl.time.abs().max(1.0));
                     let bad = past_stop || !time_ok || !(h.is_finite() && h > 0.0);
                     if (st == OK || st == DISCARD) && (bad || *null_outs != 0) {
                         return Err(Violation(format!(
@@ -2550,6 +2674,7 @@ impl<'a> Exec<'a> {
             phase: s.phase,
             time: s.time,
             model: s.model,
+            forged: !s.tracked,
         })
     }
 
@@ -2638,10 +2763,17 @@ impl<'a> Exec<'a> {
                 "{f} {vrs:?} (nValueReferences {nvr}, nValues {nv}, {arr:?}) returned fmi3OK"
             )));
         }
-        // (after fmi3Error the model may be unable to compute its outputs)
+        // (after fmi3Error the model may be unable to compute its outputs; a state that has
+        // left the model's range, reached by a step with extreme but declared-valid inputs,
+        // gives an output that is not finite, which the get refuses)
         let allowed = self.allowed(slot, Call::Get(ACCESS[ty as usize]))
             && self.slots[slot as usize].as_ref().unwrap().phase != Phase::Error;
-        if good && allowed && st != OK {
+        let out_of_range =
+            st == ERROR
+                && self.log.lines.lock().unwrap().iter().any(|(x, _, m)| {
+                    *x == ERROR && m.contains("the state has left the model's range")
+                });
+        if good && allowed && st != OK && !out_of_range {
             return Err(Violation(format!(
                 "{f} of the valid references {vrs:?} (nValues {nv}) in state {} returned {st}: {}",
                 self.slots[slot as usize].as_ref().unwrap().phase,
@@ -2675,6 +2807,7 @@ impl<'a> Exec<'a> {
                         let x = f64::from_le_bytes(b.try_into().unwrap());
                         // (after fmi3Error the state is undefined but for reading)
                         if vr == 0
+                            && sl.tracked
                             && sl.phase != Phase::Error
                             && (x - sl.time).abs() > 1e-9 * sl.time.abs().max(1.0)
                         {
@@ -2817,11 +2950,12 @@ impl<'a> Exec<'a> {
         }
         // every value valid for its variable, every variable settable now
         let vars = self.vars_of(slot);
-        let phase = self.slots[slot as usize].as_ref().unwrap().phase;
+        let sl = self.slots[slot as usize].as_ref().unwrap();
+        let (phase, tracked) = (sl.phase, sl.tracked);
         let mut k = 0usize;
         for &vr in &vrs[..nvr] {
             let v = vars.typed(ty, vr).unwrap();
-            if !v.settable_in(phase) {
+            if tracked && !v.settable_in(phase) {
                 return Err(Violation(format!(
                     "{f} of vr {vr} (causality {}, variability {}, initial {:?}) returned fmi3OK in state {phase}",
                     v.causality, v.variability, v.initial
@@ -2904,6 +3038,14 @@ fn mutate(b: &[u8], m: Mutation) -> Option<Vec<u8>> {
         Mutation::Zeros => v.iter_mut().for_each(|x| *x = 0),
         Mutation::Empty => v.clear(),
         Mutation::Null => return None,
+        Mutation::Forged { pos, xor } => {
+            if v.len() > 4 {
+                let body = v.len() - 4;
+                v[pos as usize % body] ^= xor.max(1);
+                let crc = crc32fast::hash(&v[..body]);
+                v[body..].copy_from_slice(&crc.to_le_bytes());
+            }
+        }
     }
     Some(v)
 }
