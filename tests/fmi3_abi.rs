@@ -62,6 +62,18 @@ impl Pkg {
         let v = rest.find("valueReference=\"").unwrap() + 16;
         rest[v..v + rest[v..].find('"').unwrap()].parse().unwrap()
     }
+    /// The `start` attribute of a named Float64 variable (modelDescription.xml), one value per
+    /// element.
+    fn start(&self, name: &str) -> Vec<f64> {
+        let key = format!("name=\"{name}\"");
+        let rest = &self.xml[self.xml.find(&key).expect("variable")..];
+        let rest = &rest[..rest.find('>').unwrap()];
+        let s = rest.find(" start=\"").expect("a start value") + 8;
+        rest[s..s + rest[s..].find('"').unwrap()]
+            .split_whitespace()
+            .map(|x| x.parse().unwrap())
+            .collect()
+    }
 }
 
 fn unpack(fmi: FmiVersion, mode: PortMode, dir: &Path) -> Pkg {
@@ -247,6 +259,17 @@ struct Inst {
 }
 
 fn instantiate(api: &Api, token: &str, resources: &str, log: &Log, event_mode: bool) -> I {
+    instantiate_logging(api, token, resources, log, event_mode, true)
+}
+
+fn instantiate_logging(
+    api: &Api,
+    token: &str,
+    resources: &str,
+    log: &Log,
+    event_mode: bool,
+    logging_on: bool,
+) -> I {
     let n = CString::new("inst").unwrap();
     let t = CString::new(token).unwrap();
     let r = CString::new(resources).unwrap();
@@ -256,7 +279,7 @@ fn instantiate(api: &Api, token: &str, resources: &str, log: &Log, event_mode: b
             t.as_ptr(),
             r.as_ptr(),
             0,
-            1,
+            u8::from(logging_on),
             u8::from(event_mode),
             0,
             std::ptr::null(),
@@ -562,14 +585,8 @@ fn the_call_sequence_table_is_enforced() {
     let u = p.vr("U");
     let mut x = [0.0];
     unsafe {
-        // not before initialization
-        assert_eq!((i.api.get_f64)(i.c, &u, 1, x.as_mut_ptr(), 1), ERROR);
-        assert!(
-            i.log
-                .contains("fmi3GetFloat64: illegal call sequence (state Instantiated)"),
-            "{}",
-            i.log.text()
-        );
+        // getters are allowed in Instantiated (the start values), a step is not
+        assert_eq!((i.api.get_f64)(i.c, &u, 1, x.as_mut_ptr(), 1), OK);
         assert_eq!(i.step(0.0, 1e-3).0, ERROR);
         assert!(
             i.log
@@ -624,6 +641,30 @@ fn the_call_sequence_table_is_enforced() {
             "getters after terminate"
         );
     }
+}
+
+/// FMI 3.0, state Instantiated: `fmi3Get{VariableType}` gives the start values of
+/// modelDescription.xml, and after an `fmi3Set{VariableType}` the value set.
+#[test]
+fn getters_in_instantiated_give_the_start_values() {
+    let p = pkg3();
+    let i = Inst::new();
+    for name in ["U", "air_density", "shaker.frequency", "port.R", "port.i"] {
+        let start = p.start(name);
+        let got = i.get(&[p.vr(name)], start.len());
+        assert_eq!(
+            got, start,
+            "{name}: fmi3GetFloat64 in Instantiated vs its start"
+        );
+    }
+    let r = p.vr("port.R");
+    let n = p.start("port.R").len();
+    let new: Vec<f64> = (0..n).map(|k| 1e5 + k as f64).collect();
+    assert_eq!(i.set(&[r], &new), OK, "{}", i.log.text());
+    assert_eq!(i.get(&[r], n), new);
+    // still Instantiated: initialization starts from there
+    i.init();
+    assert_eq!(i.get(&[r], n), new);
 }
 
 #[test]
@@ -772,6 +813,35 @@ fn bad_token_event_mode_and_other_interfaces_are_refused() {
         log.text()
     );
     log.clear();
+    // instanceName must have a character that is not white space
+    let (blank, tok, res) = (
+        CString::new(" \t").unwrap(),
+        CString::new(p.token.clone()).unwrap(),
+        CString::new(p.resources()).unwrap(),
+    );
+    let c = unsafe {
+        (api.instantiate)(
+            blank.as_ptr(),
+            tok.as_ptr(),
+            res.as_ptr(),
+            0,
+            1,
+            0,
+            0,
+            std::ptr::null(),
+            0,
+            &log as *const Log as *mut c_void,
+            Some(record),
+            std::ptr::null(),
+        )
+    };
+    assert!(c.is_null());
+    assert!(
+        log.contains("instanceName is NULL, empty or only white space"),
+        "{}",
+        log.text()
+    );
+    log.clear();
     let (n, t) = (
         CString::new("me").unwrap(),
         CString::new(p.token.clone()).unwrap(),
@@ -861,6 +931,45 @@ fn variable_dependencies_per_element() {
             (0..n).map(|j| (e[j], d[j], de[j], k[j])).collect()
         }
     };
+    // before fmi3ExitInitializationMode: the initial dependencies, of an InitialUnknown on
+    // every known of Initialization Mode (modelDescription.xml: the independent variable, the
+    // inputs, the variables with initial="exact"), element 0 = all elements
+    let model_vars =
+        &p.xml[p.xml.find("<ModelVariables>").unwrap()..p.xml.find("</ModelVariables>").unwrap()];
+    let mut knowns: Vec<(usize, u32, usize, c_int)> = model_vars
+        .lines()
+        .filter(|l| l.contains(" valueReference=\""))
+        .filter(|l| {
+            l.contains(r#"causality="independent""#)
+                || l.contains(r#"causality="input""#)
+                || l.contains(r#"initial="exact""#)
+        })
+        .map(|l| {
+            let s = &l[l.find(" valueReference=\"").unwrap() + 17..];
+            (0, s[..s.find('"').unwrap()].parse().unwrap(), 0, 5)
+        })
+        .collect();
+    knowns.sort();
+    assert!(knowns.len() > 20 && knowns[0].1 == 0, "{knowns:?}");
+    for vr in [pw, v, acc, p.vr("port.C"), p.vr("f")] {
+        let mut d = deps(vr);
+        d.sort();
+        assert_eq!(d, knowns, "initial dependencies of vr {vr}");
+    }
+    assert_eq!(deps(iv), vec![], "an input is no initial unknown");
+    assert_eq!(deps(p.vr("air_density")), vec![]);
+    unsafe {
+        assert_eq!((i.api.enter)(i.c, 0, 0.0, 0.0, 0, 0.0), OK);
+    }
+    assert_eq!(
+        deps(acc).len(),
+        knowns.len(),
+        "still initial in Initialization Mode"
+    );
+    unsafe {
+        assert_eq!((i.api.exit)(i.c), OK);
+    }
+    // in Step Mode: the runtime dependencies of the outputs, per element
     let want: Vec<_> = (1..=ports).map(|k| (k, iv, k, 5)).collect();
     assert_eq!(deps(pw), want);
     assert_eq!(deps(v), vec![]);
@@ -869,10 +978,21 @@ fn variable_dependencies_per_element() {
     let mut want = vec![(0, p.vr("U"), 0, 5), (0, p.vr("force"), 0, 5)];
     want.sort();
     assert_eq!(a, want);
-    // an input has no dependencies to give
+    // a variable that is no unknown has no dependencies; a value reference of no variable is
+    // an error
+    assert_eq!(deps(iv), vec![]);
+    assert_eq!(
+        deps(p.vr("port.C")),
+        vec![],
+        "no Output: no runtime dependencies"
+    );
     let mut n = 0;
-    unsafe { assert_eq!((i.api.n_deps)(i.c, iv, &mut n), ERROR) };
-    assert!(i.log.contains("expected an output"), "{}", i.log.text());
+    unsafe { assert_eq!((i.api.n_deps)(i.c, 9999, &mut n), ERROR) };
+    assert!(
+        i.log.contains("expected the value reference of a variable"),
+        "{}",
+        i.log.text()
+    );
 }
 
 fn run(i: &Inst, t0: f64, steps: usize, vrs: &[u32], n: usize) -> Vec<Vec<u64>> {
@@ -1050,7 +1170,7 @@ fn random_call_sequences_follow_the_standard_state_machine() {
                 3 => ((i.api.reset)(i.c), true, Instantiated),
                 4 => (
                     (i.api.get_f64)(i.c, &u, 1, x.as_mut_ptr(), 1),
-                    matches!(phase, Initialization | Step | Terminated),
+                    matches!(phase, Instantiated | Initialization | Step | Terminated),
                     phase,
                 ),
                 5 => (
@@ -1100,11 +1220,12 @@ fn random_call_sequences_follow_the_standard_state_machine() {
     unsafe { (i.api.free_state)(i.c, &mut state) };
 }
 
-/// A step beyond the model's range returns fmi3Discard: the FMU stays in Step Mode at
-/// lastSuccessfulTime (0 < lastSuccessfulTime < t + h, equal to the independent variable), its
-/// outputs can be read, and a further step must start from there.
+/// FMI 3.0: a step that returns fmi3Discard leaves the FMU in the same state as before the call
+/// (Step Mode, time t, the same outputs): lastSuccessfulTime = t, and the host may repeat the
+/// step from t, here with a smaller step that succeeds. The outputs after the discarded call
+/// equal those before it bit for bit.
 #[test]
-fn a_discarded_step_keeps_step_mode_at_last_successful_time() {
+fn a_discarded_step_leaves_the_state_as_before_the_call() {
     let p = pkg3();
     let i = Inst::new();
     // a tight divergence limit (settable before initialization) and a strong push
@@ -1113,20 +1234,265 @@ fn a_discarded_step_keeps_step_mode_at_last_successful_time() {
         OK
     );
     i.init();
-    assert_eq!(i.set(&[p.vr("force")], &[1.0]), OK);
-    let (st, last) = i.step(0.0, 0.5);
+    // with the flow on: the lattice's wake is part of what the discarded step must undo
+    assert_eq!(i.set(&[p.vr("force"), p.vr("U")], &[20.0, 15.0]), OK);
+    let outs = [p.vr("tip.deflection"), p.vr("tip.velocity"), p.vr("q")];
+    let n = 2 + p.start("structure.initial_shape.modal").len();
+    assert_eq!(i.step(0.0, 1e-3), (OK, 1e-3), "{}", i.log.text());
+    let before = i.get(&outs, n);
+    let (st, last) = i.step(1e-3, 0.5);
     assert_eq!(st, 2, "fmi3Discard: {}", i.log.text());
-    assert!(last > 0.0 && last < 0.5, "lastSuccessfulTime = {last}");
-    assert!(i.log.contains("fmi3DoStep"), "{}", i.log.text());
-    assert_eq!(i.get(&[0], 1)[0], last);
-    assert!(i.get(&[p.vr("tip.deflection")], 1)[0].is_finite());
-    // still in Step Mode: a step from the original time is refused as a time mismatch, not
-    // as an illegal call sequence
-    assert_eq!(i.step(0.0, 0.5).0, ERROR);
+    assert_eq!(last, 1e-3, "lastSuccessfulTime is the time before the call");
     assert!(
         i.log
-            .contains("currentCommunicationPoint = 0e0 s but the FMU is at t ="),
+            .contains("the FMU is back at t = 0.001 s, as before the call"),
         "{}",
         i.log.text()
     );
+    assert_eq!(i.get(&[0], 1)[0], 1e-3, "the independent variable");
+    let after = i.get(&outs, n);
+    assert_eq!(
+        before.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+        after.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+        "outputs as before the discarded call"
+    );
+    // still in Step Mode at t: the step is repeated from there with a smaller h, and gives
+    // bit for bit what an instance that never tried the big step gives
+    assert_eq!(i.step(1e-3, 1e-3), (OK, 2e-3), "{}", i.log.text());
+    let j = Inst::new();
+    assert_eq!(
+        j.set(&[p.vr("simulation.max_tip_deflection_ratio")], &[0.05]),
+        OK
+    );
+    j.init();
+    assert_eq!(j.set(&[p.vr("force"), p.vr("U")], &[20.0, 15.0]), OK);
+    assert_eq!(j.step(0.0, 1e-3), (OK, 1e-3));
+    assert_eq!(j.step(1e-3, 1e-3), (OK, 2e-3));
+    let bits = |x: Vec<f64>| x.into_iter().map(f64::to_bits).collect::<Vec<_>>();
+    assert_eq!(bits(i.get(&outs, n)), bits(j.get(&outs, n)));
+    // and a step from the time the discarded step had reached is a time mismatch
+    assert_eq!(i.step(0.25, 1e-3).0, ERROR);
+    assert!(
+        i.log
+            .contains("currentCommunicationPoint = 2.5e-1 s but the FMU is at t = 2e-3 s"),
+        "{}",
+        i.log.text()
+    );
+}
+
+/// The FMI 3 package of the small model, voltage ports, in the scalar port layout
+/// (`fmi3_ports = scalars`).
+fn pkg3_scalars() -> &'static Pkg {
+    static F: OnceLock<Pkg> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = scratch(&format!("abi3_scalars_{}", std::process::id()));
+        let fmu = dir.join("model.fmu");
+        let opts = ExportOptions {
+            fmi: FmiVersion::Fmi3,
+            fmi3_ports: piezoflag::fmu::PortLayout::Scalars,
+            ..Default::default()
+        };
+        let rep = export(&small_model(), &fmu, PortMode::Voltage, &opts).expect("export");
+        let unpacked = dir.join("unpacked");
+        zip::ZipArchive::new(std::fs::File::open(&fmu).unwrap())
+            .unwrap()
+            .extract(&unpacked)
+            .unwrap();
+        Pkg {
+            xml: std::fs::read_to_string(unpacked.join("modelDescription.xml")).unwrap(),
+            lib: unpacked.join(format!("binaries/x86_64-linux/{}.so", rep.model_identifier)),
+            dir: unpacked,
+            token: rep.guid,
+        }
+    })
+}
+
+impl Inst {
+    /// An instance of package `p` (its library, token and resources).
+    fn of(p: &Pkg) -> Inst {
+        let api = Api::load(&p.lib);
+        let log = Box::<Log>::default();
+        let c = instantiate(&api, &p.token, &p.resources(), &log, false);
+        assert!(!c.is_null(), "instantiate failed: {}", log.text());
+        Inst { api, c, log }
+    }
+}
+
+/// The scalar port layout through the C ABI: the same 150 steps (force pulses, port currents
+/// of both signs, a tunable resistor changed at step 50, the flow switched on at step 100) on
+/// the scalar-layout FMU, the array-layout FMU and the FMI 2 FMU give the same outputs bit
+/// for bit after every step; `port[k].P` depends on `port[k].i` alone
+/// (`fmi3GetVariableDependencies`, P_k = v_k i_k); the array layout's token is refused by the
+/// scalar layout's resources, which rebuild their own layout at instantiation.
+#[test]
+fn scalar_port_layout_results_equal_the_array_layout_and_fmi2() {
+    let (ps, pa, p2) = (pkg3_scalars(), pkg3(), pkg2());
+    let ports = small_model_ports();
+    let n_modes: usize = {
+        let s = ps.xml.split("name=\"q\"").nth(1).unwrap();
+        s[s.find("<Dimension start=\"").unwrap() + 18..]
+            .split('"')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert!(
+        !ps.xml.contains("name=\"port.v\"") && ps.xml.contains("name=\"port[1].v\""),
+        "scalar ports"
+    );
+    let (is, ia) = (Inst::of(ps), Inst::of(pa));
+    is.init();
+    ia.init();
+    let api2 = fmi_common::Api::load(&p2.lib);
+    let log2 = Log::default();
+    let cb = fmi_common::callbacks(&log2);
+    let uri = piezoflag::fmi2::uri::path_to_uri(&p2.dir.join("resources"));
+    let c2 = api2.instantiate_with("two", &p2.token, &uri, &cb, false);
+    assert!(!c2.is_null(), "{}", log2.text());
+    api2.init(c2);
+    let scalars = [
+        "tip.deflection",
+        "tip.velocity",
+        "tip.acceleration",
+        "P_total",
+        "lift",
+    ];
+    // the same values in the three packages' terms, in the same order
+    let mut vrs_s: Vec<u32> = scalars.iter().map(|n| ps.vr(n)).collect();
+    let mut vrs_2: Vec<u32> = scalars.iter().map(|n| p2.vr(n)).collect();
+    let mut vrs_a: Vec<u32> = scalars.iter().map(|n| pa.vr(n)).collect();
+    for q in ["v", "P", "P_load", "C", "Theta"] {
+        vrs_s.extend((1..=ports).map(|k| ps.vr(&format!("port[{k}].{q}"))));
+        vrs_2.extend((1..=ports).map(|k| p2.vr(&format!("port[{k}].{q}"))));
+        vrs_a.push(pa.vr(&format!("port.{q}")));
+    }
+    vrs_s.push(ps.vr("q"));
+    vrs_a.push(pa.vr("q"));
+    vrs_2.extend((1..=n_modes).map(|i| p2.vr(&format!("q[{i}]"))));
+    let n = scalars.len() + 5 * ports + n_modes;
+    assert_eq!(vrs_2.len(), n);
+    let cur_s: Vec<u32> = (1..=ports)
+        .map(|k| ps.vr(&format!("port[{k}].i")))
+        .collect();
+    let cur_2: Vec<u32> = (1..=ports)
+        .map(|k| p2.vr(&format!("port[{k}].i")))
+        .collect();
+    let mut t = 0.0;
+    let mut moved = [0.0f64; 2];
+    for step in 0..150 {
+        let f = 0.05 * ((step as f64) * 0.3).sin();
+        let cur: Vec<f64> = (0..ports)
+            .map(|j| 1e-7 * (((step + 3 * j) as f64) * 0.2).cos())
+            .collect();
+        assert_eq!(is.set(&[ps.vr("force")], &[f]), OK);
+        assert_eq!(ia.set(&[pa.vr("force")], &[f]), OK);
+        assert_eq!(api2.set(c2, p2.vr("force"), f), OK);
+        assert_eq!(is.set(&cur_s, &cur), OK, "{}", is.log.text());
+        assert_eq!(ia.set(&[pa.vr("port.i")], &cur), OK);
+        unsafe {
+            assert_eq!(
+                (api2.set_real)(c2, cur_2.as_ptr(), cur_2.len(), cur.as_ptr()),
+                OK
+            );
+        }
+        if step == 50 {
+            // a tunable parameter of one port, in step mode
+            let mut r = ia.get(&[pa.vr("port.R")], ports);
+            r[0] = 1e5;
+            assert_eq!(
+                is.set(&[ps.vr("port[1].R")], &[1e5]),
+                OK,
+                "{}",
+                is.log.text()
+            );
+            assert_eq!(ia.set(&[pa.vr("port.R")], &r), OK);
+            assert_eq!(api2.set(c2, p2.vr("port[1].R"), 1e5), OK);
+        }
+        if step == 100 {
+            assert_eq!(is.set(&[ps.vr("U")], &[8.0]), OK);
+            assert_eq!(ia.set(&[pa.vr("U")], &[8.0]), OK);
+            assert_eq!(api2.set(c2, p2.vr("U"), 8.0), OK);
+        }
+        assert_eq!(is.step(t, 1e-3), (OK, t + 1e-3), "{}", is.log.text());
+        assert_eq!(ia.step(t, 1e-3), (OK, t + 1e-3), "{}", ia.log.text());
+        unsafe { assert_eq!((api2.do_step)(c2, t, 1e-3, 1), OK) };
+        t += 1e-3;
+        let s: Vec<u64> = is.get(&vrs_s, n).iter().map(|x| x.to_bits()).collect();
+        let a: Vec<u64> = ia.get(&vrs_a, n).iter().map(|x| x.to_bits()).collect();
+        let two: Vec<u64> = api2.get(c2, &vrs_2).iter().map(|x| x.to_bits()).collect();
+        assert_eq!(s, a, "scalar vs array layout at t = {t}");
+        assert_eq!(s, two, "FMI 3 scalar layout vs FMI 2 at t = {t}");
+        moved[0] = moved[0].max(f64::from_bits(s[0]).abs());
+        moved[1] = moved[1].max(f64::from_bits(s[scalars.len()]).abs());
+    }
+    assert!(
+        moved[0] > 0.0 && moved[1] > 0.0,
+        "the run moves the tip and the ports"
+    );
+    unsafe { (api2.free)(c2) };
+    // dependencies: port[k].P on port[k].i, element indices 0 (scalars)
+    for k in [1, ports] {
+        let vr = ps.vr(&format!("port[{k}].P"));
+        let mut m = usize::MAX;
+        unsafe {
+            assert_eq!((is.api.n_deps)(is.c, vr, &mut m), OK, "{}", is.log.text());
+            assert_eq!(m, 1);
+            let (mut e, mut d, mut de, mut kind) = ([9usize], [0u32], [9usize], [0 as c_int]);
+            assert_eq!(
+                (is.api.deps)(
+                    is.c,
+                    vr,
+                    e.as_mut_ptr(),
+                    d.as_mut_ptr(),
+                    de.as_mut_ptr(),
+                    kind.as_mut_ptr(),
+                    1
+                ),
+                OK
+            );
+            assert_eq!(
+                (e[0], d[0], de[0], kind[0]),
+                (0, ps.vr(&format!("port[{k}].i")), 0, 5)
+            );
+        }
+    }
+    // the scalar layout's resources rebuild the scalar layout: the array layout's token fails
+    let log = Box::<Log>::default();
+    let c = instantiate(&is.api, &pa.token, &ps.resources(), &log, false);
+    assert!(
+        c.is_null(),
+        "the array token against scalar-layout resources"
+    );
+    assert!(log.contains("instantiationToken"), "{}", log.text());
+}
+
+/// FMI 3.0, status codes and logging: with `loggingOn = fmi3False` the FMU calls the logger
+/// for fmi3Error and fmi3Fatal only, so a discarded step is silent and an error is not.
+#[test]
+fn with_logging_off_only_errors_are_logged() {
+    let p = pkg3();
+    let api = Api::load(&p.lib);
+    let log = Box::<Log>::default();
+    let c = instantiate_logging(&api, &p.token, &p.resources(), &log, false, false);
+    assert!(!c.is_null(), "{}", log.text());
+    let i = Inst { api, c, log };
+    assert_eq!(
+        i.set(&[p.vr("simulation.max_tip_deflection_ratio")], &[0.05]),
+        OK
+    );
+    i.init();
+    assert_eq!(i.set(&[p.vr("force")], &[1.0]), OK);
+    assert_eq!(i.step(0.0, 0.5).0, 2, "fmi3Discard");
+    assert!(
+        i.log.lines.lock().unwrap().is_empty(),
+        "nothing is logged with logging off: {}",
+        i.log.text()
+    );
+    // an error is logged all the same (fmi3Error: the reason must reach the host)
+    assert_eq!(i.step(5.0, 0.5).0, ERROR);
+    let lines = i.log.lines.lock().unwrap().clone();
+    assert_eq!(lines.len(), 1, "{}", i.log.text());
+    assert_eq!((lines[0].0, lines[0].1.as_str()), (ERROR, "logStatusError"));
+    assert!(lines[0].2.contains("currentCommunicationPoint = 5e0 s"));
 }

@@ -6,7 +6,7 @@ use super::logging::{LogFilter, LogSink, category_of};
 use super::model::{Dependency, Model};
 use super::state::{Call, Phase};
 use super::types::Status;
-use super::variables::{Access, Causality, VarType3, Variability, VariableInfo};
+use super::variables::{Access, Causality, Initial, VarType3, Variability, VariableInfo};
 use crate::fmi2::{InstantiateArgs, SlaveError};
 
 /// Errors of the generic layer; every message names the function and the values.
@@ -257,9 +257,16 @@ impl<S: Model> Instance<S> {
 
     /// Log `err` and move to the state the standard prescribes; returns the status to hand
     /// back. An illegal call sequence leaves the state as it was (it did nothing).
+    ///
+    /// FMI 3.0 (status codes and logging): `fmi3Error` and `fmi3Fatal` are logged whatever the
+    /// logging settings; `fmi3Warning` and `fmi3Discard` only with logging on and their
+    /// category enabled (`loggingOn`, `fmi3SetDebugLogging`).
     pub fn fail(&mut self, err: Fmi3Error) -> Status {
         let status = err.status();
-        self.sink.log(status, category_of(status), &err.to_string());
+        let category = category_of(status);
+        if matches!(status, Status::Error | Status::Fatal) || self.filter.category_on(category) {
+            self.sink.log(status, category, &err.to_string());
+        }
         match (&err, status) {
             (Fmi3Error::IllegalCall { .. }, _) => {}
             (_, Status::Error) => self.phase = Phase::Error,
@@ -627,6 +634,14 @@ impl<S: Model> Instance<S> {
         self.finish(r)
     }
 
+    /// The dependencies of variable `vr` as `fmi3GetVariableDependencies` gives them (FMI 3.0,
+    /// dependencies of variables): before `fmi3ExitInitializationMode` the initial dependencies
+    /// of an `<InitialUnknown>` (an output with initial calculated or approx, a calculated
+    /// parameter) on every known of Initialization Mode (the independent variable, the inputs
+    /// and the variables with initial exact, element index 0 = all elements), as the
+    /// description's `<InitialUnknown>` without a `dependencies` list declares; afterwards the
+    /// per-element dependencies of an `<Output>`. A variable that is no unknown in the current
+    /// state has none.
     fn output(&self, call: Call, vr: u32) -> Result<Vec<Dependency>, Fmi3Error> {
         let f = call.name();
         let v = self.slave.variable3(vr).ok_or(Fmi3Error::InvalidArgument {
@@ -635,14 +650,31 @@ impl<S: Model> Instance<S> {
             value: vr.to_string(),
             expected: "the value reference of a variable".into(),
         })?;
-        self.slave
-            .dependencies3(vr)
-            .ok_or_else(|| Fmi3Error::InvalidArgument {
-                function: f,
-                name: "dependent",
-                value: format!("{vr} ({}, causality {})", v.name, v.causality),
-                expected: "an output (<ModelStructure><Output>)".into(),
-            })
+        if matches!(self.phase, Phase::Instantiated | Phase::InitializationMode) {
+            let initial_unknown = (v.causality == Causality::Output
+                && !matches!(v.initial, Some(Initial::Exact)))
+                || v.causality == Causality::CalculatedParameter;
+            if !initial_unknown {
+                return Ok(Vec::new());
+            }
+            return Ok(self
+                .slave
+                .variables3()
+                .into_iter()
+                .filter(|w| {
+                    matches!(w.causality, Causality::Independent | Causality::Input)
+                        || (w.initial == Some(Initial::Exact)
+                            && w.variability != Variability::Constant)
+                })
+                .map(|w| Dependency {
+                    element: 0,
+                    independent: w.vr,
+                    independent_element: 0,
+                    kind: super::types::dependency_kind::DEPENDENT,
+                })
+                .collect());
+        }
+        Ok(self.slave.dependencies3(vr).unwrap_or_default())
     }
 
     /// `fmi3GetNumberOfVariableDependencies`.
@@ -729,8 +761,9 @@ impl<S: Model> Instance<S> {
 
     /// `fmi3DoStep`: checks t against the FMU's time (tolerance 1e-9·max(1, |t|)), h > 0, and
     /// that t + h does not pass a defined stop time (relative tolerance 1e-9). Returns the
-    /// status and `lastSuccessfulTime`. After `fmi3Discard` the FMU stays in Step Mode at the
-    /// last good time (FMI 3.0 §4.2.x).
+    /// status and `lastSuccessfulTime`. `fmi3Discard` leaves the FMU as it was before the call
+    /// (FMI 3.0: the FMU is in the same state as before the call), in Step Mode at t
+    /// (`lastSuccessfulTime` = t): the host may repeat the step from t, e.g. with a smaller h.
     pub fn do_step(&mut self, t: f64, h: f64) -> (Status, f64) {
         self.debug("logCalls", || format!("fmi3DoStep(t={t}, h={h})"));
         let f = Call::DoStep.name();
@@ -761,10 +794,28 @@ impl<S: Model> Instance<S> {
                 return (self.fail(Fmi3Error::PastStopTime { t, h, end, stop }), now);
             }
         }
+        let before = self.slave.step_checkpoint();
         match self.slave.do_step(t, h) {
             Ok(()) => {
                 self.flush_events();
                 (Status::Ok, self.slave.time())
+            }
+            Err(source) if Status::from_fmi2(source.status()) == Status::Discard => {
+                // back to the state at t; if even that fails the step is an error
+                let r = self.slave.step_rollback(before).map_err(model_err(f));
+                self.flush_events();
+                if let Err(e) = r {
+                    return (self.fail(e), self.slave.time());
+                }
+                let st = self.fail(Fmi3Error::Model {
+                    function: f,
+                    source: SlaveError::Discard {
+                        message: format!(
+                            "{source}; the FMU is back at t = {now} s, as before the call"
+                        ),
+                    },
+                });
+                (st, self.slave.time())
             }
             Err(source) => {
                 let st = self.fail(Fmi3Error::Model {

@@ -39,6 +39,11 @@
 //! `terminalsAndIcons/icon.png` and `terminalsAndIcons/terminalsAndIcons.xml` (terminals per
 //! port, see [`xml3`]).
 //!
+//! [`ExportOptions::fmi3_ports`] = [`PortLayout::Scalars`] keeps the per-port Reals FMI 3 scalars
+//! with their FMI 2 names (`port[k].v`, …; only the per-mode Reals are arrays), and each port's
+//! terminal then has `port[k].v` and `port[k].i` as its members
+//! ([`xml3::terminals_and_icons_scalars`]). The layout is stored in `resources/export.toml`.
+//!
 //! # Loading it in fmpy
 //! ```text
 //! from fmpy import simulate_fmu
@@ -60,6 +65,7 @@ pub mod xml3;
 
 pub use bridge::FlagSlave;
 pub use export::{ExportError, ExportOptions, ExportReport, FmiVersion, export};
+pub use table::PortLayout;
 
 use crate::spec::ModelDefinition;
 use crate::system::PortMode;
@@ -99,6 +105,11 @@ pub struct ExportSettings {
     pub stop_time: f64,
     /// DefaultExperiment communication step, s.
     pub step_size: f64,
+    /// FMI 3 port layout ([`PortLayout`]); written only when it is not the default
+    /// `"arrays"`, so that the resources (and the GUID, the token) of the array layout and of
+    /// FMI 2 packages stay as they were.
+    #[serde(default, skip_serializing_if = "PortLayout::is_arrays")]
+    pub fmi3_ports: PortLayout,
 }
 
 mod port_mode_serde {
@@ -127,6 +138,7 @@ impl ExportSettings {
             port_mode,
             stop_time: 10.0,
             step_size: 1e-3,
+            fmi3_ports: PortLayout::Arrays,
         }
     }
     /// Parse `export.toml`.
