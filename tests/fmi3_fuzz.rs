@@ -151,6 +151,8 @@ impl<'de> Deserialize<'de> for F {
 pub enum Text {
     Null,
     Empty,
+    /// Only white space.
+    Blank,
     Plain,
     Long,
     Unicode,
@@ -615,9 +617,6 @@ impl Vars {
             .map(|&vr| self.typed(ty, vr).map_or(1, |v| v.n))
             .sum()
     }
-    fn is_output(&self, vr: u32) -> bool {
-        self.var(vr).is_some_and(|v| v.causality == "output")
-    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -962,6 +961,7 @@ fn generate(seed: u64, n: usize, vars: &Vars) -> Vec<Op> {
                         Text::Plain,
                         Text::Null,
                         Text::Empty,
+                        Text::Blank,
                         Text::Long,
                         Text::Unicode,
                     ]),
@@ -1529,7 +1529,8 @@ struct Slot {
     time: f64,
     stop: Option<f64>,
     logger: bool,
-    debug_ever_on: bool,
+    /// The host's picture of the instance's log filter.
+    filter: Filter,
     model: Model,
     /// Whether the host knows the state and time: not after restoring a forged FMU state
     /// (valid bytes with a recomputed checksum) until a call pins them down again.
@@ -1562,6 +1563,54 @@ enum Effect {
     Named(Call),
 }
 
+/// The log categories of modelDescription.xml.
+const CATEGORIES: [&str; 6] = [
+    "logEvents",
+    "logCalls",
+    "logStatusWarning",
+    "logStatusDiscard",
+    "logStatusError",
+    "logStatusFatal",
+];
+
+/// Which messages the host may receive (FMI 3.0, logging): `loggingOn` of instantiation turns
+/// every category on or off; `fmi3SetDebugLogging(on, n = 0)` all of them; with categories,
+/// `on` enables exactly those and `off` disables those. Debug messages (fmi3OK) and
+/// fmi3Warning/fmi3Discard messages need their category on; fmi3Error and fmi3Fatal always
+/// reach the host.
+#[derive(Clone, Copy)]
+struct Filter {
+    on: bool,
+    enabled: [bool; 6],
+}
+
+impl Filter {
+    fn new(on: bool) -> Filter {
+        Filter {
+            on,
+            enabled: [true; 6],
+        }
+    }
+    fn set(&mut self, on: bool, cats: &[Option<String>]) {
+        let listed = |c: &str| cats.iter().any(|x| x.as_deref() == Some(c));
+        self.on = on;
+        for (k, c) in CATEGORIES.iter().enumerate() {
+            if on {
+                self.enabled[k] = cats.is_empty() || listed(c);
+            } else if listed(c) {
+                self.enabled[k] = false;
+            }
+        }
+    }
+    fn passes(&self, category: &str) -> bool {
+        self.on
+            && CATEGORIES
+                .iter()
+                .position(|c| *c == category)
+                .is_some_and(|k| self.enabled[k])
+    }
+}
+
 /// A broken invariant.
 struct Violation(String);
 
@@ -1588,6 +1637,7 @@ fn text(t: Text) -> Option<CString> {
     match t {
         Text::Null => None,
         Text::Empty => Some(CString::new("").unwrap()),
+        Text::Blank => Some(CString::new(" \t ").unwrap()),
         Text::Plain => Some(CString::new("fuzz").unwrap()),
         Text::Long => Some(CString::new("n".repeat(5000)).unwrap()),
         Text::Unicode => Some(CString::new("ünï cødé").unwrap()),
@@ -1741,12 +1791,17 @@ impl<'a> Exec<'a> {
                     "{function}: log lines from an instance without a logMessage callback: {lines:?}"
                 )));
             }
-            if !sl.debug_ever_on && lines.iter().any(|(x, _, _)| *x == OK) {
+            if let Some(l) = lines
+                .iter()
+                .find(|(x, c, _)| (*x == OK || *x == DISCARD) && !sl.filter.passes(c))
+            {
                 return Err(Violation(format!(
-                    "{function}: a debug message from an instance whose logging is off: {lines:?}"
+                    "{function}: a message of status {} in category {} with that category off (loggingOn / fmi3SetDebugLogging): {l:?}",
+                    l.0, l.1
                 )));
             }
-            if st >= DISCARD
+            let must_log = st >= ERROR || (st == DISCARD && sl.filter.passes("logStatusDiscard"));
+            if must_log
                 && sl.logger
                 && !lines.iter().any(|(x, _, m)| {
                     *x == st && m.starts_with(function) && m.len() > function.len() + 2
@@ -2015,7 +2070,7 @@ impl<'a> Exec<'a> {
                     time: 0.0,
                     stop: None,
                     logger: *logger,
-                    debug_ever_on: *logging,
+                    filter: Filter::new(*logging),
                     model: model.unwrap(),
                     tracked: true,
                 });
@@ -2089,23 +2144,19 @@ impl<'a> Exec<'a> {
                 };
                 let st = unsafe { (a.set_debug_logging)(self.comp(*slot), *on, n, p) };
                 let st = self.status("fmi3SetDebugLogging", st)?;
-                let known = [
-                    "logEvents",
-                    "logCalls",
-                    "logStatusError",
-                    "logStatusDiscard",
-                ];
                 let bad = *null_array
                     || cats
                         .iter()
-                        .any(|c| !c.as_deref().is_some_and(|c| known.contains(&c)));
+                        .any(|c| !c.as_deref().is_some_and(|c| CATEGORIES.contains(&c)));
                 if st == OK && bad {
                     return Err(Violation(format!(
                         "fmi3SetDebugLogging accepted the categories {cats:?} (NULL array: {null_array})"
                     )));
                 }
-                if *on && let Some(sl) = self.slots[*slot as usize].as_mut() {
-                    sl.debug_ever_on = true;
+                if st == OK
+                    && let Some(sl) = self.slots[*slot as usize].as_mut()
+                {
+                    sl.filter.set(*on, cats);
                 }
                 st
             }
@@ -2176,7 +2227,7 @@ impl<'a> Exec<'a> {
                 };
                 let st = unsafe { (a.n_deps)(self.comp(*slot), *vr, out) };
                 let st = self.status("fmi3GetNumberOfVariableDependencies", st)?;
-                if st == OK && (*null_out || !self.vars_of(*slot).is_output(*vr)) {
+                if st == OK && (*null_out || self.vars_of(*slot).var(*vr).is_none()) {
                     return Err(Violation(format!(
                         "fmi3GetNumberOfVariableDependencies of vr {vr} (NULL out: {null_out}) returned fmi3OK"
                     )));
@@ -2235,18 +2286,9 @@ impl<'a> Exec<'a> {
                     let dep = vars.var(*vr).unwrap();
                     for j in 0..k {
                         let ind = vars.var(iv[j]);
-                        let ok_e = if dep.n > 1 {
-                            (1..=dep.n).contains(&e[j])
-                        } else {
-                            e[j] == 0
-                        };
-                        let ok_i = ind.is_some_and(|v| {
-                            if v.n > 1 {
-                                (1..=v.n).contains(&ie[j])
-                            } else {
-                                ie[j] == 0
-                            }
-                        });
+                        // element 0: a scalar, or every element of an array
+                        let ok_e = e[j] == 0 || (dep.n > 1 && e[j] <= dep.n);
+                        let ok_i = ind.is_some_and(|v| ie[j] == 0 || (v.n > 1 && ie[j] <= v.n));
                         if !ok_e || !ok_i || !(0..=5).contains(&kinds[j]) {
                             return Err(Violation(format!(
                                 "fmi3GetVariableDependencies of vr {vr}: entry {j} = (element {}, independent {}, element {}, kind {}) is not a valid dependency",
