@@ -42,7 +42,7 @@
 //! count, a bad derivative order, a state of another model, a serialization buffer of the
 //! wrong size, or deserialized bytes that are not exactly what `fmi3SerializeFMUState` wrote;
 //! instantiation gives an instance exactly when its arguments are valid; a get of valid
-//! references in an allowed state (not Error) succeeds, unless it reports that the state has
+//! references in Step Mode or Terminated succeeds, unless it reports that the state has
 //! left the model's range (extreme inputs within min/max can drive a step there, and the FMU
 //! refuses to return the non-finite output); values read with `fmi3OK` are finite (Float64),
 //! 0/1 (Boolean), items (enumerations), and vr 0 is the FMU's time; `fmi3DoStep` writes its
@@ -2808,8 +2808,13 @@ impl<'a> Exec<'a> {
         // (after fmi3Error the model may be unable to compute its outputs; a state that has
         // left the model's range, reached by a step with extreme but declared-valid inputs,
         // gives an output that is not finite, which the get refuses)
+        // (before Step Mode a parameter set may be inconsistent: the model reports that when
+        // it first needs to build, which a get of an output can be)
         let allowed = self.allowed(slot, Call::Get(ACCESS[ty as usize]))
-            && self.slots[slot as usize].as_ref().unwrap().phase != Phase::Error;
+            && matches!(
+                self.slots[slot as usize].as_ref().unwrap().phase,
+                Phase::StepMode | Phase::Terminated
+            );
         let out_of_range =
             st == ERROR
                 && self.log.lines.lock().unwrap().iter().any(|(x, _, m)| {
