@@ -2,6 +2,8 @@
 //! and call the C ABI; a logger that records every line.
 #![allow(dead_code)]
 
+pub mod fuzz;
+
 use piezoflag::fmi2::types::{CallbackFunctions, CallbackLogger};
 use piezoflag::fmu::{ExportOptions, export};
 use piezoflag::spec::ModelDefinition;
