@@ -22,6 +22,7 @@ pub mod cli;
 pub mod electric;
 pub mod fmi2;
 pub mod fmi3;
+pub mod fmi_common;
 pub mod fmu;
 pub(crate) mod numeric;
 pub mod plot;

@@ -7,6 +7,7 @@ use super::model::{Dependency, Model};
 use super::state::{Call, Phase};
 use super::types::Status;
 use super::variables::{Access, Causality, Initial, VarType3, Variability, VariableInfo};
+use crate::fmi_common::StateEnvelope;
 use crate::fmi2::{InstantiateArgs, SlaveError};
 
 /// Errors of the generic layer; every message names the function and the values.
@@ -159,13 +160,13 @@ pub struct FmuState<S: Model> {
     bytes: Option<Vec<u8>>,
 }
 
-/// Serialized FMU states start with this magic.
-const STATE_MAGIC: &[u8; 8] = b"FMI3CS\x00\x01";
-/// Format of the envelope after the magic: format version, state code, payload length,
-/// payload, CRC-32 of everything before it.
-const STATE_FORMAT: u32 = 1;
-/// Magic, format version, state code, payload length.
-const STATE_HEADER: usize = 8 + 4 + 1 + 8;
+/// Serialized FMU states: the envelope of [`crate::fmi_common`] (format version, state code,
+/// payload length, payload, CRC-32 of everything before it) with this version's magic and
+/// envelope format.
+const STATE: StateEnvelope = StateEnvelope {
+    magic: b"FMI3CS\x00\x01",
+    format: 1,
+};
 
 /// The states a serialized FMU state may restore into (never `Fatal`).
 pub const RESTORABLE: [Phase; 5] = [
@@ -871,15 +872,7 @@ impl<S: Model> Instance<S> {
     fn bytes_of<'a>(&self, s: &'a mut FmuState<S>) -> &'a [u8] {
         s.bytes.get_or_insert_with(|| {
             let payload = self.slave.serialize(&s.snapshot);
-            let mut b = Vec::with_capacity(STATE_HEADER + payload.len() + 4);
-            b.extend_from_slice(STATE_MAGIC);
-            b.extend_from_slice(&STATE_FORMAT.to_le_bytes());
-            b.push(s.phase.code());
-            b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-            b.extend_from_slice(&payload);
-            let crc = crc32fast::hash(&b);
-            b.extend_from_slice(&crc.to_le_bytes());
-            b
+            STATE.seal(s.phase.code(), &payload)
         })
     }
 
@@ -923,31 +916,9 @@ impl<S: Model> Instance<S> {
                     expected: what.to_string(),
                 },
             };
-            if bytes.len() < STATE_HEADER + 4 || &bytes[..STATE_MAGIC.len()] != STATE_MAGIC {
-                return Err(bad("bytes written by fmi3SerializeFMUState of this FMU"));
-            }
-            let format = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-            if format != STATE_FORMAT {
-                return Err(bad(&format!(
-                    "envelope format {STATE_FORMAT}, not {format} (another FMU version)"
-                )));
-            }
-            let len = u64::from_le_bytes(bytes[13..21].try_into().expect("8 bytes"));
-            if len != (bytes.len() - STATE_HEADER - 4) as u64 {
-                return Err(bad(&format!(
-                    "a payload of {len} bytes as its header says, not {} (truncated or extended)",
-                    bytes.len() - STATE_HEADER - 4
-                )));
-            }
-            let (body, tail) = bytes.split_at(bytes.len() - 4);
-            let crc = u32::from_le_bytes(tail.try_into().expect("4 bytes"));
-            let computed = crc32fast::hash(body);
-            if crc != computed {
-                return Err(bad(&format!(
-                    "a checksum that matches the bytes (stored CRC-32 {crc:08x}, computed {computed:08x}: the bytes were changed)"
-                )));
-            }
-            let code = bytes[12];
+            let (code, payload) = STATE
+                .open(bytes, "fmi3SerializeFMUState")
+                .map_err(|e| bad(&e))?;
             let phase = Phase::from_code(code)
                 .filter(|p| RESTORABLE.contains(p))
                 .ok_or_else(|| {
@@ -956,10 +927,7 @@ impl<S: Model> Instance<S> {
                         RESTORABLE.map(|p| p.name()).join(", ")
                     ))
                 })?;
-            let snapshot = self
-                .slave
-                .deserialize(&body[STATE_HEADER..])
-                .map_err(model_err(f))?;
+            let snapshot = self.slave.deserialize(payload).map_err(model_err(f))?;
             Ok(FmuState {
                 phase,
                 snapshot,
