@@ -1092,12 +1092,20 @@ fn weighted_dot2<S: pulp::Simd>(
     let (bv, bt) = S::as_simd_f64s(&b[..nn]);
     let (cv, ct) = S::as_simd_f64s(&c[..nn]);
     let (dv, dt) = S::as_simd_f64s(&d[..nn]);
-    let mut acc = [simd.splat_f64s(0.0); 2];
-    for k in 0..mv.len() {
-        let t = simd.mul_add_f64s(cv[k], dv[k], simd.mul_f64s(av[k], bv[k]));
-        acc[k % 2] = simd.mul_add_f64s(mv[k], t, acc[k % 2]);
+    // two named accumulators (even and odd vectors): indexing an array of them by k % 2 kept
+    // them in memory, one store-to-load round trip per vector
+    let (mut acc0, mut acc1) = (simd.splat_f64s(0.0), simd.splat_f64s(0.0));
+    let term = |k: usize| simd.mul_add_f64s(cv[k], dv[k], simd.mul_f64s(av[k], bv[k]));
+    let mut k = 0;
+    while k + 2 <= mv.len() {
+        acc0 = simd.mul_add_f64s(mv[k], term(k), acc0);
+        acc1 = simd.mul_add_f64s(mv[k + 1], term(k + 1), acc1);
+        k += 2;
     }
-    let mut s = simd.reduce_sum_f64s(simd.add_f64s(acc[0], acc[1]));
+    if k < mv.len() {
+        acc0 = simd.mul_add_f64s(mv[k], term(k), acc0);
+    }
+    let mut s = simd.reduce_sum_f64s(simd.add_f64s(acc0, acc1));
     for k in 0..mt.len() {
         s = mt[k].mul_add(ct[k].mul_add(dt[k], at[k] * bt[k]), s);
     }
