@@ -3,6 +3,26 @@
 //! The serialized FMU-state envelope: magic (8 bytes), envelope format (`u32`), state code
 //! (`u8`), payload length (`u64`), the model's payload bytes, CRC-32 (IEEE) of everything
 //! before it. All integers little-endian.
+//!
+//! The text helpers of both C ABIs: [`c_string`] and [`panic_message`].
+
+use std::ffi::CString;
+
+/// `s` as a C string for the host (an interior NUL, which C cannot carry, becomes U+FFFD).
+pub fn c_string(s: &str) -> CString {
+    CString::new(s.replace('\0', "\u{FFFD}")).unwrap_or_default()
+}
+
+/// The text of a caught panic's payload (logged to the host instead of unwinding into it).
+pub fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = p.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = p.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "unknown panic payload".to_string()
+    }
+}
 
 /// Magic, format version, state code, payload length: the bytes before the payload.
 pub const STATE_HEADER: usize = 8 + 4 + 1 + 8;

@@ -13,6 +13,7 @@ use super::logging::LogSink;
 use super::slave::{InstantiateArgs, Slave};
 use super::state::Call;
 use super::types::{CallbackFunctions, CallbackLogger, FMI2_CO_SIMULATION, Status, status_kind};
+use crate::fmi_common::{c_string, panic_message};
 use std::ffi::{CStr, CString, c_char, c_int, c_void};
 use std::panic::{AssertUnwindSafe, catch_unwind};
 
@@ -31,10 +32,6 @@ struct HostLogger {
 // SAFETY: the standard requires the host to call one instance from one thread at a time; the
 // environment pointer is only handed back to the host's own callback.
 unsafe impl Send for HostLogger {}
-
-fn c_string(s: &str) -> CString {
-    CString::new(s.replace('\0', "\u{FFFD}")).unwrap_or_default()
-}
 
 impl LogSink for HostLogger {
     fn log(&self, status: Status, category: &str, message: &str) {
@@ -65,16 +62,6 @@ impl LogSink for HostLogger {
 pub struct InstanceBox<S: Slave> {
     inst: Instance<S>,
     strings: Vec<CString>,
-}
-
-fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
-    if let Some(s) = p.downcast_ref::<&str>() {
-        (*s).to_string()
-    } else if let Some(s) = p.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "unknown panic payload".to_string()
-    }
 }
 
 fn ret(s: Status) -> c_int {
