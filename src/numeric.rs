@@ -94,6 +94,62 @@ pub(crate) fn matrix_rows<S: pulp::Simd>(
     }
 }
 
+/// out[j]_r = Σ_c a_rc x[j]_c for two vectors x[0], x[1] in one pass over the rows of the
+/// row-major matrix a (out[0].len() rows of x[0].len() columns): two rows at a time, each row
+/// load shared by both products, fused multiply-adds.
+#[inline(always)]
+pub(crate) fn matrix_rows2<S: pulp::Simd>(
+    simd: S,
+    a: &[f64],
+    x: [&[f64]; 2],
+    out: [&mut [f64]; 2],
+) {
+    let len = x[0].len();
+    let rows = out[0].len();
+    assert!(a.len() >= rows * len && x[1].len() == len && out[1].len() == rows);
+    let (x0v, x0t) = S::as_simd_f64s(x[0]);
+    let (x1v, x1t) = S::as_simd_f64s(x[1]);
+    let [out0, out1] = out;
+    let mut blocks = a[..rows * len].chunks_exact((2 * len).max(1));
+    let mut r = 0;
+    for block in blocks.by_ref() {
+        let (ra, rb) = block.split_at(len);
+        let (av, at) = S::as_simd_f64s(ra);
+        let (bv, bt) = S::as_simd_f64s(rb);
+        let zero = simd.splat_f64s(0.0);
+        let mut acc = [zero; 4];
+        for (((&a, &b), &x0), &x1) in av.iter().zip(bv).zip(x0v).zip(x1v) {
+            acc[0] = simd.mul_add_f64s(a, x0, acc[0]);
+            acc[1] = simd.mul_add_f64s(a, x1, acc[1]);
+            acc[2] = simd.mul_add_f64s(b, x0, acc[2]);
+            acc[3] = simd.mul_add_f64s(b, x1, acc[3]);
+        }
+        let mut v = acc.map(|v| simd.reduce_sum_f64s(v));
+        for (((&a, &b), &x0), &x1) in at.iter().zip(bt).zip(x0t).zip(x1t) {
+            v[0] = a.mul_add(x0, v[0]);
+            v[1] = a.mul_add(x1, v[1]);
+            v[2] = b.mul_add(x0, v[2]);
+            v[3] = b.mul_add(x1, v[3]);
+        }
+        out0[r] = v[0];
+        out1[r] = v[1];
+        out0[r + 1] = v[2];
+        out1[r + 1] = v[3];
+        r += 2;
+    }
+    if r < rows {
+        let row = &a[r * len..(r + 1) * len];
+        out0[r] = row
+            .iter()
+            .zip(x[0])
+            .fold(0.0, |s, (&a, &x)| a.mul_add(x, s));
+        out1[r] = row
+            .iter()
+            .zip(x[1])
+            .fold(0.0, |s, (&a, &x)| a.mul_add(x, s));
+    }
+}
+
 /// 2/π.
 const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
 /// The first 33 bits of π/2 (j·PIO2_HI is exact for |j| < 2²⁰) and the rest of π/2.

@@ -117,6 +117,8 @@ pub struct ExactWork {
     kin: Vec<f64>,
     /// The integrands of `kin`, same layout.
     integrand: Vec<f64>,
+    /// μ_k a_{i,x} and μ_k a_{i,y} (rows i < 2n of `kin` times W_k m_k), for the mass matrix.
+    weighted: Vec<f64>,
     f: Vec<f64>,
     f2: Vec<f64>,
     /// θ, sin θ and cos θ at the load stations of [`ExactBeam::project_station_forces`]
@@ -167,9 +169,9 @@ pub struct StationRows {
     nodes: usize,
     /// count × N row-major.
     rows: Vec<f64>,
-    /// ψ_i(s*), station-major (r·n + i).
+    /// ψ_i(s*), mode-major (i·count + r).
     psi: Vec<f64>,
-    /// φ_i(s*), station-major.
+    /// φ_i(s*), mode-major.
     phi: Vec<f64>,
     /// Station positions, m.
     s: Vec<f64>,
@@ -183,6 +185,16 @@ impl StationRows {
     /// Station positions, m.
     pub fn positions(&self) -> &[f64] {
         &self.s
+    }
+    /// θ(s*) = Σ q_i ψ_i(s*) at the stations for modal displacements q, into theta (rad).
+    pub fn rotations(&self, q: &[f64], theta: &mut [f64]) {
+        let theta = &mut theta[..self.count];
+        theta.fill(0.0);
+        for (psi, &a) in self.psi.chunks_exact(self.count.max(1)).zip(q) {
+            for (t, &p) in theta.iter_mut().zip(psi) {
+                *t += a * p;
+            }
+        }
     }
 }
 
@@ -465,6 +477,7 @@ impl ExactBeam {
             cos: z.clone(),
             kin: zn.clone(),
             integrand: zn,
+            weighted: vec![0.0; nn * 2 * self.n],
             f: z.clone(),
             f2: z,
             station_theta: Vec::new(),
@@ -507,37 +520,66 @@ impl ExactBeam {
     fn evaluate_kernel<S: pulp::Simd>(&self, simd: S, q: &[f64], qd: &[f64], w: &mut ExactWork) {
         let n = self.n;
         let nn = self.s.len();
-        w.theta.fill(0.0);
-        w.theta_dot.fill(0.0);
-        for i in 0..n {
-            let psi = &self.psi[i * nn..(i + 1) * nn];
-            saxpy(simd, q[i], psi, &mut w.theta);
-            saxpy(simd, qd[i], psi, &mut w.theta_dot);
+        // θ = Σ q_i ψ_i, θ̇ = Σ q̇_i ψ_i: the first mode sets them, the others add
+        let (theta, theta_dot) = (&mut w.theta[..nn], &mut w.theta_dot[..nn]);
+        for ((t, td), &p) in theta
+            .iter_mut()
+            .zip(theta_dot.iter_mut())
+            .zip(&self.psi[..nn])
+        {
+            *t = q[0] * p;
+            *td = qd[0] * p;
+        }
+        for ((psi, &a), &b) in self.psi.chunks_exact(nn).zip(q).zip(qd).take(n).skip(1) {
+            saxpy2(simd, a, b, psi, theta, theta_dot);
         }
         sin_cos_slice(&w.theta, &mut w.sin, &mut w.cos);
+        let (sin, cos) = (&w.sin[..nn], &w.cos[..nn]);
+        // −sin θ and cos θ − 1 once, in f and f2
+        for (((ns, cm), &s), &c) in w.f[..nn]
+            .iter_mut()
+            .zip(w.f2[..nn].iter_mut())
+            .zip(sin)
+            .zip(cos)
+        {
+            *ns = -s;
+            *cm = c - 1.0;
+        }
         let (fx, rest) = w.integrand.split_at_mut(n * nn);
         let (fy, fc) = rest.split_at_mut(n * nn);
-        for i in 0..n {
-            let psi = &self.psi[i * nn..(i + 1) * nn];
-            let fx = &mut fx[i * nn..(i + 1) * nn];
-            let fy = &mut fy[i * nn..(i + 1) * nn];
-            for k in 0..nn {
-                fx[k] = -psi[k] * w.sin[k];
-                fy[k] = psi[k] * (w.cos[k] - 1.0);
-            }
+        for ((psi, fx), fy) in self
+            .psi
+            .chunks_exact(nn)
+            .zip(fx.chunks_exact_mut(nn))
+            .zip(fy.chunks_exact_mut(nn))
+        {
+            mul_into(simd, psi, &w.f[..nn], fx);
+            mul_into(simd, psi, &w.f2[..nn], fy);
         }
         let (cx, cy) = fc.split_at_mut(nn);
-        for k in 0..nn {
-            let t2 = w.theta_dot[k] * w.theta_dot[k];
-            cx[k] = -t2 * w.cos[k];
-            cy[k] = -t2 * w.sin[k];
+        for ((((cx, cy), &td), &s), &c) in cx
+            .iter_mut()
+            .zip(cy.iter_mut())
+            .zip(&w.theta_dot[..nn])
+            .zip(sin)
+            .zip(cos)
+        {
+            let t2 = td * td;
+            *cx = -t2 * c;
+            *cy = -t2 * s;
         }
         cumulative_kernel(simd, &self.segments, nn, &w.integrand, &mut w.kin);
-        for i in 0..n {
-            let ay = &mut w.kin[(n + i) * nn..(n + i + 1) * nn];
-            for (a, &p) in ay.iter_mut().zip(&self.phi[i * nn..(i + 1) * nn]) {
-                *a += p;
-            }
+        let ay = &mut w.kin[n * nn..2 * n * nn];
+        for (a, &p) in ay.iter_mut().zip(&self.phi[..n * nn]) {
+            *a += p;
+        }
+        for (wa, a) in w
+            .weighted
+            .chunks_exact_mut(nn)
+            .zip(w.kin.chunks_exact(nn))
+            .take(2 * n)
+        {
+            mul_into(simd, &self.weight_mass, a, wa);
         }
     }
 
@@ -578,11 +620,14 @@ impl ExactBeam {
     #[inline(always)]
     fn mass_kernel<S: pulp::Simd>(&self, simd: S, w: &ExactWork, m: &mut [f64]) {
         let n = self.n;
+        let nn = self.s.len();
+        let (wx, wy) = w.weighted.split_at(n * nn);
         for i in 0..n {
             let (xi, yi) = self.rows(w, i);
+            let (wxi, wyi) = (&wx[i * nn..(i + 1) * nn], &wy[i * nn..(i + 1) * nn]);
             for j in i..n {
                 let (xj, yj) = self.rows(w, j);
-                let mut v = weighted_dot2(simd, &self.weight_mass, xi, xj, yi, yj);
+                let mut v = dot2(simd, wxi, xj, wyi, yj);
                 for &(node, mass) in &self.point_masses {
                     v += mass * (xi[node] * xj[node] + yi[node] * yj[node]);
                 }
@@ -594,26 +639,110 @@ impl ExactBeam {
 
     /// Subtract the velocity-dependent inertial forces ∫ m a_i·c ds (+ point masses) from rhs.
     pub fn subtract_inertial_forces(&self, w: &mut ExactWork, rhs: &mut [f64]) {
-        self.arch.dispatch(Inertial { beam: self, w, rhs });
+        self.arch.dispatch(InertialDrag {
+            beam: self,
+            qd: &[],
+            drag: None,
+            inertia: true,
+            w,
+            rhs,
+        });
+    }
+
+    /// The inertial forces of [`ExactBeam::subtract_inertial_forces`] and, for `Some(drag)`,
+    /// the drag of [`ExactBeam::add_drag_forces`] in one pass: the two nodal force densities are
+    /// summed before their one projection on the a_i. Returns the drag power Σ_k F_k n·ṙ (W),
+    /// which equals Σ Q_i q̇_i of the drag's generalised forces since ṙ = Σ a_i q̇_i.
+    pub fn add_inertial_and_drag_forces(
+        &self,
+        qd: &[f64],
+        drag: Option<DragParameters>,
+        w: &mut ExactWork,
+        rhs: &mut [f64],
+    ) -> f64 {
+        self.arch.dispatch(InertialDrag {
+            beam: self,
+            qd,
+            drag,
+            inertia: true,
+            w,
+            rhs,
+        })
     }
 
     #[inline(always)]
-    fn inertial_kernel<S: pulp::Simd>(&self, simd: S, w: &mut ExactWork, rhs: &mut [f64]) {
+    #[allow(clippy::too_many_arguments)]
+    fn inertial_drag_kernel<S: pulp::Simd>(
+        &self,
+        simd: S,
+        qd: &[f64],
+        drag: Option<DragParameters>,
+        inertia: bool,
+        w: &mut ExactWork,
+        rhs: &mut [f64],
+    ) -> f64 {
+        // the inertial force density −μ c, weighted by 0 without inertia
+        let inertia = if inertia { 1.0 } else { 0.0 };
         let n = self.n;
         let nn = self.s.len();
-        let b = 2 * n * nn;
-        for k in 0..nn {
-            w.f[k] = self.weight_mass[k] * w.kin[b + k];
-            w.f2[k] = self.weight_mass[k] * w.kin[b + nn + k];
+        let (a, c) = w.kin.split_at(2 * n * nn);
+        let (ax, ay) = a.split_at(n * nn);
+        let (cx, cy) = (&c[..nn], &c[nn..2 * nn]);
+        let (gx, gy) = (&mut w.f[..nn], &mut w.f2[..nn]);
+        let mut power = 0.0;
+        match drag {
+            Some(drag) => {
+                // ṙ = Σ a_i q̇_i at the nodes, into gx, gy
+                gx.fill(0.0);
+                gy.fill(0.0);
+                for ((x, y), &v) in ax.chunks_exact(nn).zip(ay.chunks_exact(nn)).zip(qd) {
+                    saxpy(simd, v, x, gx);
+                    saxpy(simd, v, y, gy);
+                }
+                let u = drag.flow_speed;
+                for ((((((gx, gy), &s), &co), &wk), &mu), (&cx, &cy)) in gx
+                    .iter_mut()
+                    .zip(gy.iter_mut())
+                    .zip(&w.sin[..nn])
+                    .zip(&w.cos[..nn])
+                    .zip(&self.weight[..nn])
+                    .zip(&self.weight_mass[..nn])
+                    .zip(cx.iter().zip(cy))
+                {
+                    // n·ṙ and v_n = (ṙ − U e_x)·n, n = (−sin θ, cos θ)
+                    let nr = -*gx * s + *gy * co;
+                    let fk = drag.force_per_length(nr + u * s) * wk;
+                    power += fk * nr;
+                    *gx = -fk * s - inertia * mu * cx;
+                    *gy = fk * co - inertia * mu * cy;
+                }
+            }
+            None => {
+                for (((gx, gy), &mu), (&cx, &cy)) in gx
+                    .iter_mut()
+                    .zip(gy.iter_mut())
+                    .zip(&self.weight_mass[..nn])
+                    .zip(cx.iter().zip(cy))
+                {
+                    *gx = -inertia * mu * cx;
+                    *gy = -inertia * mu * cy;
+                }
+            }
         }
         for &(node, mass) in &self.point_masses {
-            w.f[node] += mass * w.kin[b + node];
-            w.f2[node] += mass * w.kin[b + nn + node];
+            gx[node] -= inertia * mass * cx[node];
+            gy[node] -= inertia * mass * cy[node];
         }
-        for (i, r) in rhs.iter_mut().enumerate().take(n) {
-            let (x, y) = self.rows(w, i);
-            *r -= sdot(simd, x, &w.f) + sdot(simd, y, &w.f2);
+        let (gx, gy) = (&*gx, &*gy);
+        for ((r, x), y) in rhs
+            .iter_mut()
+            .zip(ax.chunks_exact(nn))
+            .zip(ay.chunks_exact(nn))
+            .take(n)
+        {
+            *r += dot2(simd, x, gx, y, gy);
         }
+        power
     }
 
     /// a_{i,y} at the shaker, φ_i(x_f) + ∫₀^{x_f} ψ_i (cos θ − 1): the generalised force of a
@@ -700,52 +829,14 @@ impl ExactBeam {
         w: &mut ExactWork,
         rhs: &mut [f64],
     ) -> f64 {
-        self.arch.dispatch(Drag {
+        self.arch.dispatch(InertialDrag {
             beam: self,
             qd,
-            drag,
+            drag: Some(drag),
+            inertia: false,
             w,
             rhs,
         })
-    }
-
-    #[inline(always)]
-    fn drag_kernel<S: pulp::Simd>(
-        &self,
-        simd: S,
-        qd: &[f64],
-        drag: DragParameters,
-        w: &mut ExactWork,
-        rhs: &mut [f64],
-    ) -> f64 {
-        let nn = self.s.len();
-        let n = self.n;
-        // ṙ = Σ a_i q̇_i at the nodes (into f, f2)
-        w.f.fill(0.0);
-        w.f2.fill(0.0);
-        for (i, &v) in qd.iter().enumerate().take(n) {
-            let (x, y) = (
-                &w.kin[i * nn..(i + 1) * nn],
-                &w.kin[(n + i) * nn..(n + i + 1) * nn],
-            );
-            saxpy(simd, v, x, &mut w.f);
-            saxpy(simd, v, y, &mut w.f2);
-        }
-        // the force density times the weight, resolved on x and y: F n = F (−sin θ, cos θ)
-        for k in 0..nn {
-            let vn = -(w.f[k] - drag.flow_speed) * w.sin[k] + w.f2[k] * w.cos[k];
-            let fk = drag.force_per_length(vn) * self.weight[k];
-            w.f[k] = -fk * w.sin[k];
-            w.f2[k] = fk * w.cos[k];
-        }
-        let mut power = 0.0;
-        for i in 0..n {
-            let (x, y) = self.rows(w, i);
-            let s = sdot(simd, x, &w.f) + sdot(simd, y, &w.f2);
-            rhs[i] += s;
-            power += s * qd[i];
-        }
-        power
     }
 
     /// The cross-flow drag with small-slope kinematics (for the cubic beam): v_n = ẏ + U θ with
@@ -812,8 +903,8 @@ impl ExactBeam {
             }
             let v = modes.eval(x);
             for i in 0..n {
-                psi[r * n + i] = v.slope[i];
-                phi[r * n + i] = v.phi[i];
+                psi[i * count + r] = v.slope[i];
+                phi[i * count + r] = v.phi[i];
             }
         }
         StationRows {
@@ -862,26 +953,46 @@ impl ExactBeam {
     ) {
         let nn = st.nodes;
         let n = self.n;
-        for k in 0..nn {
-            w.f[k] = -w.theta_dot[k] * w.sin[k];
-            w.f2[k] = w.theta_dot[k] * (w.cos[k] - 1.0);
+        for ((((f, f2), &td), &s), &c) in w.f[..nn]
+            .iter_mut()
+            .zip(w.f2[..nn].iter_mut())
+            .zip(&w.theta_dot[..nn])
+            .zip(&w.sin[..nn])
+            .zip(&w.cos[..nn])
+        {
+            *f = -td * s;
+            *f2 = td * (c - 1.0);
         }
-        // the station rows times f and f2, four rows at a time
+        // the station rows times f and f2, two rows at a time sharing the loads
         let count = st.count;
         w.station_sin.resize(count, 0.0);
         w.station_cos.resize(count, 0.0);
         let rows = &st.rows[..count * nn];
-        crate::numeric::matrix_rows(simd, rows, &w.f, &mut w.station_sin, false);
-        crate::numeric::matrix_rows(simd, rows, &w.f2, &mut w.station_cos, false);
-        for r in 0..count {
-            let mut vy = w.station_cos[r];
-            let mut th = 0.0;
-            for i in 0..n {
-                vy += qd[i] * st.phi[r * n + i];
-                th += q[i] * st.psi[r * n + i];
-            }
-            theta[r] = th;
-            velocity[r] = [w.station_sin[r], vy];
+        crate::numeric::matrix_rows2(
+            simd,
+            rows,
+            [&w.f[..nn], &w.f2[..nn]],
+            [&mut w.station_sin, &mut w.station_cos],
+        );
+        // θ* = Σ q_i ψ_i(s*), ẏ* = Σ q̇_i φ_i(s*) + ∫θ̇(cos θ − 1)
+        let theta = &mut theta[..count];
+        theta.fill(0.0);
+        for ((psi, phi), (&a, &b)) in st
+            .psi
+            .chunks_exact(count.max(1))
+            .zip(st.phi.chunks_exact(count.max(1)))
+            .zip(q.iter().zip(qd))
+            .take(n)
+        {
+            saxpy(simd, a, psi, theta);
+            saxpy(simd, b, phi, &mut w.station_cos);
+        }
+        for ((v, &vx), &vy) in velocity[..count]
+            .iter_mut()
+            .zip(&w.station_sin)
+            .zip(&w.station_cos)
+        {
+            *v = [vx, vy];
         }
     }
 
@@ -895,10 +1006,33 @@ impl ExactBeam {
         w: &mut ExactWork,
         out: &mut [f64],
     ) {
+        let count = st.count;
+        let mut theta = std::mem::take(&mut w.station_theta);
+        let mut sin = vec![0.0; count];
+        let mut cos = vec![0.0; count];
+        theta.resize(count, 0.0);
+        st.rotations(q, &mut theta);
+        crate::numeric::sin_cos_slice_with(self.arch, &theta, &mut sin, &mut cos);
+        w.station_theta = theta;
+        self.project_station_forces_at(st, &sin, &cos, forces, w, out);
+    }
+
+    /// [`ExactBeam::project_station_forces`] for the stations' sin θ* and cos θ* (from
+    /// [`StationRows::rotations`] at the state of the last `evaluate`).
+    pub fn project_station_forces_at(
+        &self,
+        st: &StationRows,
+        sin: &[f64],
+        cos: &[f64],
+        forces: &[f64],
+        w: &mut ExactWork,
+        out: &mut [f64],
+    ) {
         self.arch.dispatch(ProjectStationForces {
             beam: self,
             st,
-            q,
+            sin,
+            cos,
             forces,
             w,
             out,
@@ -906,11 +1040,13 @@ impl ExactBeam {
     }
 
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn project_station_forces_kernel<S: pulp::Simd>(
         &self,
         simd: S,
         st: &StationRows,
-        q: &[f64],
+        sin: &[f64],
+        cos: &[f64],
         forces: &[f64],
         w: &mut ExactWork,
         out: &mut [f64],
@@ -919,36 +1055,46 @@ impl ExactBeam {
         let n = self.n;
         // n·a_i(s*) = −sin θ* a_ix + cos θ* a_iy, a_ix = −∫ψ_i sin θ, a_iy = φ_i + ∫ψ_i(cos θ − 1):
         // accumulate ᾱ = Σ_r F_r (−sin θ_r) R_r and β̄ = Σ_r F_r cos θ_r R_r over the nodes first
-        w.f.iter_mut().for_each(|v| *v = 0.0);
-        w.f2.iter_mut().for_each(|v| *v = 0.0);
-        out.iter_mut().for_each(|v| *v = 0.0);
         let count = st.count;
-        w.station_theta.resize(count, 0.0);
+        w.f[..nn].fill(0.0);
+        w.f2[..nn].fill(0.0);
         w.station_sin.resize(count, 0.0);
         w.station_cos.resize(count, 0.0);
-        for r in 0..count {
-            let mut th = 0.0;
-            for i in 0..n {
-                th += q[i] * st.psi[r * n + i];
-            }
-            w.station_theta[r] = th;
+        // F_r (−sin θ_r) and F_r cos θ_r
+        for ((((a, b), &s), &c), &fr) in w
+            .station_sin
+            .iter_mut()
+            .zip(w.station_cos.iter_mut())
+            .zip(&sin[..count])
+            .zip(&cos[..count])
+            .zip(&forces[..count])
+        {
+            *a = -fr * s;
+            *b = fr * c;
         }
-        sin_cos_slice(&w.station_theta, &mut w.station_sin, &mut w.station_cos);
-        for r in 0..count {
-            let (s, c) = (w.station_sin[r], w.station_cos[r]);
-            let (alpha, beta) = (-forces[r] * s, forces[r] * c);
-            let row = &st.rows[r * nn..(r + 1) * nn];
-            saxpy(simd, alpha, row, &mut w.f);
-            saxpy(simd, beta, row, &mut w.f2);
-            for i in 0..n {
-                out[i] += beta * st.phi[r * n + i];
-            }
+        for ((row, &alpha), &beta) in st
+            .rows
+            .chunks_exact(nn)
+            .zip(&w.station_sin)
+            .zip(&w.station_cos)
+        {
+            saxpy2(simd, alpha, beta, row, &mut w.f[..nn], &mut w.f2[..nn]);
         }
-        for k in 0..nn {
-            w.f[k] = -w.sin[k] * w.f[k] + (w.cos[k] - 1.0) * w.f2[k];
+        for (((f, &f2), &s), &c) in w.f[..nn]
+            .iter_mut()
+            .zip(&w.f2[..nn])
+            .zip(&w.sin[..nn])
+            .zip(&w.cos[..nn])
+        {
+            *f = -s * *f + (c - 1.0) * f2;
         }
-        for i in 0..n {
-            out[i] += sdot(simd, &self.psi[i * nn..(i + 1) * nn], &w.f);
+        for ((o, psi), phi) in out
+            .iter_mut()
+            .zip(self.psi.chunks_exact(nn))
+            .zip(st.phi.chunks_exact(count.max(1)))
+            .take(n)
+        {
+            *o = sdot(simd, phi, &w.station_cos) + sdot(simd, psi, &w.f[..nn]);
         }
     }
 }
@@ -958,8 +1104,8 @@ const MAX_ROWS: usize = 26;
 
 /// Cumulative integrals from the clamp of the rows of nodal values f (function-major, `nn`
 /// values a row) into out, panel by panel: each panel's integral is the sum of its (padded)
-/// integration columns weighted by f (fused multiply-adds on the CPU's vectors, four rows at a
-/// time sharing the column loads), plus the row's value at the end of the previous panel.
+/// integration columns weighted by f (fused multiply-adds on the CPU's vectors, two to four rows
+/// at a time sharing the column loads), plus the row's value at the end of the previous panel.
 #[inline(always)]
 fn cumulative_kernel<S: pulp::Simd>(
     simd: S,
@@ -991,10 +1137,23 @@ fn panel_rows<S: pulp::Simd, const P: usize, const V: usize>(
     out: &mut [f64],
     base: &mut [f64; MAX_ROWS],
 ) {
+    // R rows at a time: R·V accumulators and V column vectors fit the 16 vector registers
     let mut r0 = 0;
-    while r0 + 4 <= rows {
-        panel_block::<S, P, V, 4>(simd, sg, nn, r0, f, out, base);
-        r0 += 4;
+    if V <= 2 {
+        while r0 + 4 <= rows {
+            panel_block::<S, P, V, 4>(simd, sg, nn, r0, f, out, base);
+            r0 += 4;
+        }
+    } else if V == 3 {
+        while r0 + 3 <= rows {
+            panel_block::<S, P, V, 3>(simd, sg, nn, r0, f, out, base);
+            r0 += 3;
+        }
+    } else {
+        while r0 + 2 <= rows {
+            panel_block::<S, P, V, 2>(simd, sg, nn, r0, f, out, base);
+            r0 += 2;
+        }
     }
     while r0 < rows {
         panel_block::<S, P, V, 1>(simd, sg, nn, r0, f, out, base);
@@ -1003,7 +1162,8 @@ fn panel_rows<S: pulp::Simd, const P: usize, const V: usize>(
 }
 
 /// Rows r0..r0 + R of one panel: out = base + Σ_c f_c column_c, on V vectors of 4 lanes (a
-/// plain loop where the CPU's vectors are not 4 wide).
+/// plain loop where the CPU's vectors are not 4 wide). Every slice is cut to its length before
+/// the loops, so the loops carry no bounds checks.
 #[inline(always)]
 fn panel_block<S: pulp::Simd, const P: usize, const V: usize, const R: usize>(
     simd: S,
@@ -1015,28 +1175,44 @@ fn panel_block<S: pulp::Simd, const P: usize, const V: usize, const R: usize>(
     base: &mut [f64; MAX_ROWS],
 ) {
     let p = sg.len.min(P);
+    let (cols, _) = sg.columns.as_chunks::<P>();
+    let cols = &cols[..p];
+    let rows: [&[f64]; R] = std::array::from_fn(|r| &f[(r0 + r) * nn + sg.first..][..p]);
     let mut acc = [[0.0f64; P]; R];
     if S::F64_LANES * V == P {
         let zero = simd.splat_f64s(0.0);
         let mut vacc = [[zero; V]; R];
-        for c in 0..p {
-            let (col, _) = S::as_simd_f64s(&sg.columns[c * P..(c + 1) * P]);
+        for (c, col) in cols.iter().enumerate() {
+            let (col, _) = S::as_simd_f64s(col);
             let col: &[S::f64s; V] = col.try_into().expect("V vectors");
             for r in 0..R {
-                let fc = simd.splat_f64s(f[(r0 + r) * nn + sg.first + c]);
+                let fc = simd.splat_f64s(rows[r][c]);
                 for v in 0..V {
                     vacc[r][v] = simd.mul_add_f64s(fc, col[v], vacc[r][v]);
                 }
             }
+        }
+        if p == P {
+            // whole vectors: out = base + acc, stored directly
+            for r in 0..R {
+                let o = &mut out[(r0 + r) * nn + sg.first..][..P];
+                let b = simd.splat_f64s(base[r0 + r]);
+                let (ov, _) = S::as_mut_simd_f64s(o);
+                for (o, &a) in ov.iter_mut().zip(&vacc[r]) {
+                    *o = simd.add_f64s(b, a);
+                }
+                base[r0 + r] = o[P - 1];
+            }
+            return;
         }
         for r in 0..R {
             let (dst, _) = S::as_mut_simd_f64s(&mut acc[r]);
             dst[..V].copy_from_slice(&vacc[r]);
         }
     } else {
-        for (c, col) in sg.columns.chunks_exact(P).take(p).enumerate() {
+        for (c, col) in cols.iter().enumerate() {
             for r in 0..R {
-                let fc = f[(r0 + r) * nn + sg.first + c];
+                let fc = rows[r][c];
                 for k in 0..P {
                     acc[r][k] = fc.mul_add(col[k], acc[r][k]);
                 }
@@ -1076,40 +1252,64 @@ fn sdot<S: pulp::Simd>(simd: S, a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
-/// Σ_k μ_k (a_k b_k + c_k d_k) on the CPU's vectors.
+/// Σ_k (a_k b_k + c_k d_k) on the CPU's vectors (two accumulators).
 #[inline(always)]
-fn weighted_dot2<S: pulp::Simd>(
-    simd: S,
-    mu: &[f64],
-    a: &[f64],
-    b: &[f64],
-    c: &[f64],
-    d: &[f64],
-) -> f64 {
-    let nn = mu.len();
-    let (mv, mt) = S::as_simd_f64s(mu);
-    let (av, at) = S::as_simd_f64s(&a[..nn]);
-    let (bv, bt) = S::as_simd_f64s(&b[..nn]);
-    let (cv, ct) = S::as_simd_f64s(&c[..nn]);
-    let (dv, dt) = S::as_simd_f64s(&d[..nn]);
-    // two named accumulators (even and odd vectors): indexing an array of them by k % 2 kept
-    // them in memory, one store-to-load round trip per vector
+fn dot2<S: pulp::Simd>(simd: S, a: &[f64], b: &[f64], c: &[f64], d: &[f64]) -> f64 {
+    let len = a.len();
+    let (av, at) = S::as_simd_f64s(a);
+    let (bv, bt) = S::as_simd_f64s(&b[..len]);
+    let (cv, ct) = S::as_simd_f64s(&c[..len]);
+    let (dv, dt) = S::as_simd_f64s(&d[..len]);
     let (mut acc0, mut acc1) = (simd.splat_f64s(0.0), simd.splat_f64s(0.0));
-    let term = |k: usize| simd.mul_add_f64s(cv[k], dv[k], simd.mul_f64s(av[k], bv[k]));
-    let mut k = 0;
-    while k + 2 <= mv.len() {
-        acc0 = simd.mul_add_f64s(mv[k], term(k), acc0);
-        acc1 = simd.mul_add_f64s(mv[k + 1], term(k + 1), acc1);
-        k += 2;
-    }
-    if k < mv.len() {
-        acc0 = simd.mul_add_f64s(mv[k], term(k), acc0);
+    for (((&a, &b), &c), &d) in av.iter().zip(bv).zip(cv).zip(dv) {
+        acc0 = simd.mul_add_f64s(a, b, acc0);
+        acc1 = simd.mul_add_f64s(c, d, acc1);
     }
     let mut s = simd.reduce_sum_f64s(simd.add_f64s(acc0, acc1));
-    for k in 0..mt.len() {
-        s = mt[k].mul_add(ct[k].mul_add(dt[k], at[k] * bt[k]), s);
+    for (((&a, &b), &c), &d) in at.iter().zip(bt).zip(ct).zip(dt) {
+        s = a.mul_add(b, c.mul_add(d, s));
     }
     s
+}
+
+/// y₁ += α x and y₂ += β x on the CPU's vectors, in one pass over x.
+#[inline(always)]
+fn saxpy2<S: pulp::Simd>(
+    simd: S,
+    alpha: f64,
+    beta: f64,
+    x: &[f64],
+    y1: &mut [f64],
+    y2: &mut [f64],
+) {
+    let len = x.len().min(y1.len()).min(y2.len());
+    let (xv, xt) = S::as_simd_f64s(&x[..len]);
+    let (y1v, y1t) = S::as_mut_simd_f64s(&mut y1[..len]);
+    let (y2v, y2t) = S::as_mut_simd_f64s(&mut y2[..len]);
+    let (a, b) = (simd.splat_f64s(alpha), simd.splat_f64s(beta));
+    for ((y1, y2), &x) in y1v.iter_mut().zip(y2v.iter_mut()).zip(xv) {
+        *y1 = simd.mul_add_f64s(a, x, *y1);
+        *y2 = simd.mul_add_f64s(b, x, *y2);
+    }
+    for ((y1, y2), &x) in y1t.iter_mut().zip(y2t.iter_mut()).zip(xt) {
+        *y1 = alpha.mul_add(x, *y1);
+        *y2 = beta.mul_add(x, *y2);
+    }
+}
+
+/// out = a ⊙ b on the CPU's vectors.
+#[inline(always)]
+fn mul_into<S: pulp::Simd>(simd: S, a: &[f64], b: &[f64], out: &mut [f64]) {
+    let len = a.len().min(b.len()).min(out.len());
+    let (av, at) = S::as_simd_f64s(&a[..len]);
+    let (bv, bt) = S::as_simd_f64s(&b[..len]);
+    let (ov, ot) = S::as_mut_simd_f64s(&mut out[..len]);
+    for ((o, &a), &b) in ov.iter_mut().zip(av).zip(bv) {
+        *o = simd.mul_f64s(a, b);
+    }
+    for ((o, &a), &b) in ot.iter_mut().zip(at).zip(bt) {
+        *o = a * b;
+    }
 }
 
 /// y += α x on the CPU's vectors.
@@ -1159,32 +1359,20 @@ impl pulp::WithSimd for Mass<'_> {
     }
 }
 
-struct Inertial<'a> {
-    beam: &'a ExactBeam,
-    w: &'a mut ExactWork,
-    rhs: &'a mut [f64],
-}
-impl pulp::WithSimd for Inertial<'_> {
-    type Output = ();
-    #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, simd: S) {
-        self.beam.inertial_kernel(simd, self.w, self.rhs)
-    }
-}
-
-struct Drag<'a> {
+struct InertialDrag<'a> {
     beam: &'a ExactBeam,
     qd: &'a [f64],
-    drag: DragParameters,
+    drag: Option<DragParameters>,
+    inertia: bool,
     w: &'a mut ExactWork,
     rhs: &'a mut [f64],
 }
-impl pulp::WithSimd for Drag<'_> {
+impl pulp::WithSimd for InertialDrag<'_> {
     type Output = f64;
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, simd: S) -> f64 {
         self.beam
-            .drag_kernel(simd, self.qd, self.drag, self.w, self.rhs)
+            .inertial_drag_kernel(simd, self.qd, self.drag, self.inertia, self.w, self.rhs)
     }
 }
 
@@ -1216,7 +1404,8 @@ impl pulp::WithSimd for StationVelocities<'_> {
 struct ProjectStationForces<'a> {
     beam: &'a ExactBeam,
     st: &'a StationRows,
-    q: &'a [f64],
+    sin: &'a [f64],
+    cos: &'a [f64],
     forces: &'a [f64],
     w: &'a mut ExactWork,
     out: &'a mut [f64],
@@ -1228,7 +1417,8 @@ impl pulp::WithSimd for ProjectStationForces<'_> {
         self.beam.project_station_forces_kernel(
             simd,
             self.st,
-            self.q,
+            self.sin,
+            self.cos,
             self.forces,
             self.w,
             self.out,

@@ -151,6 +151,32 @@ impl LargeAmplitudeBeam {
         }
     }
 
+    /// [`LargeAmplitudeBeam::subtract_nonlinear_forces`] then
+    /// [`LargeAmplitudeBeam::add_drag_forces`], returning the drag power (W); the exact beam
+    /// does both in one pass over its nodes.
+    #[inline]
+    pub fn nonlinear_and_drag_forces(
+        &self,
+        q: &[f64],
+        qd: &[f64],
+        drag: DragParameters,
+        w: &mut BeamWork,
+        rhs: &mut [f64],
+    ) -> f64 {
+        match (self, &mut *w) {
+            (LargeAmplitudeBeam::Exact(b), BeamWork::Exact(w)) => {
+                let drag = (drag.factor > 0.0).then_some(drag);
+                let power = b.add_inertial_and_drag_forces(qd, drag, w, rhs);
+                b.subtract_section_forces(q, rhs);
+                power
+            }
+            _ => {
+                self.subtract_nonlinear_forces(q, qd, w, rhs);
+                self.add_drag_forces(q, qd, drag, w, rhs)
+            }
+        }
+    }
+
     /// The mass matrix M(q) into `mass` (n × n, row-major), or diag(M_i) without writing.
     #[inline]
     pub fn mass_matrix<'a>(&'a self, w: &BeamWork, mass: &mut [f64]) -> MassMatrix<'a> {
@@ -333,6 +359,25 @@ impl LargeAmplitudeBeam {
         match (self, w) {
             (LargeAmplitudeBeam::Exact(b), BeamWork::Exact(w)) => {
                 b.project_station_forces(st, q, forces, w, out)
+            }
+            _ => no_stations(),
+        }
+    }
+
+    /// [`LargeAmplitudeBeam::project_station_forces`] for given sin θ* and cos θ* at the
+    /// stations (see [`ExactBeam::project_station_forces_at`]).
+    pub fn project_station_forces_at(
+        &self,
+        st: &StationRows,
+        sin: &[f64],
+        cos: &[f64],
+        forces: &[f64],
+        w: &mut BeamWork,
+        out: &mut [f64],
+    ) {
+        match (self, w) {
+            (LargeAmplitudeBeam::Exact(b), BeamWork::Exact(w)) => {
+                b.project_station_forces_at(st, sin, cos, forces, w, out)
             }
             _ => no_stations(),
         }

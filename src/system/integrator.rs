@@ -190,8 +190,12 @@ impl Simulator {
                         ResponseKind::Unphysical,
                     ));
                 }
-                w.station_sin.resize(nc, 0.0);
-                w.station_cos.resize(nc, 0.0);
+                // θ at the load stations after the collocation ones: one sin/cos pass for both
+                let nl = load.count();
+                w.station_theta.resize(nc + nl, 0.0);
+                load.rotations(q, &mut w.station_theta[nc..]);
+                w.station_sin.resize(nc + nl, 0.0);
+                w.station_cos.resize(nc + nl, 0.0);
                 crate::numeric::sin_cos_slice_with(
                     pulp::Arch::new(),
                     &w.station_theta,
@@ -214,7 +218,14 @@ impl Simulator {
                         ResponseKind::Unbounded,
                     ));
                 }
-                beam.project_station_forces(load, q, rows, &mut w.beam, forces);
+                beam.project_station_forces_at(
+                    load,
+                    &w.station_sin[nc..],
+                    &w.station_cos[nc..],
+                    rows,
+                    &mut w.beam,
+                    forces,
+                );
             }
             None => {
                 let f = if start {
