@@ -219,14 +219,18 @@ pub struct CoupledModel {
     aero_stations: Option<AeroModel>,
 }
 
-/// Flat per-sheet port data when all ports are parallel groups: V_m = p_m V_{port(m)} and
-/// the port's source current Σ p_m Θ_m ġ_m.
+/// The electric coupling as two dense maps when all ports are parallel groups without bridges
+/// (V_m = p_m V_{port(m)}): edge charges from the port voltages and the ports' source currents
+/// Σ p_m Θ_m ġ_m from the edge slope rates.
 #[derive(Debug, Clone)]
 struct ParallelPorts {
-    sheet_port: Vec<usize>,
-    sheet_polarity: Vec<f64>,
-    sheet_ptheta: Vec<f64>,
     inverse_capacitance: Vec<f64>,
+    /// Edge charges from the port voltages, edges × ports row-major: the edge charge
+    /// Σ_m ±Θ_m V_m of every edge point is Σ_k B_ek V_k (C).
+    edge_charge_map: Vec<f64>,
+    /// Port source currents from the edge slope rates, edges × ports row-major (column e of
+    /// D at e·ports): Σ_m p_m Θ_m ġ_m of port k is Σ_e D_ke Ġ_e (A).
+    source_map: Vec<f64>,
 }
 
 impl ParallelPorts {
@@ -238,21 +242,33 @@ impl ParallelPorts {
             return None;
         }
         let ns = links.len();
+        let np = ports.len();
+        let ne = links
+            .iter()
+            .map(|l| l.fore.max(l.aft) + 1)
+            .max()
+            .unwrap_or(0);
+        let mut assigned = vec![false; ns];
         let mut pp = ParallelPorts {
-            sheet_port: vec![usize::MAX; ns],
-            sheet_polarity: vec![0.0; ns],
-            sheet_ptheta: vec![0.0; ns],
             inverse_capacitance: ports.iter().map(|p| 1.0 / p.capacitance).collect(),
+            edge_charge_map: vec![0.0; ne * np],
+            source_map: vec![0.0; np * ne],
         };
         for (k, p) in ports.iter().enumerate() {
             for m in &p.members {
-                pp.sheet_port[m.sheet] = k;
-                pp.sheet_polarity[m.sheet] = m.polarity;
-                pp.sheet_ptheta[m.sheet] = m.polarity * links[m.sheet].coupling;
+                let link = &links[m.sheet];
+                let ptheta = m.polarity * link.coupling;
+                assigned[m.sheet] = true;
+                // V_m = p_m V_k; the sheet's charge Θ_m V_m enters its aft edge +, fore edge −
+                pp.edge_charge_map[link.aft * np + k] += ptheta;
+                pp.edge_charge_map[link.fore * np + k] -= ptheta;
+                // ġ_m = Ġ_aft − Ġ_fore
+                pp.source_map[link.aft * np + k] += ptheta;
+                pp.source_map[link.fore * np + k] -= ptheta;
             }
         }
         // sheets in no port (cannot happen for validated definitions) disable the fast path
-        if pp.sheet_port.contains(&usize::MAX) {
+        if assigned.contains(&false) {
             return None;
         }
         Some(pp)
@@ -648,7 +664,6 @@ impl Simulator {
         let nedges = model.edges.len();
         let len = y.len();
         let work = Work {
-            port_src: vec![0.0; np],
             mass: vec![0.0; n * n],
             rhs: vec![0.0; n],
             slopes: vec![0.0; nedges],

@@ -214,19 +214,29 @@ impl Dynamics<'_> {
 
     /// Slopes and ġ_m at the sheet edges for state y: fills w.slopes, w.slope_rates, w.dg (ġ_m).
     pub(super) fn sheet_rates(&self, y: &[f64], w: &mut Work) {
+        let m = &self.model;
+        self.edge_rates(y, w);
+        for (j, link) in m.links.iter().enumerate() {
+            w.dg[j] = w.slope_rates[link.aft] - w.slope_rates[link.fore];
+        }
+    }
+
+    /// Slopes and the rates Ġ_e = G′(s_e) ṡ_e at the edge points: fills w.slopes, w.slope_rates.
+    fn edge_rates(&self, y: &[f64], w: &mut Work) {
         let n = self.n;
         let m = &self.model;
         let measure = m.beam.bending_measure();
         let (q, qd) = (&y[..n], &y[n..2 * n]);
-        for (e, edge) in m.edges.iter().enumerate() {
+        for ((edge, s_out), r_out) in m
+            .edges
+            .iter()
+            .zip(w.slopes.iter_mut())
+            .zip(w.slope_rates.iter_mut())
+        {
             let s = dot(&edge.slope, q);
             let sd = dot(&edge.slope, qd);
-            let f = measure.slope_factor(s);
-            w.slopes[e] = s;
-            w.slope_rates[e] = f * sd;
-        }
-        for (j, link) in m.links.iter().enumerate() {
-            w.dg[j] = w.slope_rates[link.aft] - w.slope_rates[link.fore];
+            *s_out = s;
+            *r_out = measure.slope_factor(s) * sd;
         }
     }
 
@@ -321,38 +331,62 @@ impl Dynamics<'_> {
             m.beam.shaker_vector(&mut w.beam, &mut w.shaker);
         }
 
-        // electric: sheet voltages
-        self.sheet_rates(y, w);
+        // electric: sheet voltages and the edge charges
         let fast = match self.mode {
             PortMode::Voltage => m.parallel_ports.as_ref(),
             PortMode::Current => None,
         };
+        let np = m.ports.len();
         if let Some(pp) = fast {
-            let v = &y[2 * n..2 * n + m.ports.len()];
-            for j in 0..pp.sheet_port.len() {
-                w.sheet_v[j] = pp.sheet_polarity[j] * v[pp.sheet_port[j]];
+            // parallel groups on voltage ports: the charges and source currents are two small
+            // dense maps of the port voltages and the edge slope rates (both empty without
+            // sheets: the chunk size 1 then meets no chunk)
+            self.edge_rates(y, w);
+            let v = &y[2 * n..2 * n + np];
+            for (ce, row) in w
+                .edge_charge
+                .iter_mut()
+                .zip(pp.edge_charge_map.chunks_exact(np.max(1)))
+            {
+                *ce = dot(row, v);
             }
         } else {
+            self.sheet_rates(y, w);
             self.sheet_voltages(y, w);
+            w.edge_charge.iter_mut().for_each(|x| *x = 0.0);
+            for (j, link) in m.links.iter().enumerate() {
+                let cv = link.coupling * w.sheet_v[j];
+                w.edge_charge[link.aft] += cv;
+                w.edge_charge[link.fore] -= cv;
+            }
         }
         self.electric_forces(y, w, f);
         self.mechanics(y, dy, w);
         if let Some(pp) = fast {
-            let np = m.ports.len();
-            let (mut p_load, mut p_host) = (0.0, 0.0);
-            let src = &mut w.port_src;
-            src.iter_mut().for_each(|x| *x = 0.0);
-            for j in 0..pp.sheet_port.len() {
-                src[pp.sheet_port[j]] += pp.sheet_ptheta[j] * w.dg[j];
+            // dV_k/dt = (Σ_e D_ke Ġ_e − G_k V_k − i_k) / C_k, the sum as columns of D
+            let v = &y[2 * n..2 * n + np];
+            let dv = &mut dy[2 * n..2 * n + np];
+            dv.fill(0.0);
+            for (col, &rate) in pp.source_map.chunks_exact(np.max(1)).zip(&w.slope_rates) {
+                for (d, &c) in dv.iter_mut().zip(col) {
+                    *d += c * rate;
+                }
             }
-            for k in 0..np {
-                let v = y[2 * n + k];
-                let i_load = inp.conductance[k] * v;
-                let i_host = inp.port_input[k];
-                dy[2 * n + k] = (src[k] - i_load - i_host) * pp.inverse_capacitance[k];
-                p_load += v * i_load;
-                p_host += v * i_host;
+            let (g, i_host) = (&inp.conductance[..np], &inp.port_input[..np]);
+            for ((((d, &v), &g), &i), &inv_c) in dv
+                .iter_mut()
+                .zip(v)
+                .zip(g)
+                .zip(i_host)
+                .zip(&pp.inverse_capacitance[..np])
+            {
+                *d = (*d - g * v - i) * inv_c;
             }
+            let mut p_load = 0.0;
+            for (&v, &g) in v.iter().zip(g) {
+                p_load += v * g * v;
+            }
+            let p_host = dot(v, i_host);
             self.ledger(y, dy, w, f, p_load, p_host);
         } else {
             self.general_ports(y, dy, w, f);
@@ -394,13 +428,7 @@ impl Dynamics<'_> {
         let m = self.model;
         let (q, qd) = (&y[..n], &y[n..2 * n]);
         let inp = &self.inputs;
-        // generalised electric force: Σ_m Θ_m V_m [φ′_i (1 + ½ w′²)]
-        w.edge_charge.iter_mut().for_each(|x| *x = 0.0);
-        for (j, link) in m.links.iter().enumerate() {
-            let cv = link.coupling * w.sheet_v[j];
-            w.edge_charge[link.aft] += cv;
-            w.edge_charge[link.fore] -= cv;
-        }
+        // generalised electric force: Σ_m Θ_m V_m [φ′_i (1 + ½ w′²)], from the edge charges
         let measure = m.beam.bending_measure();
         for i in 0..n {
             w.rhs[i] = f * w.shaker[i] + inp.aero_force[i]
@@ -427,12 +455,11 @@ impl Dynamics<'_> {
         let m = self.model;
         let beam = &m.beam;
         let (q, qd) = (&y[..n], &y[n..2 * n]);
-        beam.subtract_nonlinear_forces(q, qd, &mut w.beam, &mut w.rhs);
         let drag = DragParameters {
             factor: m.drag_factor,
             flow_speed: self.inputs.flow_speed,
         };
-        w.drag_power = beam.add_drag_forces(q, qd, drag, &mut w.beam, &mut w.rhs);
+        w.drag_power = beam.nonlinear_and_drag_forces(q, qd, drag, &mut w.beam, &mut w.rhs);
         // solve M(q) q̈ = rhs: by Cholesky, or by division when M is diagonal
         match beam.mass_matrix(&w.beam, &mut w.mass) {
             MassMatrix::Diagonal(masses) => {

@@ -37,7 +37,6 @@ pub(super) struct Inputs {
 /// Scratch buffers for the right-hand side (no allocation per step).
 #[derive(Debug, Clone)]
 pub(super) struct Work {
-    pub(super) port_src: Vec<f64>,
     /// The mass matrix M(q), n × n row-major (factorised in place).
     pub(super) mass: Vec<f64>,
     pub(super) rhs: Vec<f64>,
