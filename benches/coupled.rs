@@ -3,8 +3,8 @@
 //! (`structure.kinematics = "cubic"`) with curvature stiffness and electric nonlinearity on,
 //! `nonlinear.inertia = off` (so the response is a bounded LCO,
 //! w/L ≈ 0.33 at 6.56 Hz, for as long as the bench runs), U = 23 m/s: Δt = Δx/U = 0.743 ms,
-//! four RK4 sub-steps of 0.186 ms per aerodynamic step. Each bench starts on the LCO (3 s
-//! marched first).
+//! one RK4 step per aerodynamic step (the default `simulation.max_time_step` = 1 ms is longer
+//! than Δt). Each bench starts on the LCO (3 s marched first).
 //!
 //! - `coupled_step_simulator_fast`: `Simulator::advance_to(t + Δt)` with the built-in lattice
 //!   (the fast step of `AeroModel`);
@@ -16,7 +16,8 @@
 //!
 //! After the criterion benches, each variant marches 10 simulated seconds timed with `Instant`
 //! and prints µs per step and simulated seconds per wall second; so does the built-in coupling
-//! with `simulation.max_time_step = 8e-4` s (one RK4 sub-step per lattice step).
+//! with `simulation.max_time_step = 8e-4` s (also one RK4 sub-step per lattice step: the same
+//! figure as the default, a check that no sub-stepping hides in it).
 use criterion::{Criterion, criterion_group, criterion_main};
 use piezoflag::aero::AeroModel;
 use piezoflag::aero::dense::DenseAero;
