@@ -121,9 +121,8 @@ pub struct ExactWork {
     weighted: Vec<f64>,
     f: Vec<f64>,
     f2: Vec<f64>,
-    /// θ, sin θ and cos θ at the load stations of [`ExactBeam::project_station_forces`]
-    /// (sin and cos also scratch of [`ExactBeam::station_velocities`]).
-    station_theta: Vec<f64>,
+    /// Scratch of [`ExactBeam::station_velocities`] and [`ExactBeam::project_station_forces`],
+    /// one value per station.
     station_sin: Vec<f64>,
     station_cos: Vec<f64>,
     /// The (q, q̇) the results above belong to (NaN before the first `evaluate`): a repeated
@@ -187,6 +186,7 @@ impl StationRows {
         &self.s
     }
     /// θ(s*) = Σ q_i ψ_i(s*) at the stations for modal displacements q, into theta (rad).
+    #[inline]
     pub fn rotations(&self, q: &[f64], theta: &mut [f64]) {
         let theta = &mut theta[..self.count];
         theta.fill(0.0);
@@ -480,7 +480,6 @@ impl ExactBeam {
             weighted: vec![0.0; nn * 2 * self.n],
             f: z.clone(),
             f2: z,
-            station_theta: Vec::new(),
             station_sin: Vec::new(),
             station_cos: Vec::new(),
             state: vec![f64::NAN; 2 * self.n],
@@ -639,14 +638,7 @@ impl ExactBeam {
 
     /// Subtract the velocity-dependent inertial forces ∫ m a_i·c ds (+ point masses) from rhs.
     pub fn subtract_inertial_forces(&self, w: &mut ExactWork, rhs: &mut [f64]) {
-        self.arch.dispatch(InertialDrag {
-            beam: self,
-            qd: &[],
-            drag: None,
-            inertia: true,
-            w,
-            rhs,
-        });
+        self.inertial_and_drag(&[], None, true, w, rhs);
     }
 
     /// The inertial forces of [`ExactBeam::subtract_inertial_forces`] and, for `Some(drag)`,
@@ -660,11 +652,24 @@ impl ExactBeam {
         w: &mut ExactWork,
         rhs: &mut [f64],
     ) -> f64 {
+        self.inertial_and_drag(qd, drag, true, w, rhs)
+    }
+
+    /// The one kernel behind [`ExactBeam::subtract_inertial_forces`],
+    /// [`ExactBeam::add_inertial_and_drag_forces`] and [`ExactBeam::add_drag_forces`].
+    fn inertial_and_drag(
+        &self,
+        qd: &[f64],
+        drag: Option<DragParameters>,
+        inertia: bool,
+        w: &mut ExactWork,
+        rhs: &mut [f64],
+    ) -> f64 {
         self.arch.dispatch(InertialDrag {
             beam: self,
             qd,
             drag,
-            inertia: true,
+            inertia,
             w,
             rhs,
         })
@@ -829,14 +834,7 @@ impl ExactBeam {
         w: &mut ExactWork,
         rhs: &mut [f64],
     ) -> f64 {
-        self.arch.dispatch(InertialDrag {
-            beam: self,
-            qd,
-            drag: Some(drag),
-            inertia: false,
-            w,
-            rhs,
-        })
+        self.inertial_and_drag(qd, Some(drag), false, w, rhs)
     }
 
     /// The cross-flow drag with small-slope kinematics (for the cubic beam): v_n = ẏ + U θ with
@@ -975,16 +973,8 @@ impl ExactBeam {
             [&mut w.station_sin, &mut w.station_cos],
         );
         // θ* = Σ q_i ψ_i(s*), ẏ* = Σ q̇_i φ_i(s*) + ∫θ̇(cos θ − 1)
-        let theta = &mut theta[..count];
-        theta.fill(0.0);
-        for ((psi, phi), (&a, &b)) in st
-            .psi
-            .chunks_exact(count.max(1))
-            .zip(st.phi.chunks_exact(count.max(1)))
-            .zip(q.iter().zip(qd))
-            .take(n)
-        {
-            saxpy(simd, a, psi, theta);
+        st.rotations(q, theta);
+        for (phi, &b) in st.phi.chunks_exact(count.max(1)).zip(qd).take(n) {
             saxpy(simd, b, phi, &mut w.station_cos);
         }
         for ((v, &vx), &vy) in velocity[..count]
@@ -997,29 +987,10 @@ impl ExactBeam {
     }
 
     /// Generalised forces Q_i = Σ_r F_r n(s_r)·a_i(s_r) of forces F_r (N) acting along the
-    /// deformed normal n = (−sin θ, cos θ) at the stations, into out (n).
+    /// deformed normal n = (−sin θ, cos θ) at the stations, into out (n), for the stations'
+    /// sin θ* and cos θ* (θ* from [`StationRows::rotations`] at the state of the last
+    /// `evaluate`; the caller computes their sine and cosine, with those of other stations).
     pub fn project_station_forces(
-        &self,
-        st: &StationRows,
-        q: &[f64],
-        forces: &[f64],
-        w: &mut ExactWork,
-        out: &mut [f64],
-    ) {
-        let count = st.count;
-        let mut theta = std::mem::take(&mut w.station_theta);
-        let mut sin = vec![0.0; count];
-        let mut cos = vec![0.0; count];
-        theta.resize(count, 0.0);
-        st.rotations(q, &mut theta);
-        crate::numeric::sin_cos_slice_with(self.arch, &theta, &mut sin, &mut cos);
-        w.station_theta = theta;
-        self.project_station_forces_at(st, &sin, &cos, forces, w, out);
-    }
-
-    /// [`ExactBeam::project_station_forces`] for the stations' sin θ* and cos θ* (from
-    /// [`StationRows::rotations`] at the state of the last `evaluate`).
-    pub fn project_station_forces_at(
         &self,
         st: &StationRows,
         sin: &[f64],

@@ -104,56 +104,11 @@ impl LargeAmplitudeBeam {
         }
     }
 
-    /// Subtract the internal and inertial nonlinear forces from rhs: ∫ m a_i·c (exact); F^BN and
-    /// the axial inertia's velocity terms (cubic).
-    #[inline]
-    pub fn subtract_nonlinear_forces(
-        &self,
-        q: &[f64],
-        qd: &[f64],
-        w: &mut BeamWork,
-        rhs: &mut [f64],
-    ) {
-        match (self, w) {
-            (LargeAmplitudeBeam::Exact(b), BeamWork::Exact(w)) => {
-                b.subtract_inertial_forces(w, rhs);
-                b.subtract_section_forces(q, rhs);
-            }
-            (LargeAmplitudeBeam::Cubic(b), BeamWork::Cubic(w)) => {
-                b.subtract_internal_forces(q, qd, w, rhs)
-            }
-            _ => mismatch(),
-        }
-    }
-
-    /// Add the cross-flow drag's generalised forces to rhs and return their power (W; 0 when
-    /// `drag.factor` is 0): along the deformed normal (exact), small-slope (cubic).
-    #[inline]
-    pub fn add_drag_forces(
-        &self,
-        q: &[f64],
-        qd: &[f64],
-        drag: DragParameters,
-        w: &mut BeamWork,
-        rhs: &mut [f64],
-    ) -> f64 {
-        if drag.factor <= 0.0 {
-            return 0.0;
-        }
-        match (self, w) {
-            (LargeAmplitudeBeam::Exact(b), BeamWork::Exact(w)) => {
-                b.add_drag_forces(qd, drag, w, rhs)
-            }
-            (LargeAmplitudeBeam::Cubic(b), BeamWork::Cubic(w)) => {
-                b.add_drag_forces(q, qd, drag, w, rhs)
-            }
-            _ => mismatch(),
-        }
-    }
-
-    /// [`LargeAmplitudeBeam::subtract_nonlinear_forces`] then
-    /// [`LargeAmplitudeBeam::add_drag_forces`], returning the drag power (W); the exact beam
-    /// does both in one pass over its nodes.
+    /// Subtract the internal and inertial nonlinear forces from rhs and add the cross-flow drag's
+    /// generalised forces; returns the drag power (W; 0 when `drag.factor` is 0). Exact beam:
+    /// ∫ m a_i·c, the curved section's forces, and the drag along the deformed normal, inertia and
+    /// drag in one pass over the nodes. Cubic beam: F^BN and the axial inertia's velocity terms,
+    /// and the small-slope drag.
     #[inline]
     pub fn nonlinear_and_drag_forces(
         &self,
@@ -163,17 +118,18 @@ impl LargeAmplitudeBeam {
         w: &mut BeamWork,
         rhs: &mut [f64],
     ) -> f64 {
-        match (self, &mut *w) {
+        let drag = (drag.factor > 0.0).then_some(drag);
+        match (self, w) {
             (LargeAmplitudeBeam::Exact(b), BeamWork::Exact(w)) => {
-                let drag = (drag.factor > 0.0).then_some(drag);
                 let power = b.add_inertial_and_drag_forces(qd, drag, w, rhs);
                 b.subtract_section_forces(q, rhs);
                 power
             }
-            _ => {
-                self.subtract_nonlinear_forces(q, qd, w, rhs);
-                self.add_drag_forces(q, qd, drag, w, rhs)
+            (LargeAmplitudeBeam::Cubic(b), BeamWork::Cubic(w)) => {
+                b.subtract_internal_forces(q, qd, w, rhs);
+                drag.map_or(0.0, |d| b.add_drag_forces(q, qd, d, w, rhs))
             }
+            _ => mismatch(),
         }
     }
 
@@ -346,27 +302,9 @@ impl LargeAmplitudeBeam {
         }
     }
 
-    /// Generalised forces of forces along the deformed normal at the stations, into `out`
-    /// (see [`ExactBeam::project_station_forces`]).
+    /// Generalised forces of forces along the deformed normal at the stations, into `out`, for
+    /// the stations' sin θ* and cos θ* (see [`ExactBeam::project_station_forces`]).
     pub fn project_station_forces(
-        &self,
-        st: &StationRows,
-        q: &[f64],
-        forces: &[f64],
-        w: &mut BeamWork,
-        out: &mut [f64],
-    ) {
-        match (self, w) {
-            (LargeAmplitudeBeam::Exact(b), BeamWork::Exact(w)) => {
-                b.project_station_forces(st, q, forces, w, out)
-            }
-            _ => no_stations(),
-        }
-    }
-
-    /// [`LargeAmplitudeBeam::project_station_forces`] for given sin θ* and cos θ* at the
-    /// stations (see [`ExactBeam::project_station_forces_at`]).
-    pub fn project_station_forces_at(
         &self,
         st: &StationRows,
         sin: &[f64],
@@ -377,7 +315,7 @@ impl LargeAmplitudeBeam {
     ) {
         match (self, w) {
             (LargeAmplitudeBeam::Exact(b), BeamWork::Exact(w)) => {
-                b.project_station_forces_at(st, sin, cos, forces, w, out)
+                b.project_station_forces(st, sin, cos, forces, w, out)
             }
             _ => no_stations(),
         }

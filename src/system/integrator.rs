@@ -218,7 +218,7 @@ impl Simulator {
                         ResponseKind::Unbounded,
                     ));
                 }
-                beam.project_station_forces_at(
+                beam.project_station_forces(
                     load,
                     &w.station_sin[nc..],
                     &w.station_cos[nc..],

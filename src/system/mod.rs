@@ -219,18 +219,17 @@ pub struct CoupledModel {
     aero_stations: Option<AeroModel>,
 }
 
-/// The electric coupling as two dense maps when all ports are parallel groups without bridges
-/// (V_m = p_m V_{port(m)}): edge charges from the port voltages and the ports' source currents
-/// Σ p_m Θ_m ġ_m from the edge slope rates.
+/// The electric coupling as one dense map when all ports are parallel groups without bridges
+/// (V_m = p_m V_{port(m)}): it gives the edge charges from the port voltages and, transposed,
+/// the ports' source currents Σ p_m Θ_m ġ_m from the edge slope rates.
 #[derive(Debug, Clone)]
 struct ParallelPorts {
     inverse_capacitance: Vec<f64>,
-    /// Edge charges from the port voltages, edges × ports row-major: the edge charge
-    /// Σ_m ±Θ_m V_m of every edge point is Σ_k B_ek V_k (C).
-    edge_charge_map: Vec<f64>,
-    /// Port source currents from the edge slope rates, edges × ports row-major (column e of
-    /// D at e·ports): Σ_m p_m Θ_m ġ_m of port k is Σ_e D_ke Ġ_e (A).
-    source_map: Vec<f64>,
+    /// B, edges × ports row-major: B_ek = Σ ±p_m Θ_m over the sheets m of port k whose aft (+)
+    /// or fore (−) edge is e. The edge charges are Σ_k B_ek V_k (C) and the port source currents
+    /// Σ_e B_ek Ġ_e (A): the same coupling Θ turns voltage into force and bending rate into
+    /// current.
+    coupling_map: Vec<f64>,
 }
 
 impl ParallelPorts {
@@ -251,20 +250,17 @@ impl ParallelPorts {
         let mut assigned = vec![false; ns];
         let mut pp = ParallelPorts {
             inverse_capacitance: ports.iter().map(|p| 1.0 / p.capacitance).collect(),
-            edge_charge_map: vec![0.0; ne * np],
-            source_map: vec![0.0; np * ne],
+            coupling_map: vec![0.0; ne * np],
         };
         for (k, p) in ports.iter().enumerate() {
             for m in &p.members {
                 let link = &links[m.sheet];
                 let ptheta = m.polarity * link.coupling;
                 assigned[m.sheet] = true;
-                // V_m = p_m V_k; the sheet's charge Θ_m V_m enters its aft edge +, fore edge −
-                pp.edge_charge_map[link.aft * np + k] += ptheta;
-                pp.edge_charge_map[link.fore * np + k] -= ptheta;
-                // ġ_m = Ġ_aft − Ġ_fore
-                pp.source_map[link.aft * np + k] += ptheta;
-                pp.source_map[link.fore * np + k] -= ptheta;
+                // V_m = p_m V_k; the sheet's charge Θ_m V_m enters its aft edge +, fore edge −,
+                // and ġ_m = Ġ_aft − Ġ_fore
+                pp.coupling_map[link.aft * np + k] += ptheta;
+                pp.coupling_map[link.fore * np + k] -= ptheta;
             }
         }
         // sheets in no port (cannot happen for validated definitions) disable the fast path

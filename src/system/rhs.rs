@@ -338,15 +338,15 @@ impl Dynamics<'_> {
         };
         let np = m.ports.len();
         if let Some(pp) = fast {
-            // parallel groups on voltage ports: the charges and source currents are two small
-            // dense maps of the port voltages and the edge slope rates (both empty without
-            // sheets: the chunk size 1 then meets no chunk)
+            // parallel groups on voltage ports: the edge charges are the coupling map times the
+            // port voltages, the source currents its transpose times the edge slope rates (the
+            // map is empty without sheets: the chunk size 1 then meets no chunk)
             self.edge_rates(y, w);
             let v = &y[2 * n..2 * n + np];
             for (ce, row) in w
                 .edge_charge
                 .iter_mut()
-                .zip(pp.edge_charge_map.chunks_exact(np.max(1)))
+                .zip(pp.coupling_map.chunks_exact(np.max(1)))
             {
                 *ce = dot(row, v);
             }
@@ -363,11 +363,11 @@ impl Dynamics<'_> {
         self.electric_forces(y, w, f);
         self.mechanics(y, dy, w);
         if let Some(pp) = fast {
-            // dV_k/dt = (Σ_e D_ke Ġ_e − G_k V_k − i_k) / C_k, the sum as columns of D
+            // dV_k/dt = (Σ_e B_ek Ġ_e − G_k V_k − i_k) / C_k, the sum over the rows of B
             let v = &y[2 * n..2 * n + np];
             let dv = &mut dy[2 * n..2 * n + np];
             dv.fill(0.0);
-            for (col, &rate) in pp.source_map.chunks_exact(np.max(1)).zip(&w.slope_rates) {
+            for (col, &rate) in pp.coupling_map.chunks_exact(np.max(1)).zip(&w.slope_rates) {
                 for (d, &c) in dv.iter_mut().zip(col) {
                     *d += c * rate;
                 }
