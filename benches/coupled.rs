@@ -151,7 +151,7 @@ fn coupled(c: &mut Criterion) {
         (a, f)
     };
     let mut fast = external(make_fast);
-    let warm = (3.0 / dt).ceil() as usize; // the built-in simulator is at 3 s, mid-step
+    let warm = (3.0 / dt).ceil() as usize; // as many lattice steps as the built-in simulator
     for _ in 0..warm {
         fast.step();
     }
@@ -185,7 +185,7 @@ fn coupled(c: &mut Criterion) {
         CoupledModel::new(&definition_with(U, &["simulation.max_time_step=8e-4"])).unwrap(),
     );
     let mut sim1 = Simulator::new(coarse, PortMode::Voltage).unwrap();
-    sim1.advance_to(3.0).unwrap();
+    sim1.advance_to(warm as f64 * dt).unwrap();
     report(
         "simulator, simulation.max_time_step = 8e-4 (1 RK4 sub-step per lattice step)",
         dt,

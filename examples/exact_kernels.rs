@@ -64,13 +64,14 @@ fn main() {
         PortMode::Voltage,
     )
     .expect("simulator");
-    sim.advance_to(1.0).expect("warm-up");
+    let dt = def23.substrate.length / def23.aero.chordwise as f64 / 23.0;
+    // warm up to a lattice update, so that each Δt below is one update and one RK4 step
+    sim.advance_to((1.0 / dt).ceil() * dt).expect("warm-up");
     let mut acc = vec![0.0; n];
     // the beam's kinematics are cached for the unchanged state: the rest of the right-hand side
     time("derivative (cached kinematics)", |_| {
         sim.modal_accelerations(black_box(&mut acc))
     });
-    let dt = def23.substrate.length / def23.aero.chordwise as f64 / 23.0;
     time("lattice step (advance_to)", |_| {
         let t = sim.time() + dt;
         sim.advance_to(t).expect("step")

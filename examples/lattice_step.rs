@@ -17,7 +17,8 @@ fn main() {
         PortMode::Voltage,
     )
     .expect("simulator");
-    sim.advance_to(3.0).expect("warm-up");
+    // warm up to a lattice update, so that each Δt below is one update and one RK4 step
+    sim.advance_to((3.0 / dt).ceil() * dt).expect("warm-up");
     let steps = (20.0 / dt) as usize;
     let t0 = Instant::now();
     for _ in 0..steps {

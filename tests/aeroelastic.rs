@@ -696,3 +696,33 @@ fn fully_covered_lco_frequency_matches_the_paper() {
     assert!(rel(f1, 6.5) < 0.03, "f = {f1} Hz vs 6.5 Hz");
     assert!((f1 / f0 - 6.5 / 6.34).abs() < 0.02, "rise {}", f1 / f0);
 }
+
+/// A host that steps its end time by the lattice step Δt (t + Δt + Δt + …, whose round-off
+/// drifts without bound from the lattice clock's t0 + kΔt) meets every lattice update: one RK4
+/// step per update over 30 000 steps (the drift passes 10⁻⁹ Δt within a few thousand), and the
+/// trajectory of one long march to the same time to 1e-9 of the amplitude (the updates then run
+/// a round-off apart). Default physics at 23 m/s on the default lattice, on its limit cycle.
+#[test]
+fn a_host_stepping_by_the_lattice_step_meets_every_update() {
+    let def = fully_covered(&["flow.speed=23"]);
+    let dt = def.substrate.length / def.aero.chordwise as f64 / 23.0;
+    let mut host = simulator(&def);
+    let mut long = simulator(&def);
+    let steps = 30_000;
+    for _ in 0..steps {
+        let t = host.time() + dt;
+        host.advance_to(t).unwrap();
+    }
+    assert_eq!(
+        host.time_steps(),
+        steps,
+        "RK4 steps for {steps} host steps of Δt = {dt} s (one per lattice update expected)"
+    );
+    long.advance_to(host.time()).unwrap();
+    let amplitude = 0.1;
+    let (a, b) = (host.tip().deflection, long.tip().deflection);
+    assert!(
+        (a - b).abs() < 1e-9 * amplitude,
+        "tip after {steps} host steps {a} m vs one march {b} m"
+    );
+}

@@ -22,12 +22,18 @@ impl AeroClock {
     pub(super) fn last_event(&self) -> f64 {
         self.t0 + self.k as f64 * self.model.time_step()
     }
+    /// Two times within this of each other near t are one instant for the clock, s:
+    /// 10⁻⁹ Δt plus 8 ulp of |t| (the round-off of a host's t + h).
+    pub(super) fn coincidence(&self, t: f64) -> f64 {
+        1e-9 * self.model.time_step() + 8.0 * f64::EPSILON * t.abs()
+    }
 }
 
 impl Simulator {
     /// One classical RK4 step of length h; the stages see the host inputs of a ramp
     /// ([`Simulator::set_input_ramp`]) at their own times t, t + h/2, t + h.
     fn rk4_step(&mut self, h: f64) {
+        self.time_steps += 1;
         let t = self.state.time;
         self.work.mass_failed = false;
         self.apply_ramp(t);
@@ -298,16 +304,23 @@ impl Simulator {
         crate::simd::clear_upper_vector_state();
         let hmax = self.model.def.simulation.max_time_step;
         let scale = t_end.abs().max(1.0);
-        let _n = self.n;
         loop {
             let t = self.state.time;
             // aerodynamic update due now: advance the lattice with (q, q̇)(t)
-            if let Some(clock) = &mut self.state.aero {
-                let dt = clock.model.time_step();
-                if clock.next_event() <= t + 1e-9 * dt {
+            if let Some(clock) = &self.state.aero {
+                let next = clock.next_event();
+                if next <= t + clock.coincidence(t) {
                     self.aero_update(false)?;
                     if let Some(clock) = &mut self.state.aero {
-                        clock.k += 1;
+                        if next == t {
+                            clock.k += 1;
+                        } else {
+                            // the update ran at t, a hair off the clock's event: the clock
+                            // follows, so that a host stepping t + Δt + Δt + … (whose round-off
+                            // drifts without bound from t0 + kΔt) keeps meeting its events
+                            clock.t0 = t;
+                            clock.k = 0;
+                        }
                     }
                 }
             }
@@ -325,7 +338,9 @@ impl Simulator {
                 }
                 None => (t_end, hmax),
             };
-            if (boundary - t_end).abs() <= 1e-9 * nominal {
+            if let Some(clock) = &self.state.aero
+                && (boundary - t_end).abs() <= clock.coincidence(t_end)
+            {
                 boundary = t_end;
             }
             let span = boundary - t;

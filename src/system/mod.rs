@@ -621,6 +621,8 @@ pub struct Simulator {
     output_scratch: std::cell::RefCell<(Work, Vec<f64>)>,
     /// Polynomial host inputs over the current march ([`Simulator::set_input_ramp`]).
     ramp: Option<InputRamp>,
+    /// RK4 steps taken since construction ([`Simulator::time_steps`]).
+    time_steps: u64,
 }
 
 impl Simulator {
@@ -701,6 +703,7 @@ impl Simulator {
             has_shockley,
             output_scratch: std::cell::RefCell::new((work.clone(), vec![0.0; len])),
             ramp: None,
+            time_steps: 0,
             state: SimState {
                 time: 0.0,
                 y,
@@ -771,6 +774,13 @@ impl Simulator {
     /// The port mode.
     pub fn port_mode(&self) -> PortMode {
         self.mode
+    }
+    /// RK4 steps taken since construction: a statistic of the march (not part of the state:
+    /// a restored snapshot keeps the count). With the lattice running, a march that steps its
+    /// end time by Δt takes one step per lattice step (two only where an end time falls between
+    /// two lattice updates, or more sub-steps when `simulation.max_time_step` < Δt).
+    pub fn time_steps(&self) -> u64 {
+        self.time_steps
     }
     /// Current time, s.
     pub fn time(&self) -> f64 {
