@@ -87,7 +87,7 @@ use crate::spec::{AeroKinematics, BeamKinematics, ModelDefinition, Switch, Wirin
 use crate::structure::cross_section::{CrossSection, SectionCurvature};
 use crate::structure::cubic::{CubicBeam, CubicSwitches};
 use crate::structure::exact::{ExactBeam, StationRows};
-use crate::structure::large_amplitude::LargeAmplitudeBeam;
+use crate::structure::large_amplitude::{BendingMeasure, LargeAmplitudeBeam};
 use crate::structure::{ModeSet, NonlinearCoefficients, StructureError};
 use integrator::AeroClock;
 use rhs::Dynamics;
@@ -230,10 +230,20 @@ struct ParallelPorts {
     /// Σ_e B_ek Ġ_e (A): the same coupling Θ turns voltage into force and bending rate into
     /// current.
     coupling_map: Vec<f64>,
+    /// With a bending measure linear in the edge slopes (G(s) = s: the exact beam, or the cubic
+    /// beam with `nonlinear.electric = off`), the map folded onto the modes, n × ports
+    /// mode-major: χ_ik = Σ_e φ′_i(s_e) B_ek (N/V, and C/m for the currents), so the electric
+    /// force is −Σ_k χ_ik V_k and the source current Σ_i χ_ik q̇_i; `None` otherwise.
+    modal_map: Option<Vec<f64>>,
 }
 
 impl ParallelPorts {
-    fn new(ports: &[PortInfo], links: &[SheetLink]) -> Option<Self> {
+    fn new(
+        ports: &[PortInfo],
+        links: &[SheetLink],
+        edges: &[EdgePoint],
+        measure: BendingMeasure,
+    ) -> Option<Self> {
         if ports
             .iter()
             .any(|p| p.wiring != Wiring::Parallel || p.bridge.is_some())
@@ -251,6 +261,7 @@ impl ParallelPorts {
         let mut pp = ParallelPorts {
             inverse_capacitance: ports.iter().map(|p| 1.0 / p.capacitance).collect(),
             coupling_map: vec![0.0; ne * np],
+            modal_map: None,
         };
         for (k, p) in ports.iter().enumerate() {
             for m in &p.members {
@@ -266,6 +277,18 @@ impl ParallelPorts {
         // sheets in no port (cannot happen for validated definitions) disable the fast path
         if assigned.contains(&false) {
             return None;
+        }
+        if measure == BendingMeasure::Linear {
+            let n = edges.first().map_or(0, |e| e.slope.len());
+            let mut chi = vec![0.0; n * np];
+            for (row, edge) in pp.coupling_map.chunks_exact(np.max(1)).zip(edges) {
+                for (chi_i, &slope) in chi.chunks_exact_mut(np.max(1)).zip(&edge.slope) {
+                    for (c, &b) in chi_i.iter_mut().zip(row) {
+                        *c += slope * b;
+                    }
+                }
+            }
+            pp.modal_map = Some(chi);
         }
         Some(pp)
     }
@@ -300,7 +323,7 @@ impl CoupledModel {
                 coupling: s.coupling,
             });
         }
-        let edges = xs
+        let edges: Vec<EdgePoint> = xs
             .iter()
             .map(|&x| EdgePoint {
                 slope: modes.eval(x).slope,
@@ -325,7 +348,6 @@ impl CoupledModel {
         hasher.update(def.to_toml().as_bytes());
         let digest = hasher.finalize();
         let hash = u64::from_le_bytes(digest[..8].try_into().unwrap());
-        let parallel_ports = ParallelPorts::new(&ports, &links);
         let aero = AeroModel::new(
             def.substrate.length,
             def.substrate.width,
@@ -373,6 +395,7 @@ impl CoupledModel {
                 (drag_factor > 0.0).then(|| ExactBeam::new(&modes, nodes, def.shaker.position)),
             )),
         };
+        let parallel_ports = ParallelPorts::new(&ports, &links, &edges, beam.bending_measure());
         let stations = aero_stations.as_ref().and_then(|st| {
             Some(AeroStations {
                 collocation: beam.stations(&modes, st.collocation_stations())?,

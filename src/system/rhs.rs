@@ -337,39 +337,57 @@ impl Dynamics<'_> {
             PortMode::Current => None,
         };
         let np = m.ports.len();
-        if let Some(pp) = fast {
-            // parallel groups on voltage ports: the edge charges are the coupling map times the
-            // port voltages, the source currents its transpose times the edge slope rates (the
-            // map is empty without sheets: the chunk size 1 then meets no chunk)
-            self.edge_rates(y, w);
-            let v = &y[2 * n..2 * n + np];
-            for (ce, row) in w
-                .edge_charge
-                .iter_mut()
-                .zip(pp.coupling_map.chunks_exact(np.max(1)))
-            {
-                *ce = dot(row, v);
+        match fast {
+            Some(pp) if pp.modal_map.is_some() => {}
+            Some(pp) => {
+                // parallel groups on voltage ports: the edge charges are the coupling map times
+                // the port voltages (the map is empty without sheets: the chunk size 1 then
+                // meets no chunk)
+                self.edge_rates(y, w);
+                let v = &y[2 * n..2 * n + np];
+                for (ce, row) in w
+                    .edge_charge
+                    .iter_mut()
+                    .zip(pp.coupling_map.chunks_exact(np.max(1)))
+                {
+                    *ce = dot(row, v);
+                }
             }
-        } else {
-            self.sheet_rates(y, w);
-            self.sheet_voltages(y, w);
-            w.edge_charge.iter_mut().for_each(|x| *x = 0.0);
-            for (j, link) in m.links.iter().enumerate() {
-                let cv = link.coupling * w.sheet_v[j];
-                w.edge_charge[link.aft] += cv;
-                w.edge_charge[link.fore] -= cv;
+            None => {
+                self.sheet_rates(y, w);
+                self.sheet_voltages(y, w);
+                w.edge_charge.iter_mut().for_each(|x| *x = 0.0);
+                for (j, link) in m.links.iter().enumerate() {
+                    let cv = link.coupling * w.sheet_v[j];
+                    w.edge_charge[link.aft] += cv;
+                    w.edge_charge[link.fore] -= cv;
+                }
             }
         }
-        self.electric_forces(y, w, f);
+        let modal = fast.and_then(|pp| pp.modal_map.as_deref());
+        self.electric_forces(y, w, f, modal);
         self.mechanics(y, dy, w);
         if let Some(pp) = fast {
-            // dV_k/dt = (Σ_e B_ek Ġ_e − G_k V_k − i_k) / C_k, the sum over the rows of B
+            // dV_k/dt = (I_k − G_k V_k − i_k) / C_k with the source current I_k = Σ_i χ_ik q̇_i
+            // (modal map) or Σ_e B_ek Ġ_e (edge map)
             let v = &y[2 * n..2 * n + np];
             let dv = &mut dy[2 * n..2 * n + np];
             dv.fill(0.0);
-            for (col, &rate) in pp.coupling_map.chunks_exact(np.max(1)).zip(&w.slope_rates) {
-                for (d, &c) in dv.iter_mut().zip(col) {
-                    *d += c * rate;
+            match modal {
+                Some(chi) => {
+                    for (row, &rate) in chi.chunks_exact(np.max(1)).zip(&y[n..2 * n]) {
+                        for (d, &c) in dv.iter_mut().zip(row) {
+                            *d += c * rate;
+                        }
+                    }
+                }
+                None => {
+                    for (col, &rate) in pp.coupling_map.chunks_exact(np.max(1)).zip(&w.slope_rates)
+                    {
+                        for (d, &c) in dv.iter_mut().zip(col) {
+                            *d += c * rate;
+                        }
+                    }
                 }
             }
             let (g, i_host) = (&inp.conductance[..np], &inp.port_input[..np]);
@@ -422,8 +440,9 @@ impl Dynamics<'_> {
     }
 
     /// Right-hand side of the modal equations before the nonlinear structural terms:
-    /// point force, aerodynamic force, linear damping and stiffness, electric force.
-    fn electric_forces(&self, y: &[f64], w: &mut Work, f: f64) {
+    /// point force, aerodynamic force, linear damping and stiffness, electric force (from the
+    /// port voltages through the modal map χ (n × ports) when given, else from the edge charges).
+    fn electric_forces(&self, y: &[f64], w: &mut Work, f: f64, modal: Option<&[f64]>) {
         let n = self.n;
         let m = self.model;
         let (q, qd) = (&y[..n], &y[n..2 * n]);
@@ -434,6 +453,14 @@ impl Dynamics<'_> {
             w.rhs[i] = f * w.shaker[i] + inp.aero_force[i]
                 - m.damping[i] * qd[i]
                 - m.stiffness[i] * (q[i] - m.rest_shape[i]);
+        }
+        if let Some(chi) = modal {
+            let np = m.ports.len();
+            let v = &y[2 * n..2 * n + np];
+            for (r, row) in w.rhs[..n].iter_mut().zip(chi.chunks_exact(np.max(1))) {
+                *r -= dot(row, v);
+            }
+            return;
         }
         for (e, edge) in m.edges.iter().enumerate() {
             let ce = w.edge_charge[e];
