@@ -197,16 +197,25 @@ impl Lattice {
             .sum()
     }
 
-    /// Normal velocity at (px, py) induced by a unit ring spanning x_a..x_b on full strip j.
+    /// Normal velocity at (px, py) induced by a unit ring spanning x_a..x_b on full strip j: its
+    /// four segments (x_a, y_0)→(x_a, y_1)→(x_b, y_1)→(x_b, y_0)→(x_a, y_0), each corner's
+    /// distance to the point computed once for the two segments that share it.
     pub fn ring(&self, xa: f64, xb: f64, j: usize, px: f64, py: f64) -> f64 {
         if self.two_d {
             return vortex2d(xa, px) - vortex2d(xb, px);
         }
         let (y0, y1) = (self.y_edges[j], self.y_edges[j + 1]);
-        segment((xa, y0), (xa, y1), (px, py))
-            + segment((xa, y1), (xb, y1), (px, py))
-            + segment((xb, y1), (xb, y0), (px, py))
-            + segment((xb, y0), (xa, y0), (px, py))
+        let corner = |x: f64, y: f64| Corner::new((px - x, py - y));
+        let (c0, c1, c2, c3) = (
+            corner(xa, y0),
+            corner(xa, y1),
+            corner(xb, y1),
+            corner(xb, y0),
+        );
+        segment_from(&c0, &c1)
+            + segment_from(&c1, &c2)
+            + segment_from(&c2, &c3)
+            + segment_from(&c3, &c0)
     }
 
     /// Normal velocity at (px, py) of a unit semi-infinite ring on strip j: a bound segment at x_a
@@ -250,27 +259,59 @@ fn vortex2d(xv: f64, x: f64) -> f64 {
     if d == 0.0 { 0.0 } else { -1.0 / (2.0 * PI * d) }
 }
 
+/// The vector r = p − a from a vortex corner a to the field point p, its length |r| and the
+/// unit vector r/|r| (zero at the corner itself).
+struct Corner {
+    r: (f64, f64),
+    length: f64,
+    unit: (f64, f64),
+}
+
+impl Corner {
+    #[inline(always)]
+    fn new(r: (f64, f64)) -> Self {
+        // the square of any physical distance (m) is far from overflow and underflow
+        let length = (r.0 * r.0 + r.1 * r.1).sqrt();
+        let inv = if length > 0.0 { 1.0 / length } else { 0.0 };
+        Corner {
+            r,
+            length,
+            unit: (r.0 * inv, r.1 * inv),
+        }
+    }
+}
+
 /// Normal velocity at p of a unit straight vortex segment a→b in the plane.
 fn segment(a: (f64, f64), b: (f64, f64), p: (f64, f64)) -> f64 {
-    let r1 = (p.0 - a.0, p.1 - a.1);
-    let r2 = (p.0 - b.0, p.1 - b.1);
-    let r0 = (b.0 - a.0, b.1 - a.1);
+    segment_from(
+        &Corner::new((p.0 - a.0, p.1 - a.1)),
+        &Corner::new((p.0 - b.0, p.1 - b.1)),
+    )
+}
+
+/// Biot–Savart for the segment a→b from the corners r₁ = p − a and r₂ = p − b:
+/// w = (r₁ × r₂)_z / (4π |r₁ × r₂|²) · r₀·(r₁/|r₁| − r₂/|r₂|), r₀ = b − a, zero inside the
+/// vortex core (|r₁ × r₂|² ≤ CORE |r₀|² (|r₁|² + |r₂|²)) and at a corner.
+#[inline(always)]
+fn segment_from(a: &Corner, b: &Corner) -> f64 {
+    let (r1, r2) = (a.r, b.r);
+    let (l1, l2) = (a.length, b.length);
+    let r0 = (r1.0 - r2.0, r1.1 - r2.1);
     let cross = r1.0 * r2.1 - r1.1 * r2.0;
-    let l1 = r1.0.hypot(r1.1);
-    let l2 = r2.0.hypot(r2.1);
     let scale = (r0.0 * r0.0 + r0.1 * r0.1) * (l1 * l1 + l2 * l2);
     if cross * cross <= CORE * scale || l1 == 0.0 || l2 == 0.0 {
         return 0.0;
     }
-    let dot = r0.0 * (r1.0 / l1 - r2.0 / l2) + r0.1 * (r1.1 / l1 - r2.1 / l2);
+    let dot = r0.0 * (a.unit.0 - b.unit.0) + r0.1 * (a.unit.1 - b.unit.1);
     dot / (4.0 * PI * cross)
 }
 
 /// Normal velocity at p of a unit semi-infinite vortex line through a along ±x̂: direction
 /// `sign` = +1 runs from a to +∞, −1 from +∞ to a.
 fn semi_infinite_x(a: (f64, f64), sign: f64, p: (f64, f64)) -> f64 {
-    let r1 = (p.0 - a.0, p.1 - a.1);
-    let l1 = r1.0.hypot(r1.1);
+    let Corner {
+        r: r1, length: l1, ..
+    } = Corner::new((p.0 - a.0, p.1 - a.1));
     let h = r1.1; // (x̂ × r₁)_z
     if h.abs() <= 1e-10 * l1 || l1 == 0.0 {
         return 0.0;

@@ -372,8 +372,36 @@ impl AeroModel {
                 modes_length: ml,
             });
         }
-        let pre = precompute_modal(lat, modes, opts.relaxation)?;
+        let influence = symmetric_influence(&lat);
+        let pre = precompute_modal(lat, &influence, modes, opts.relaxation)?;
         Ok(Self::from_pre(pre, density, speed))
+    }
+
+    /// The modal form ([`AeroModel::new`]) and the station form ([`AeroModel::stations`]) of one
+    /// lattice, with its influence matrices computed once for both.
+    pub fn modal_and_stations(
+        length: f64,
+        span: f64,
+        opts: &AeroOptions,
+        density: f64,
+        speed: f64,
+        modes: &ModeSet,
+    ) -> Result<(Self, Self), AeroError> {
+        let lat = Self::checked_lattice(length, span, opts, density, speed)?;
+        let ml = modes.length();
+        if (ml - length).abs() > 1e-9 * length || ml.is_nan() {
+            return Err(AeroError::LengthMismatch {
+                length,
+                modes_length: ml,
+            });
+        }
+        let influence = symmetric_influence(&lat);
+        let stations = precompute_stations(lat.clone(), &influence, opts.relaxation)?;
+        let modal = precompute_modal(lat, &influence, modes, opts.relaxation)?;
+        Ok((
+            Self::from_pre(modal, density, speed),
+            Self::from_pre(stations, density, speed),
+        ))
     }
 
     /// Build the station form ([`AeroOutputs::Stations`]) of the lattice for a plate of
@@ -388,7 +416,8 @@ impl AeroModel {
         speed: f64,
     ) -> Result<Self, AeroError> {
         let lat = Self::checked_lattice(length, span, opts, density, speed)?;
-        let pre = precompute_stations(lat, opts.relaxation)?;
+        let influence = symmetric_influence(&lat);
+        let pre = precompute_stations(lat, &influence, opts.relaxation)?;
         Ok(Self::from_pre(pre, density, speed))
     }
 
@@ -932,20 +961,48 @@ pub fn steady_circulation(
 
 /// Influence matrices of the symmetric lattice: plate on plate (N_c × N_c) and wake on plate
 /// (N_c × N_w N_s), N_c = N_x N_s, wake column k·N_s + s.
+///
+/// Every ring, plate row m < N_x or wake row k (m = N_x + k, its leading segment at
+/// L + (k + ¼)Δx = (m + ¼)Δx), spans Δx, and the collocation points of row i sit at
+/// (i + ¾)Δx: the influence of ring row m on collocation row i depends on i − m only. It is
+/// evaluated once per offset i − m (2N_x + N_w − 1 of them, at the pair of rows nearest the
+/// clamp) and strip pair, instead of once per pair of rows.
 pub fn symmetric_influence(lat: &Lattice) -> (Mat<f64>, Mat<f64>) {
-    let col = lat.sym_colloc();
-    let nc = col.len();
-    let ns = lat.ns;
-    let app = Mat::<f64>::from_fn(nc, nc, |r, c| {
-        let (_, px, py) = col[r];
-        let (i, s) = (c / ns, c % ns);
-        lat.sym_ring(lat.x_vortex(i), lat.x_vortex(i + 1), s, px, py)
-    });
-    let apw = Mat::<f64>::from_fn(nc, lat.nw * ns, |r, c| {
-        let (_, px, py) = col[r];
-        let (k, s) = (c / ns, c % ns);
-        lat.sym_ring(lat.x_wake(k), lat.x_wake(k + 1), s, px, py)
-    });
+    let (nx, ns, nw) = (lat.nx, lat.ns, lat.nw);
+    let nc = nx * ns;
+    let rows = nx + nw;
+    // ring row m: (leading, trailing) x
+    let span = |m: usize| {
+        if m < nx {
+            (lat.x_vortex(m), lat.x_vortex(m + 1))
+        } else {
+            (lat.x_wake(m - nx), lat.x_wake(m - nx + 1))
+        }
+    };
+    // offset index o = i − m + rows − 1 ∈ [0, nx + rows − 1); table[(o ns + s′) ns + s]
+    let offsets = nx + rows - 1;
+    let mut table = vec![0.0; offsets * ns * ns];
+    for o in 0..offsets {
+        let (i, m) = if o + 1 >= rows {
+            (o + 1 - rows, 0)
+        } else {
+            (0, rows - 1 - o)
+        };
+        let (xa, xb) = span(m);
+        let px = lat.x_colloc(i);
+        for sp in 0..ns {
+            let py = lat.y_colloc(sp);
+            for s in 0..ns {
+                table[(o * ns + sp) * ns + s] = lat.sym_ring(xa, xb, s, px, py);
+            }
+        }
+    }
+    let at = |r: usize, m: usize, s: usize| {
+        let (i, sp) = (r / ns, r % ns);
+        table[((i + rows - 1 - m) * ns + sp) * ns + s]
+    };
+    let app = Mat::<f64>::from_fn(nc, nc, |r, c| at(r, c / ns, c % ns));
+    let apw = Mat::<f64>::from_fn(nc, nw * ns, |r, c| at(r, nx + c / ns, c % ns));
     (app, apw)
 }
 
@@ -984,8 +1041,11 @@ fn wake_rows(zt: &Mat<f64>, apw: &Mat<f64>) -> Vec<f64> {
     mw
 }
 
+/// The modal form's precomputation from the lattice's influence matrices (A_pp, A_pw) of
+/// [`symmetric_influence`].
 fn precompute_modal<S: ModeShapes + ?Sized>(
     lat: Lattice,
+    (app, apw): &(Mat<f64>, Mat<f64>),
     modes: &S,
     relaxation: f64,
 ) -> Result<Pre, AeroError> {
@@ -993,7 +1053,6 @@ fn precompute_modal<S: ModeShapes + ?Sized>(
     let (nx, ns) = (lat.nx, lat.ns);
     let nc = nx * ns;
     let nr = 2 * (n + 1) + ns;
-    let (app, apw) = symmetric_influence(&lat);
     // Shapes at load points (¼) and collocation points (¾).
     let at_v: Vec<Vec<f64>> = (0..nx)
         .map(|i| {
@@ -1019,7 +1078,7 @@ fn precompute_modal<S: ModeShapes + ?Sized>(
             }
         }
     }
-    let zt = solve_rows(&app, &gt)?;
+    let zt = solve_rows(app, &gt)?;
     let mut z_slope = vec![0.0; nr * n];
     let mut z_phi = vec![0.0; nr * n];
     for r in 0..nr {
@@ -1033,7 +1092,7 @@ fn precompute_modal<S: ModeShapes + ?Sized>(
             }
         }
     }
-    let mw = wake_rows(&zt, &apw);
+    let mw = wake_rows(&zt, apw);
     Ok(Pre {
         outputs: AeroOutputs::Modal,
         n,
@@ -1054,11 +1113,14 @@ fn precompute_modal<S: ModeShapes + ?Sized>(
 
 /// The station form: output rows S_i = Σ_s Δy_s Γ_is (N_x) and the TE strips (N_s); input
 /// matrix Z B with (B w)_{is} = w_i.
-fn precompute_stations(lat: Lattice, relaxation: f64) -> Result<Pre, AeroError> {
+fn precompute_stations(
+    lat: Lattice,
+    (app, apw): &(Mat<f64>, Mat<f64>),
+    relaxation: f64,
+) -> Result<Pre, AeroError> {
     let (nx, ns) = (lat.nx, lat.ns);
     let nc = nx * ns;
     let nr = nx + ns;
-    let (app, apw) = symmetric_influence(&lat);
     let mut gt = Mat::<f64>::zeros(nc, nr);
     for i in 0..nx {
         for s in 0..ns {
@@ -1069,14 +1131,14 @@ fn precompute_stations(lat: Lattice, relaxation: f64) -> Result<Pre, AeroError> 
             }
         }
     }
-    let zt = solve_rows(&app, &gt)?;
+    let zt = solve_rows(app, &gt)?;
     let mut z_w = vec![0.0; nr * nx];
     for r in 0..nr {
         for i in 0..nx {
             z_w[r * nx + i] = (0..ns).map(|s| zt[(i * ns + s, r)]).sum();
         }
     }
-    let mw = wake_rows(&zt, &apw);
+    let mw = wake_rows(&zt, apw);
     Ok(Pre {
         outputs: AeroOutputs::Stations,
         n: 0,

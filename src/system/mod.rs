@@ -348,26 +348,20 @@ impl CoupledModel {
         hasher.update(def.to_toml().as_bytes());
         let digest = hasher.finalize();
         let hash = u64::from_le_bytes(digest[..8].try_into().unwrap());
-        let aero = AeroModel::new(
-            def.substrate.length,
-            def.substrate.width,
-            &def.aero,
-            def.flow.density,
-            1.0,
-            &modes_for_aero,
-        )?;
         let exact_coupling = def.structure.kinematics == BeamKinematics::Exact
             && def.aero_kinematics() == AeroKinematics::Exact;
-        let aero_stations = if exact_coupling {
-            Some(AeroModel::stations(
-                def.substrate.length,
-                def.substrate.width,
-                &def.aero,
-                def.flow.density,
-                1.0,
-            )?)
+        // the modal form (linearisation, linear coupling) and, for the exact coupling, the
+        // station form of the same lattice, at U = 1 m/s
+        let (l, b, rho) = (def.substrate.length, def.substrate.width, def.flow.density);
+        let (aero, aero_stations) = if exact_coupling {
+            let (modal, stations) =
+                AeroModel::modal_and_stations(l, b, &def.aero, rho, 1.0, &modes_for_aero)?;
+            (modal, Some(stations))
         } else {
-            None
+            (
+                AeroModel::new(l, b, &def.aero, rho, 1.0, &modes_for_aero)?,
+                None,
+            )
         };
         let drag_factor = 0.5 * def.flow.density * def.drag_coefficient() * def.substrate.width;
         let nodes = def.structure.quadrature_nodes;
