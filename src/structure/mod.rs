@@ -420,6 +420,7 @@ impl NonlinearCoefficients {
         // S at the start of the current element, n×n.
         let mut s0 = vec![0.0; n * n];
         let mut s_nodes: Vec<Vec<f64>> = vec![s0.clone()];
+        let (mut sym1, mut sym2) = (vec![0.0; n * n * n], vec![0.0; n * n * n]);
         for (e, el) in beam.elements.iter().enumerate() {
             let l = el.length;
             for (&xi, &wg) in gx.iter().zip(&gw) {
@@ -438,24 +439,39 @@ impl NonlinearCoefficients {
                 let ei = el.bending_stiffness;
                 let mass = el.mass_per_length;
                 let (d1, d2) = (&v.slope, &v.curvature);
-                for i in 0..n {
-                    for j in 0..n {
-                        for k in 0..n {
-                            let sym_a = (d2[j] * d1[k] + d1[j] * d2[k]) / 3.0;
-                            for ll in 0..n {
-                                // sym(φ″_j φ′_k φ′_l) and sym(φ′_j φ″_k φ″_l)
-                                let s1 = (d2[j] * d1[k] * d1[ll]
-                                    + d1[j] * d2[k] * d1[ll]
-                                    + d1[j] * d1[k] * d2[ll])
-                                    / 3.0;
-                                let s2 = (d1[j] * d2[k] * d2[ll]
-                                    + d2[j] * d1[k] * d2[ll]
-                                    + d2[j] * d2[k] * d1[ll])
-                                    / 3.0;
-                                let _ = sym_a;
-                                p[idx(i, j, k, ll)] += we * ei * (d2[i] * s1 + d1[i] * s2);
-                                m[idx(i, j, k, ll)] += we * mass * s[i * n + j] * s[k * n + ll];
-                            }
+                // sym(φ″_j φ′_k φ′_l) and sym(φ′_j φ″_k φ″_l), shared by every i
+                for j in 0..n {
+                    for k in 0..n {
+                        for ll in 0..n {
+                            sym1[(j * n + k) * n + ll] = (d2[j] * d1[k] * d1[ll]
+                                + d1[j] * d2[k] * d1[ll]
+                                + d1[j] * d1[k] * d2[ll])
+                                / 3.0;
+                            sym2[(j * n + k) * n + ll] = (d1[j] * d2[k] * d2[ll]
+                                + d2[j] * d1[k] * d2[ll]
+                                + d2[j] * d2[k] * d1[ll])
+                                / 3.0;
+                        }
+                    }
+                }
+                let n2 = n * n;
+                for (i, (pi, mi)) in p
+                    .chunks_exact_mut(n2 * n)
+                    .zip(m.chunks_exact_mut(n2 * n))
+                    .enumerate()
+                {
+                    for (j, ((pij, mij), (s1j, s2j))) in pi
+                        .chunks_exact_mut(n2)
+                        .zip(mi.chunks_exact_mut(n2))
+                        .zip(sym1.chunks_exact(n2).zip(sym2.chunks_exact(n2)))
+                        .enumerate()
+                    {
+                        let sij = s[i * n + j];
+                        for ((((pv, mv), &s1), &s2), &skl) in
+                            pij.iter_mut().zip(mij.iter_mut()).zip(s1j).zip(s2j).zip(&s)
+                        {
+                            *pv += we * ei * (d2[i] * s1 + d1[i] * s2);
+                            *mv += we * mass * sij * skl;
                         }
                     }
                 }
