@@ -3,23 +3,28 @@
 # Idempotent: safe to run again on the same machine.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# each section header carries the seconds elapsed so far (where the time goes)
+section() { echo "== [${SECONDS} s] $*"; }
 
-echo "== formatting and lints"
+section "formatting and lints"
 cargo fmt --all -- --check
 cargo clippy --release --all-targets -- -D warnings
+section "API docs (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --lib --quiet
 
-echo "== portable FMU library (glibc 2.17 via cargo-zigbuild + zig, pinned venv; the FMUs exported below hold it)"
+section "portable FMU library (glibc 2.17 via cargo-zigbuild + zig, pinned venv; the FMUs exported below hold it)"
 bash scripts/build-portable.sh
 
-echo "== Rust tests (release)"
+section "Rust tests (release)"
 cargo test --release
 
-echo "== FMU checks in real hosts (fmpy validate/simulate, fmutool, libcosimpy; pinned venv)"
+section "FMU checks in real hosts (fmpy validate/simulate, fmutool, libcosimpy; pinned venv)"
 bash tests/python/run_checks.sh
 
-echo "== ngspice co-simulation (installs libngspice0 via apt when missing; ngspice vs Python bridge)"
+section "ngspice co-simulation (installs libngspice0 via apt when missing; ngspice vs Python bridge)"
 bash tests/python/run_ngspice.sh
 
-echo "== design studies on Dask (2-worker LocalCluster: grid vs serial runs, killed worker, resume; pinned venv)"
+section "design studies on Dask (2-worker LocalCluster: grid vs serial runs, killed worker, resume; pinned venv)"
 bash tests/python/run_design.sh
+
+section "all tests passed"
