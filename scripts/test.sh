@@ -10,7 +10,9 @@ section "formatting and lints"
 cargo fmt --all -- --check
 cargo clippy --release --all-targets -- -D warnings
 section "API docs (warnings are errors)"
-RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --lib --quiet
+# --release: the dependencies as the release clippy run above checked them (the dev profile would
+# check them all again)
+RUSTDOCFLAGS="-D warnings" cargo doc --release --no-deps --lib --quiet
 
 section "portable FMU library (glibc 2.17 via cargo-zigbuild + zig, pinned venv; the FMUs exported below hold it)"
 bash scripts/build-portable.sh

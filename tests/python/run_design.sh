@@ -4,6 +4,9 @@
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 repo="$(cd "$here/../.." && pwd)"
-(cd "$repo" && cargo build --release --quiet --bin piezoflag)
+# the CLI as the Rust tests build it (`cargo test` resolves the dev-dependencies too, so its build
+# of the library and binary differs from `cargo build`'s: building it that way here reuses the
+# test suite's instead of compiling both again)
+(cd "$repo" && cargo test --release --quiet --test cli --no-run)
 py="$(bash "$here/setup_design_venv.sh" | tail -n 1)"
 PIEZOFLAG_BIN="$repo/target/release/piezoflag" PYTHONPATH="$repo/python" "$py" "$here/test_design.py"

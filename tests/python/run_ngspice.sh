@@ -9,5 +9,8 @@ bash "$here/setup_ngspice.sh"
 py="$(bash "$here/setup_venv.sh" | tail -n 1)"
 out="$repo/target/ngspice-test"
 mkdir -p "$out"
-(cd "$repo" && cargo build --release --quiet)
+# the CLI as the Rust tests build it (`cargo test` resolves the dev-dependencies too, so its build
+# of the library and binary differs from `cargo build`'s: building it that way here reuses the
+# test suite's instead of compiling both again)
+(cd "$repo" && cargo test --release --quiet --test cli --no-run)
 "$py" "$here/test_ngspice.py" "$out"
