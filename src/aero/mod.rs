@@ -365,13 +365,7 @@ impl AeroModel {
         modes: &S,
     ) -> Result<Self, AeroError> {
         let lat = Self::checked_lattice(length, span, opts, density, speed)?;
-        let ml = modes.length();
-        if (ml - length).abs() > 1e-9 * length || ml.is_nan() {
-            return Err(AeroError::LengthMismatch {
-                length,
-                modes_length: ml,
-            });
-        }
+        check_modes_length(length, modes.length())?;
         let influence = symmetric_influence(&lat);
         let pre = precompute_modal(lat, &influence, modes, opts.relaxation)?;
         Ok(Self::from_pre(pre, density, speed))
@@ -388,13 +382,7 @@ impl AeroModel {
         modes: &ModeSet,
     ) -> Result<(Self, Self), AeroError> {
         let lat = Self::checked_lattice(length, span, opts, density, speed)?;
-        let ml = modes.length();
-        if (ml - length).abs() > 1e-9 * length || ml.is_nan() {
-            return Err(AeroError::LengthMismatch {
-                length,
-                modes_length: ml,
-            });
-        }
+        check_modes_length(length, modes.length())?;
         let influence = symmetric_influence(&lat);
         let stations = precompute_stations(lat.clone(), &influence, opts.relaxation)?;
         let modal = precompute_modal(lat, &influence, modes, opts.relaxation)?;
@@ -1039,6 +1027,17 @@ fn wake_rows(zt: &Mat<f64>, apw: &Mat<f64>) -> Vec<f64> {
         }
     }
     mw
+}
+
+/// The modes' beam must be the plate: the same length to 1e-9.
+fn check_modes_length(length: f64, modes_length: f64) -> Result<(), AeroError> {
+    if (modes_length - length).abs() > 1e-9 * length || modes_length.is_nan() {
+        return Err(AeroError::LengthMismatch {
+            length,
+            modes_length,
+        });
+    }
+    Ok(())
 }
 
 /// The modal form's precomputation from the lattice's influence matrices (A_pp, A_pw) of
