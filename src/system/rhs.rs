@@ -373,21 +373,13 @@ impl Dynamics<'_> {
             let v = &y[2 * n..2 * n + np];
             let dv = &mut dy[2 * n..2 * n + np];
             dv.fill(0.0);
-            match modal {
-                Some(chi) => {
-                    for (row, &rate) in chi.chunks_exact(np.max(1)).zip(&y[n..2 * n]) {
-                        for (d, &c) in dv.iter_mut().zip(row) {
-                            *d += c * rate;
-                        }
-                    }
-                }
-                None => {
-                    for (col, &rate) in pp.coupling_map.chunks_exact(np.max(1)).zip(&w.slope_rates)
-                    {
-                        for (d, &c) in dv.iter_mut().zip(col) {
-                            *d += c * rate;
-                        }
-                    }
+            let (map, rates) = match modal {
+                Some(chi) => (chi, &y[n..2 * n]),
+                None => (&pp.coupling_map[..], &w.slope_rates[..]),
+            };
+            for (row, &rate) in map.chunks_exact(np.max(1)).zip(rates) {
+                for (d, &c) in dv.iter_mut().zip(row) {
+                    *d += c * rate;
                 }
             }
             let (g, i_host) = (&inp.conductance[..np], &inp.port_input[..np]);
