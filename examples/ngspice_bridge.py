@@ -10,7 +10,8 @@ tests/python/setup_ngspice.sh):
     python examples/ngspice_bridge.py both   --compare     # also runs the pure-Python bridge
     python examples/ngspice_bridge.py forced --fmi 3       # the same on the FMI 3.0 FMU
 
-Each case exports its FMU with `piezoflag export MODEL -o X.fmu --ports current [--fmi 3]` (cargo),
+Each case exports its FMU with `piezoflag export MODEL -o X.fmu --ports current [--fmi 3]` (the
+binary $PIEZOFLAG_BIN, else through `cargo run --release`),
 prints the port AC voltage amplitude, the DC voltage across C0 and the DC power V_DC^2/R, and writes
 a PNG. `--fmi 2` (the default) and `--fmi 3` run the same model through the FMI 2.0 or the FMI 3.0
 FMU (fmpy's FMU2Slave or FMU3Slave, the state calls of that version); `--derivatives` needs `--fmi 2`.
@@ -86,11 +87,18 @@ CASES = {
 
 
 # ----------------------------------------------------------------------------------- the FMU
+def piezoflag_command():
+    """The CLI: $PIEZOFLAG_BIN when set (a built binary), else `cargo run --release` (builds it
+    when needed)."""
+    binary = os.environ.get("PIEZOFLAG_BIN")
+    return [binary] if binary else ["cargo", "run", "--release", "--quiet", "--"]
+
+
 def export_fmu(path, sets, model=MODEL, fmi=2):
-    """Export the current-port FMU (FMI 2.0 or, fmi = 3, FMI 3.0) with the CLI (builds it with
-    cargo when needed)."""
-    cmd = ["cargo", "run", "--release", "--quiet", "--", "export", model, "-o", path,
-           "--ports", "current"] + (["--fmi", "3"] if fmi == 3 else [])
+    """Export the current-port FMU (FMI 2.0 or, fmi = 3, FMI 3.0) with the CLI (see
+    piezoflag_command)."""
+    cmd = piezoflag_command() + ["export", model, "-o", path,
+                                 "--ports", "current"] + (["--fmi", "3"] if fmi == 3 else [])
     for s in sets:
         cmd += ["--set", s]
     subprocess.run(cmd, cwd=REPO, check=True, stdout=subprocess.DEVNULL)
@@ -500,10 +508,10 @@ def run_builtin(sets, ports, resistances, force, u, tip0, stop, csv, model=MODEL
     """`piezoflag simulate` with the built-in Shockley bridge on the chosen ports (voltage-port
     engine, no host): the stand-alone cross-check of the co-simulations. Returns the final DC
     voltages and the histories of the port and DC voltages."""
-    cmd = ["cargo", "run", "--release", "--quiet", "--", "simulate", model, "--duration", str(stop),
-           "--sample", "1e-3", "--csv", csv, "--json",
-           "--set", f"shaker.amplitude={force}", "--set", f"initial.tip_deflection={tip0}",
-           "--u", str(u)]
+    cmd = piezoflag_command() + [
+        "simulate", model, "--duration", str(stop), "--sample", "1e-3", "--csv", csv, "--json",
+        "--set", f"shaker.amplitude={force}", "--set", f"initial.tip_deflection={tip0}",
+        "--u", str(u)]
     for s in sets:
         cmd += ["--set", s]
     for p, r in zip(ports, resistances):

@@ -13,4 +13,4 @@ mkdir -p "$out"
 # of the library and binary differs from `cargo build`'s: building it that way here reuses the
 # test suite's instead of compiling both again)
 (cd "$repo" && cargo test --release --quiet --test cli --no-run)
-"$py" "$here/test_ngspice.py" "$out"
+PIEZOFLAG_BIN="$repo/target/release/piezoflag" "$py" "$here/test_ngspice.py" "$out"
