@@ -232,9 +232,37 @@ struct ParallelPorts {
     coupling_map: Vec<f64>,
     /// With a bending measure linear in the edge slopes (G(s) = s: the exact beam, or the cubic
     /// beam with `nonlinear.electric = off`), the map folded onto the modes, n × ports
-    /// mode-major: χ_ik = Σ_e φ′_i(s_e) B_ek (N/V, and C/m for the currents), so the electric
-    /// force is −Σ_k χ_ik V_k and the source current Σ_i χ_ik q̇_i; `None` otherwise.
+    /// mode-major: χ_ik = Σ_e φ′_i(s_e) B_ek, port k's [`CoupledModel::port_modal_coupling`]
+    /// (N/V, and C/m for the currents), so the electric force is −Σ_k χ_ik V_k and the source
+    /// current Σ_i χ_ik q̇_i; `None` otherwise.
     modal_map: Option<Vec<f64>>,
+}
+
+/// [`CoupledModel::port_modal_coupling`] of port p: χ_i = Σ_m w_m p_m Θ_m (φ′_i(s_aft) −
+/// φ′_i(s_fore)), w_m = 1 (parallel) or C_eq/C_m (series).
+fn port_modal_coupling(
+    p: &PortInfo,
+    links: &[SheetLink],
+    edges: &[EdgePoint],
+    sheets: &[SheetElectric],
+) -> Vec<f64> {
+    let n = edges.first().map_or(0, |e| e.slope.len());
+    let mut out = vec![0.0; n];
+    for m in &p.members {
+        let link = &links[m.sheet];
+        // Norton weight: the series string's short-circuit current is C_eq Σ p Θ ġ / C_m
+        let weight = match p.wiring {
+            Wiring::Parallel => 1.0,
+            Wiring::Series => p.capacitance / sheets[m.sheet].capacitance,
+        };
+        for (i, o) in out.iter_mut().enumerate() {
+            *o += weight
+                * m.polarity
+                * link.coupling
+                * (edges[link.aft].slope[i] - edges[link.fore].slope[i]);
+        }
+    }
+    out
 }
 
 impl ParallelPorts {
@@ -242,6 +270,7 @@ impl ParallelPorts {
         ports: &[PortInfo],
         links: &[SheetLink],
         edges: &[EdgePoint],
+        sheets: &[SheetElectric],
         measure: BendingMeasure,
     ) -> Option<Self> {
         if ports
@@ -279,13 +308,13 @@ impl ParallelPorts {
             return None;
         }
         if measure == BendingMeasure::Linear {
+            // χ mode-major: column k is port k's modal coupling
             let n = edges.first().map_or(0, |e| e.slope.len());
             let mut chi = vec![0.0; n * np];
-            for (row, edge) in pp.coupling_map.chunks_exact(np.max(1)).zip(edges) {
-                for (chi_i, &slope) in chi.chunks_exact_mut(np.max(1)).zip(&edge.slope) {
-                    for (c, &b) in chi_i.iter_mut().zip(row) {
-                        *c += slope * b;
-                    }
+            for (k, p) in ports.iter().enumerate() {
+                let col = port_modal_coupling(p, links, edges, sheets);
+                for (i, c) in col.into_iter().enumerate() {
+                    chi[i * np + k] = c;
                 }
             }
             pp.modal_map = Some(chi);
@@ -389,7 +418,8 @@ impl CoupledModel {
                 (drag_factor > 0.0).then(|| ExactBeam::new(&modes, nodes, def.shaker.position)),
             )),
         };
-        let parallel_ports = ParallelPorts::new(&ports, &links, &edges, beam.bending_measure());
+        let parallel_ports =
+            ParallelPorts::new(&ports, &links, &edges, &sheets, beam.bending_measure());
         let stations = aero_stations.as_ref().and_then(|st| {
             Some(AeroStations {
                 collocation: beam.stations(&modes, st.collocation_stations())?,
@@ -469,24 +499,7 @@ impl CoupledModel {
     /// Norton weight w_m = 1 (parallel; χ is then also the modal force per port volt) or
     /// C_eq/C_m (series).
     pub fn port_modal_coupling(&self, k: usize) -> Vec<f64> {
-        let n = self.mode_count();
-        let mut out = vec![0.0; n];
-        let p = &self.ports[k];
-        for m in &p.members {
-            let link = &self.links[m.sheet];
-            // Norton weight: the series string's short-circuit current is C_eq Σ p Θ ġ / C_m
-            let weight = match p.wiring {
-                Wiring::Parallel => 1.0,
-                Wiring::Series => p.capacitance / self.sheets[m.sheet].capacitance,
-            };
-            for (i, o) in out.iter_mut().enumerate() {
-                *o += weight
-                    * m.polarity
-                    * link.coupling
-                    * (self.edges[link.aft].slope[i] - self.edges[link.fore].slope[i]);
-            }
-        }
-        out
+        port_modal_coupling(&self.ports[k], &self.links, &self.edges, &self.sheets)
     }
 
     /// The factor on the modal stiffness of the linearisation: 1 + β²κ₀² with a curved
