@@ -120,6 +120,18 @@ pub struct RunReport {
     pub energy_balance_residual: f64,
     /// Energy ledger at the end, J.
     pub energy: LedgerReport,
+    /// The march's work since the simulator was built.
+    pub march: MarchReport,
+}
+
+/// The march's work: RK4 steps and lattice updates since the simulator was built
+/// ([`Simulator::time_steps`], [`Simulator::lattice_updates`]).
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct MarchReport {
+    /// RK4 steps taken.
+    pub rk4_steps: u64,
+    /// Lattice updates (the start of the lattice not counted).
+    pub lattice_updates: u64,
 }
 
 /// Serializable energy ledger, J.
@@ -714,6 +726,10 @@ pub fn summarise(
         ports,
         energy_balance_residual: ledger.relative_residual(),
         energy: ledger.into(),
+        march: MarchReport {
+            rk4_steps: sim.time_steps(),
+            lattice_updates: sim.lattice_updates(),
+        },
     }
 }
 

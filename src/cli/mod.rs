@@ -116,6 +116,10 @@ piezoflag simulate --u 23 --steady --set structure.kinematics=cubic --set nonlin
         /// Print the summary as one JSON object.
         #[arg(long)]
         json: bool,
+        /// Step the RK4 march to every sample instead of sampling each step's continuous
+        /// extension (splits the lattice steps at the samples; for comparisons).
+        #[arg(long)]
+        step_to_samples: bool,
     },
     /// Harvesting study: forced vibration vs F0, power vs U per port, load-resistance sweep.
     #[command(subcommand)]
@@ -228,7 +232,17 @@ pub fn main_with_args(cli: Cli) -> Result<(), String> {
             window,
             csv,
             json,
-        } => simulate(&model, duration, steady, u, sample, window, csv, json),
+            step_to_samples,
+        } => simulate(
+            &model,
+            duration,
+            steady,
+            u,
+            sample,
+            window,
+            csv,
+            [json, step_to_samples],
+        ),
         Command::Study(cmd) => study::main(cmd),
         Command::Flutter {
             model,
@@ -424,7 +438,7 @@ fn simulate(
     sample: Option<f64>,
     window: Option<f64>,
     csv: Option<PathBuf>,
-    json: bool,
+    [json, step_to_samples]: [bool; 2],
 ) -> Result<(), String> {
     let duration = limits::TIME.check_opt("--duration", duration)?;
     let window = limits::TIME.check_opt("--window", window)?;
@@ -477,6 +491,7 @@ fn simulate(
     )?;
     let model = Arc::new(build(&def)?);
     let mut sim = Simulator::new(model.clone(), PortMode::Voltage).map_err(|e| e.to_string())?;
+    sim.set_dense_output(!step_to_samples);
     let tty = std::io::stderr().is_terminal();
     let show = |f: f64| {
         if tty {
@@ -601,6 +616,15 @@ fn simulate(
         "energy balance residual     {:.3e} (relative)",
         r.energy_balance_residual
     );
+    let m = r.march;
+    if m.lattice_updates > 0 {
+        println!(
+            "march                       {} RK4 steps for {} lattice updates ({:.3} per update)",
+            m.rk4_steps,
+            m.lattice_updates,
+            m.rk4_steps as f64 / m.lattice_updates as f64
+        );
+    }
     Ok(())
 }
 

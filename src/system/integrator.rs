@@ -3,6 +3,7 @@
 //! of the diode bridges.
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
 
+use super::state::StepAhead;
 use super::{PortMode, ResponseKind, SimError, Simulator};
 use crate::aero::deforming::PlateKinematics;
 use crate::aero::unsteady::UnsteadyLattice;
@@ -141,6 +142,9 @@ impl Simulator {
     /// normal projected on a_i(s) out. The exact coupling (either lattice) also checks the range of attached flow
     /// |θ| ≤ `aero.max_rotation` at the collocation stations.
     pub(super) fn aero_update(&mut self, start: bool) -> Result<(), SimError> {
+        if !start {
+            self.lattice_updates += 1;
+        }
         // the tip ratio only for a report: the update changes neither q nor q̇
         self.lattice_update(start)
             .map_err(|(reason, kind)| SimError::Diverged {
@@ -322,8 +326,103 @@ impl Simulator {
         Ok(())
     }
 
-    /// March to `t_end` (s), landing exactly on it. On divergence the state stays at the last
-    /// good step and [`SimError::Diverged`] is returned.
+    /// One sub-step of length `h` from the present state: Strang splitting (stiff bridge
+    /// networks over h/2, RK4 over h, bridges h/2), then the divergence checks; the time lands
+    /// on `land` when given. On divergence the state is put back and [`SimError::Diverged`]
+    /// returned.
+    fn substep(&mut self, h: f64, land: Option<f64>) -> Result<(), SimError> {
+        self.backup.copy_from_slice(&self.state.y);
+        let saved_t = self.state.time;
+        let mut relaxed = self.relax_bridges(0.5 * h);
+        self.rk4_step(h);
+        self.project_bridges();
+        if relaxed.is_ok() {
+            relaxed = self.relax_bridges(0.5 * h);
+        }
+        if let Some(t) = land {
+            self.state.time = t;
+        }
+        let status = match relaxed {
+            Ok(()) => self.check(),
+            Err(reason) => Err((self.tip_ratio(), reason)),
+        };
+        if let Err((ratio, reason)) = status {
+            let time = self.state.time;
+            self.state.y.copy_from_slice(&self.backup);
+            self.state.time = saved_t;
+            self.apply_ramp(saved_t);
+            return Err(SimError::Diverged {
+                time,
+                tip_ratio: ratio,
+                reason,
+                kind: ResponseKind::Unbounded,
+            });
+        }
+        Ok(())
+    }
+
+    /// The continuous extension may stand for the state inside a step: a pure RK4 step (no
+    /// bridge load, whose split stiff half and projection are not polynomial in time) with the
+    /// lattice running, and not switched off by [`Simulator::set_dense_output`].
+    fn dense_allowed(&self) -> bool {
+        self.dense_output && !self.has_bridges && self.state.aero.is_some()
+    }
+
+    /// Take the sub-step of length `h` that holds `t_end` in full (ending at `end_time`), keep
+    /// it as the step ahead, and set the present state to its continuous extension at `t_end`.
+    /// On divergence the state is put back at the step's start.
+    fn step_past(&mut self, h: f64, end_time: f64, t_end: f64) -> Result<(), SimError> {
+        let start_time = self.state.time;
+        self.substep(h, Some(end_time))?;
+        let mut ahead = self.spare_ahead.take().unwrap_or_default();
+        ahead.start_time = start_time;
+        ahead.step = h;
+        ahead.end_time = end_time;
+        ahead.start.clone_from(&self.backup);
+        for (k, stage) in ahead.stages.iter_mut().zip(&self.stages) {
+            k.clone_from(stage);
+        }
+        ahead.end.clone_from(&self.state.y);
+        self.state.ahead = Some(ahead);
+        self.show_ahead(t_end);
+        Ok(())
+    }
+
+    /// The present state at `t` (s, inside the step ahead): the step's continuous extension
+    /// ([`StepAhead::extension_weights`]), and the host inputs of a ramp at t.
+    fn show_ahead(&mut self, t: f64) {
+        let Some(a) = &self.state.ahead else {
+            return;
+        };
+        let [b1, b23, b4] = StepAhead::extension_weights((t - a.start_time) / a.step);
+        let h = a.step;
+        let [k1, k2, k3, k4] = &a.stages;
+        for (i, y) in self.state.y.iter_mut().enumerate() {
+            *y = a.start[i] + h * (b1 * k1[i] + b23 * (k2[i] + k3[i]) + b4 * k4[i]);
+        }
+        self.state.time = t;
+        self.apply_ramp(t);
+    }
+
+    /// Drop the step ahead: the present (interpolated) state becomes the state the march goes
+    /// on from. Every change of an input or of the state calls it, so that the change takes
+    /// effect from the present time.
+    pub(super) fn settle(&mut self) {
+        if let Some(a) = self.state.ahead.take() {
+            self.spare_ahead = Some(a);
+        }
+    }
+
+    /// March to `t_end` (s), landing on it. On divergence the state stays at the last good
+    /// step and [`SimError::Diverged`] is returned.
+    ///
+    /// While the lattice runs and no bridge load is fitted, the march keeps the sub-steps of
+    /// the lattice's interval: a `t_end` inside a sub-step is reached by taking that sub-step
+    /// in full and evaluating its continuous extension at `t_end` (third order, see
+    /// [`StepAhead`]); the next call ends inside the same step again or goes on from its end.
+    /// The trajectory then does not depend on where the calls end, and a host stepping every
+    /// 1 ms pays one RK4 step per lattice update, not two. Any change of an input or of the
+    /// state ([`Simulator::settle`]) restarts the march from the present, interpolated, state.
     pub fn advance_to(&mut self, t_end: f64) -> Result<(), SimError> {
         let t0 = self.state.time;
         if !(t_end.is_finite() && t_end >= t0) {
@@ -336,8 +435,22 @@ impl Simulator {
         // scalar code ahead: drop any dirty vector-register state left by the host or by
         // linear algebra (crate::simd; costs a nanosecond)
         crate::simd::clear_upper_vector_state();
+        // a step taken past the last call's end: end inside it again, or go on from its end
+        if let Some(a) = &self.state.ahead {
+            let end_time = a.end_time;
+            if t_end < end_time - (1e-9 * a.step + 8.0 * f64::EPSILON * end_time.abs()) {
+                self.show_ahead(t_end);
+                return Ok(());
+            }
+            let a = self.state.ahead.take().expect("checked above");
+            self.state.y.copy_from_slice(&a.end);
+            self.state.time = end_time;
+            self.apply_ramp(end_time);
+            self.spare_ahead = Some(a);
+        }
         let hmax = self.model.def.simulation.max_time_step;
         let scale = t_end.abs().max(1.0);
+        let mut dense = self.dense_allowed();
         loop {
             let t = self.state.time;
             // aerodynamic update due now: advance the lattice with (q, q̇)(t)
@@ -363,53 +476,60 @@ impl Simulator {
                 return Ok(());
             }
             // integrate to the next boundary (end or aerodynamic update) in equal sub-steps
-            let (mut boundary, nominal) = match &self.state.aero {
+            let (mut boundary, nominal, next) = match &self.state.aero {
                 Some(clock) => {
                     let dt = clock.model.time_step();
                     let m = (dt / hmax * (1.0 - 1e-12)).ceil().max(1.0);
                     let next = clock.next_event();
-                    (next.min(t_end), dt / m)
+                    (next.min(t_end), dt / m, Some(next))
                 }
-                None => (t_end, hmax),
+                None => (t_end, hmax, None),
             };
             if let Some(clock) = &self.state.aero
                 && (boundary - t_end).abs() <= clock.coincidence(t_end)
             {
                 boundary = t_end;
             }
+            // `t_end` inside the lattice's interval: its sub-steps up to the one holding t_end,
+            // that one taken in full (the step ahead), unless t_end is on a sub-step's end
+            if let Some(next) = next
+                && boundary == t_end
+                && t_end < next
+                && dense
+            {
+                let span = next - t;
+                let slack = 1e-9 * nominal + 8.0 * f64::EPSILON * next.abs();
+                let steps = ((span - slack) / nominal).ceil().max(1.0);
+                let h = span / steps;
+                let r = (t_end - t) / h;
+                let j = r.floor();
+                if (r - j) * h > slack && (j + 1.0 - r) * h > slack && j < steps {
+                    for _ in 0..j as usize {
+                        self.substep(h, None)?;
+                    }
+                    let end_time = if j + 1.0 == steps {
+                        next
+                    } else {
+                        self.state.time + h
+                    };
+                    let from = self.state.time;
+                    match self.step_past(h, end_time, t_end) {
+                        Ok(()) => return Ok(()),
+                        // diverged past t_end: step to t_end itself
+                        Err(_) => debug_assert_eq!(self.state.time, from),
+                    }
+                    dense = false;
+                    continue;
+                }
+            }
+            let t = self.state.time;
             let span = boundary - t;
             // round-off in `span` grows with |t|: allow it before adding a sub-step
             let slack = 1e-9 * nominal + 8.0 * f64::EPSILON * boundary.abs();
             let steps = ((span - slack) / nominal).ceil().max(1.0) as usize;
             let h = span / steps as f64;
             for s in 0..steps {
-                self.backup.copy_from_slice(&self.state.y);
-                let saved_t = self.state.time;
-                // Strang splitting: stiff bridge networks over h/2, RK4 over h, bridges h/2
-                let mut relaxed = self.relax_bridges(0.5 * h);
-                self.rk4_step(h);
-                self.project_bridges();
-                if relaxed.is_ok() {
-                    relaxed = self.relax_bridges(0.5 * h);
-                }
-                if s + 1 == steps {
-                    self.state.time = boundary;
-                }
-                let status = match relaxed {
-                    Ok(()) => self.check(),
-                    Err(reason) => Err((self.tip_ratio(), reason)),
-                };
-                if let Err((ratio, reason)) = status {
-                    let time = self.state.time;
-                    self.state.y.copy_from_slice(&self.backup);
-                    self.state.time = saved_t;
-                    return Err(SimError::Diverged {
-                        time,
-                        tip_ratio: ratio,
-                        reason,
-                        kind: ResponseKind::Unbounded,
-                    });
-                }
+                self.substep(h, (s + 1 == steps).then_some(boundary))?;
             }
         }
     }

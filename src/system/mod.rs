@@ -677,12 +677,20 @@ pub struct Simulator {
     backup: Vec<f64>,
     /// Some port has a Shockley-diode bridge (split stiff step needed).
     has_shockley: bool,
+    /// Some port has a bridge load (voltage-port mode).
+    has_bridges: bool,
+    /// [`Simulator::advance_to`] may end inside an RK4 step ([`Simulator::set_dense_output`]).
+    dense_output: bool,
+    /// The buffers of the last step ahead, for the next one (no allocation per step).
+    spare_ahead: Option<state::StepAhead>,
     /// Scratch for the `&self` output methods (tip, port): no allocation per query.
     output_scratch: std::cell::RefCell<(Work, Vec<f64>)>,
     /// Polynomial host inputs over the current march ([`Simulator::set_input_ramp`]).
     ramp: Option<InputRamp>,
     /// RK4 steps taken since construction ([`Simulator::time_steps`]).
     time_steps: u64,
+    /// Lattice updates since construction ([`Simulator::lattice_updates`]).
+    lattice_updates: u64,
 }
 
 impl Simulator {
@@ -755,6 +763,8 @@ impl Simulator {
             .ports
             .iter()
             .any(|p| p.bridge.is_some_and(|b| b.shockley().is_some()));
+        let has_bridges =
+            mode == PortMode::Voltage && model.ports.iter().any(|p| p.bridge.is_some());
         let mut sim = Simulator {
             model,
             mode,
@@ -764,9 +774,13 @@ impl Simulator {
             stages: std::array::from_fn(|_| vec![0.0; len]),
             backup: vec![0.0; len],
             has_shockley,
+            has_bridges,
+            dense_output: true,
+            spare_ahead: None,
             output_scratch: std::cell::RefCell::new((work.clone(), vec![0.0; len])),
             ramp: None,
             time_steps: 0,
+            lattice_updates: 0,
             state: SimState {
                 time: 0.0,
                 y,
@@ -774,6 +788,7 @@ impl Simulator {
                 initial_energy: 0.0,
                 charge_offsets: vec![0.0; nsheets],
                 aero: None,
+                ahead: None,
             },
             work,
         };
@@ -839,11 +854,30 @@ impl Simulator {
         self.mode
     }
     /// RK4 steps taken since construction: a statistic of the march (not part of the state:
-    /// a restored snapshot keeps the count). With the lattice running, a march that steps its
-    /// end time by Δt takes one step per lattice step (two only where an end time falls between
-    /// two lattice updates, or more sub-steps when `simulation.max_time_step` < Δt).
+    /// a restored snapshot keeps the count). With the lattice running, the march takes one
+    /// step per lattice step (more sub-steps when `simulation.max_time_step` < Δt) wherever
+    /// its calls end, as long as the inputs do not change ([`Simulator::advance_to`]); with
+    /// dense output off, or a bridge load fitted, an end time between two lattice updates
+    /// splits that lattice step in two.
     pub fn time_steps(&self) -> u64 {
         self.time_steps
+    }
+
+    /// Lattice updates since construction (the lattice's start at U > 0 not counted): a
+    /// statistic of the march, not part of the state.
+    pub fn lattice_updates(&self) -> u64 {
+        self.lattice_updates
+    }
+
+    /// Whether [`Simulator::advance_to`] may end inside an RK4 step and give the state there
+    /// from the step's continuous extension (default `true`). `false` steps to every end time,
+    /// splitting the lattice's steps there (the march of earlier versions; for comparisons).
+    /// Switching it drops a step taken ahead.
+    pub fn set_dense_output(&mut self, enabled: bool) {
+        if !enabled {
+            self.settle();
+        }
+        self.dense_output = enabled;
     }
     /// Current time, s.
     pub fn time(&self) -> f64 {
@@ -871,6 +905,10 @@ impl Simulator {
                 expected: "a finite flow speed ≥ 0 m/s".into(),
             });
         }
+        if u == self.state.inputs.flow_speed {
+            return Ok(());
+        }
+        self.settle();
         let t = self.state.time;
         let n = self.n;
         if u == 0.0 {
@@ -934,7 +972,10 @@ impl Simulator {
                 expected: "a finite value".into(),
             });
         }
-        self.state.inputs.port_input[k] = value;
+        if self.state.inputs.port_input[k] != value {
+            self.settle();
+            self.state.inputs.port_input[k] = value;
+        }
         Ok(())
     }
 
@@ -947,7 +988,10 @@ impl Simulator {
                 expected: "a finite force in N".into(),
             });
         }
-        self.state.inputs.external_force = newtons;
+        if self.state.inputs.external_force != newtons {
+            self.settle();
+            self.state.inputs.external_force = newtons;
+        }
         Ok(())
     }
 
@@ -965,8 +1009,12 @@ impl Simulator {
                 });
             }
         }
-        self.state.inputs.shaker_amplitude = amplitude;
-        self.state.inputs.shaker_frequency = frequency_hz;
+        let i = &self.state.inputs;
+        if (i.shaker_amplitude, i.shaker_frequency) != (amplitude, frequency_hz) {
+            self.settle();
+            self.state.inputs.shaker_amplitude = amplitude;
+            self.state.inputs.shaker_frequency = frequency_hz;
+        }
         Ok(())
     }
 
@@ -990,8 +1038,11 @@ impl Simulator {
                 });
             }
         }
-        self.state.inputs.resistance[k] = ohms;
-        self.state.inputs.conductance[k] = ohms.map_or(0.0, |r| 1.0 / r);
+        if self.state.inputs.resistance[k] != ohms {
+            self.settle();
+            self.state.inputs.resistance[k] = ohms;
+            self.state.inputs.conductance[k] = ohms.map_or(0.0, |r| 1.0 / r);
+        }
         Ok(())
     }
 
@@ -1006,6 +1057,7 @@ impl Simulator {
                 expected: format!("{n} finite displacements and {n} finite velocities"),
             });
         }
+        self.settle();
         // current ports: keep the sheet voltages (as voltage mode keeps its electric states),
         // i.e. new internal-node charges for the new bending
         let sheet_v = (self.mode == PortMode::Current).then(|| {
@@ -1029,6 +1081,7 @@ impl Simulator {
 
     /// Hold these aerodynamic generalised forces (N) until changed (used by the aero coupling).
     pub fn set_aero_forces(&mut self, q: &[f64]) {
+        self.settle();
         self.state.inputs.aero_force.copy_from_slice(q);
     }
 
@@ -1138,6 +1191,9 @@ impl Simulator {
                     expected: "finite reference time and coefficients".into(),
                 });
             }
+        }
+        if ramp.is_some() || self.ramp.is_some() {
+            self.settle();
         }
         self.ramp = ramp;
         self.apply_ramp(self.state.time);

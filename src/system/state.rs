@@ -19,6 +19,48 @@ pub struct SimState {
     /// (module doc; 0 otherwise).
     pub(super) charge_offsets: Vec<f64>,
     pub(super) aero: Option<AeroClock>,
+    /// The RK4 step the march took past the present time ([`Simulator::advance_to`]).
+    pub(super) ahead: Option<StepAhead>,
+}
+
+/// An RK4 step from t_n to t_n + h taken in full although the march ended inside it at the
+/// present time t: the present state is the step's continuous extension
+///
+/// y(t_n + θh) = y_n + h [b₁(θ) k₁ + b₂(θ) (k₂ + k₃) + b₄(θ) k₄],
+/// b₁ = θ − 3θ²/2 + 2θ³/3, b₂ = θ² − 2θ³/3, b₄ = −θ²/2 + 2θ³/3,
+///
+/// the dense output of the classical RK4 (Hairer, Nørsett & Wanner, *Solving Ordinary
+/// Differential Equations I*, 2nd ed., §II.6): third order (local error O(h⁴), the order of
+/// RK4's global error), continuous, equal to y_n at θ = 0 and to the step's y_{n+1} at θ = 1,
+/// with the slope k₁ at θ = 0 and k₄ at θ = 1. It needs no evaluation beyond the step's four
+/// stages. The aerodynamic forces are held over the step, as in the step itself.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(super) struct StepAhead {
+    /// t_n, s.
+    pub(super) start_time: f64,
+    /// h, s.
+    pub(super) step: f64,
+    /// The clock's time of the step's end (t_n + h up to round-off; the lattice event when
+    /// the step ends the lattice's interval), s.
+    pub(super) end_time: f64,
+    /// y_n.
+    pub(super) start: Vec<f64>,
+    /// The stages k₁ … k₄.
+    pub(super) stages: [Vec<f64>; 4],
+    /// y_{n+1}.
+    pub(super) end: Vec<f64>,
+}
+
+impl StepAhead {
+    /// [b₁(θ), b₂(θ) = b₃(θ), b₄(θ)] of the continuous extension.
+    pub(super) fn extension_weights(theta: f64) -> [f64; 3] {
+        let (t2, t3) = (theta * theta, theta * theta * theta);
+        [
+            theta - 1.5 * t2 + 2.0 / 3.0 * t3,
+            t2 - 2.0 / 3.0 * t3,
+            -0.5 * t2 + 2.0 / 3.0 * t3,
+        ]
+    }
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -92,7 +134,8 @@ impl Simulator {
     }
 
     /// Serialize the state to bytes: magic, format version, model hash, port mode, values
-    /// (time, initial energy, y, inputs, aerodynamic forces, charge offsets, lattice).
+    /// (time, initial energy, y, inputs, aerodynamic forces, charge offsets, lattice, the step
+    /// ahead).
     pub fn serialize_state(&self) -> Vec<u8> {
         let s = &self.state;
         let mut out = Vec::new();
@@ -121,6 +164,17 @@ impl Simulator {
                 vals.push(c.t0);
                 vals.push(c.k as f64);
                 vals.extend(c.model.state());
+            }
+        }
+        match &s.ahead {
+            None => vals.push(0.0),
+            Some(a) => {
+                vals.extend([1.0, a.start_time, a.step, a.end_time]);
+                vals.extend_from_slice(&a.start);
+                for k in &a.stages {
+                    vals.extend_from_slice(k);
+                }
+                vals.extend_from_slice(&a.end);
             }
         }
         out.extend_from_slice(&(vals.len() as u64).to_le_bytes());
@@ -169,14 +223,21 @@ impl Simulator {
         let base = 2 + ylen + 1 + 2 * np + 3 + n + ns;
         let template = self.model.running_lattice();
         let aero_len = template.state_len();
-        let expect_still = base + 1;
-        let expect_flow = base + 3 + aero_len;
-        if (count != expect_still && count != expect_flow) || bytes.len() != head + 8 * count {
-            let expect = if count > expect_still {
-                expect_flow
-            } else {
-                expect_still
-            };
+        // the lattice (flag, clock, state) and the step ahead (flag, times, 6 vectors of y)
+        let ahead_len = 3 + 6 * ylen;
+        let expect_still = base + 2;
+        let expect_flow = base + 4 + aero_len;
+        let expected = [
+            expect_still,
+            expect_flow,
+            expect_still + ahead_len,
+            expect_flow + ahead_len,
+        ];
+        if !expected.contains(&count) || bytes.len() != head + 8 * count {
+            let expect = *expected
+                .iter()
+                .find(|&&e| e >= count)
+                .unwrap_or(&expected[3]);
             return Err(bad(format!(
                 "state holds {count} values in {} bytes, this model needs {expect} values",
                 bytes.len()
@@ -204,7 +265,9 @@ impl Simulator {
         let aero_force = take(n);
         let charge_offsets = take(ns);
         let flag = take(1)[0];
-        let aero = match (flag == 1.0, count == expect_flow) {
+        let with_ahead = count > expect_flow || count == expect_still + ahead_len;
+        let flow = count == expect_flow || count == expect_flow + ahead_len;
+        let aero = match (flag == 1.0, flow) {
             (false, false) if flag == 0.0 => None,
             (true, true) => {
                 let clock = take(2);
@@ -220,11 +283,41 @@ impl Simulator {
             }
             _ => return Err(bad(format!("inconsistent aerodynamic flag {flag}"))),
         };
+        let ahead_flag = take(1)[0];
+        let ahead = match (ahead_flag == 1.0, with_ahead) {
+            (false, false) if ahead_flag == 0.0 => None,
+            (true, true) => {
+                let times = take(3);
+                let start = take(ylen);
+                let stages = std::array::from_fn(|_| take(ylen));
+                let end = take(ylen);
+                if !(times
+                    .iter()
+                    .chain(&start)
+                    .chain(&end)
+                    .all(|v| v.is_finite())
+                    && stages.iter().flatten().all(|v| v.is_finite())
+                    && times[1] > 0.0)
+                {
+                    return Err(bad("the step ahead holds non-finite values".into()));
+                }
+                Some(StepAhead {
+                    start_time: times[0],
+                    step: times[1],
+                    end_time: times[2],
+                    start,
+                    stages,
+                    end,
+                })
+            }
+            _ => return Err(bad(format!("inconsistent step-ahead flag {ahead_flag}"))),
+        };
         if !(y.iter().chain(&charge_offsets).all(|v| v.is_finite()) && u.is_finite() && u >= 0.0) {
             return Err(bad("state holds non-finite values".into()));
         }
         self.state = SimState {
             aero,
+            ahead,
             time: tv[0],
             initial_energy: tv[1],
             charge_offsets,
@@ -246,4 +339,5 @@ impl Simulator {
 
 const STATE_MAGIC: &[u8; 4] = b"PZFS";
 /// 2: the series strings' charge offsets (current-port mode) after the aerodynamic forces.
-const STATE_VERSION: u32 = 2;
+/// 3: the step ahead after the lattice.
+const STATE_VERSION: u32 = 3;
