@@ -47,6 +47,7 @@ fn cost_per_do_step() {
                 s[v..v + s[v..].find('"').unwrap()].parse().unwrap()
             })
             .collect();
+        let mut steps_per_update = f64::NAN;
         for _ in 0..5 {
             let mut sim = Simulator::new(model.clone(), PortMode::Voltage).unwrap();
             sim.set_flow_speed(u).unwrap();
@@ -59,6 +60,7 @@ fn cost_per_do_step() {
                 acc += sim.tip().deflection + sim.port(0).voltage;
             }
             std::hint::black_box(acc);
+            steps_per_update = sim.time_steps() as f64 / sim.lattice_updates() as f64;
             best_engine = best_engine.min(t0.elapsed().as_secs_f64() / n as f64);
 
             for (vrs, best) in [(&outs, &mut best_fmu), (&out_vrs, &mut best_fmu_all)] {
@@ -83,13 +85,14 @@ fn cost_per_do_step() {
             }
         }
         println!(
-            "U = {u} m/s, h = {h:e}: engine {:.2} us/step, FMU (2 outputs) {:.2} us/step ({:+.1} %), FMU (all {} outputs) {:.2} us/step ({:+.1} %)",
+            "U = {u} m/s, h = {h:e}: engine {:.2} us/step ({steps_per_update:.3} RK4 steps per lattice update), FMU (2 outputs) {:.2} us/step ({:+.1} %), FMU (all {} outputs) {:.2} us/step ({:+.1} %, {:.0} simulated s per wall s)",
             best_engine * 1e6,
             best_fmu * 1e6,
             (best_fmu / best_engine - 1.0) * 100.0,
             out_vrs.len(),
             best_fmu_all * 1e6,
-            (best_fmu_all / best_engine - 1.0) * 100.0
+            (best_fmu_all / best_engine - 1.0) * 100.0,
+            h / best_fmu_all
         );
     }
 }

@@ -373,9 +373,10 @@ pub fn run_with(
     };
     let t0 = sim.time();
     let mut qdd = vec![0.0; n];
+    let mut ports = Vec::with_capacity(np);
     let mut record = |sim: &mut Simulator, h: &mut History| -> Result<(), RunError> {
-        sim.modal_accelerations(&mut qdd);
-        let tip = sim.tip();
+        let tip = sim.tip_and_accelerations(&mut qdd);
+        sim.ports(&mut ports);
         let q = sim.modal_coordinates();
         h.time.push(sim.time());
         h.tip_deflection.push(tip.deflection);
@@ -385,8 +386,7 @@ pub fn run_with(
             h.modal[i].push(q[i]);
             h.modal_acceleration[i].push(qdd[i]);
         }
-        for k in 0..np {
-            let p = sim.port(k);
+        for (k, p) in ports.iter().enumerate() {
             h.port_voltage[k].push(p.voltage);
             h.port_power[k].push(p.load_power + p.host_power);
             h.port_dc_voltage[k].push(p.dc_voltage);

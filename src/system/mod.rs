@@ -1116,6 +1116,35 @@ impl Simulator {
         out.copy_from_slice(&k1[n..2 * n]);
     }
 
+    /// Tip deflection, velocity and acceleration, and the modal accelerations q̈ into `qdd`
+    /// (length n): [`Simulator::tip`] and [`Simulator::modal_accelerations`] from one
+    /// evaluation of the right-hand side.
+    pub fn tip_and_accelerations(&self, qdd: &mut [f64]) -> TipOutputs {
+        let n = self.n;
+        let y = &self.state.y;
+        let mut scratch = self.output_scratch.borrow_mut();
+        let (w, dy) = &mut *scratch;
+        self.dynamics().derivative(self.state.time, y, dy, w);
+        qdd.copy_from_slice(&dy[n..2 * n]);
+        let k = self
+            .model
+            .beam
+            .tip(&y[..n], &y[n..2 * n], Some(&dy[n..2 * n]), &w.beam);
+        TipOutputs {
+            deflection: k.deflection,
+            velocity: k.velocity,
+            acceleration: k.acceleration,
+        }
+    }
+
+    /// Outputs of every port into `out` ([`Simulator::port`] for all, the sheets' rates
+    /// evaluated once).
+    pub fn ports(&self, out: &mut Vec<PortOutputs>) {
+        let mut scratch = self.output_scratch.borrow_mut();
+        self.dynamics()
+            .all_port_outputs(&self.state.y, &mut scratch.0, out);
+    }
+
     /// Outputs of port k.
     pub fn port(&self, k: usize) -> PortOutputs {
         let mut scratch = self.output_scratch.borrow_mut();

@@ -81,8 +81,20 @@ fn cholesky_solve(a: &mut [f64], b: &mut [f64], n: usize) -> Result<(), NotPosit
 
 impl Dynamics<'_> {
     pub(super) fn port_outputs(&self, y: &[f64], k: usize, w: &mut Work) -> PortOutputs {
-        let n = self.n;
         self.sheet_rates(y, w);
+        self.port_outputs_from_rates(y, k, w)
+    }
+
+    /// Every port's outputs into `out` (one evaluation of the sheets' rates for all).
+    pub(super) fn all_port_outputs(&self, y: &[f64], w: &mut Work, out: &mut Vec<PortOutputs>) {
+        self.sheet_rates(y, w);
+        out.clear();
+        out.extend((0..self.model.ports.len()).map(|k| self.port_outputs_from_rates(y, k, w)));
+    }
+
+    /// The outputs of port k with the sheets' rates ġ_m in `w.dg` ([`Self::sheet_rates`]).
+    fn port_outputs_from_rates(&self, y: &[f64], k: usize, w: &Work) -> PortOutputs {
+        let n = self.n;
         let p = &self.model.ports[k];
         let v = self.port_voltage(y, k);
         let load_i = self.inputs.conductance[k] * v;
