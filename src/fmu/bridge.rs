@@ -240,8 +240,18 @@ impl Values {
 #[derive(Debug, Clone, Default)]
 struct Outputs {
     tip: Option<TipOutputs>,
-    ports: Vec<Option<PortOutputs>>,
+    /// Every port's outputs (empty until the first port is read: all are computed at once).
+    ports: Vec<PortOutputs>,
     rates: Option<OutputRates>,
+}
+
+impl Outputs {
+    /// Forget the outputs (the state or an input changed), keeping the buffers.
+    fn clear(&mut self) {
+        self.tip = None;
+        self.ports.clear();
+        self.rates = None;
+    }
 }
 
 /// A full copy of an instance's state (`fmi2FMUstate`).
@@ -409,7 +419,7 @@ impl FlagSlave {
         self.values.apply(&mut sim).map_err(sim_error)?;
         self.sim = sim;
         self.dirty = false;
-        self.cache = Outputs::default();
+        self.cache.clear();
         self.events
             .push("model rebuilt from the fixed parameters set by the host".into());
         Ok(())
@@ -422,10 +432,16 @@ impl FlagSlave {
 
     fn port(&mut self, k: usize) -> Result<PortOutputs, SlaveError> {
         self.ensure_built()?;
+        Ok(self.all_ports()?[k])
+    }
+
+    /// Every port's outputs (computed together, once per state).
+    fn all_ports(&mut self) -> Result<&[PortOutputs], SlaveError> {
+        self.ensure_built()?;
         if self.cache.ports.is_empty() {
-            self.cache.ports = vec![None; self.sim.model().ports().len()];
+            self.sim.ports(&mut self.cache.ports);
         }
-        Ok(*self.cache.ports[k].get_or_insert_with(|| self.sim.port(k)))
+        Ok(&self.cache.ports)
     }
 
     /// Change a fixed parameter. Before initialization the change is recorded and takes
@@ -488,6 +504,35 @@ impl FlagSlave {
     /// `None` when every output is finite. Reads through the output cache, so the host's
     /// reads after the step cost nothing more.
     fn first_nonfinite_output(&mut self) -> Option<String> {
+        // every output is one of these values or the sum of the powers: when all are finite,
+        // so is every output (the scan below names the first one that is not)
+        if let (Ok(tip), Ok(_)) = (self.tip(), self.all_ports()) {
+            let ports = &self.cache.ports;
+            let total: f64 = ports.iter().map(|p| p.host_power + p.load_power).sum();
+            let port_values = ports.iter().flat_map(|p| {
+                [
+                    p.voltage,
+                    p.source_current,
+                    p.host_power,
+                    p.load_power,
+                    p.dc_voltage,
+                ]
+            });
+            if [
+                tip.deflection,
+                tip.velocity,
+                tip.acceleration,
+                total,
+                self.sim.lift(),
+            ]
+            .into_iter()
+            .chain(port_values)
+            .chain(self.sim.modal_coordinates().iter().copied())
+            .all(f64::is_finite)
+            {
+                return None;
+            }
+        }
         let outputs: Vec<u32> = self
             .exported
             .table
@@ -863,7 +908,7 @@ impl Slave for FlagSlave {
         self.check_work(h)?;
         let before = crate::fmi3::Model::step_checkpoint(self);
         let target = t + h;
-        self.cache = Outputs::default();
+        self.cache.clear();
         let marched = self.march(t, h);
         self.time = match marched {
             Ok(()) => target,
@@ -1010,7 +1055,7 @@ impl Slave for FlagSlave {
                 &format!("a value <= max = {} (modelDescription.xml)", num(max)),
             ));
         }
-        self.cache = Outputs::default();
+        self.cache.clear();
         // FMI 2.0.4 §4.2.1: an input set by fmi2SetReal is held, its derivatives are zero
         // until fmi2SetRealInputDerivatives sets them again
         if let Some(i) = rate_slot(binding) {
@@ -1229,7 +1274,7 @@ impl Slave for FlagSlave {
             }
             _ => return Err(invalid(&name, v, "a variable that can be set")),
         }
-        self.cache = Outputs::default();
+        self.cache.clear();
         Ok(())
     }
 
@@ -1263,7 +1308,7 @@ impl Slave for FlagSlave {
             }
             _ => return Err(invalid(&name, v, "a variable that can be set")),
         }
-        self.cache = Outputs::default();
+        self.cache.clear();
         Ok(())
     }
 
@@ -1304,7 +1349,7 @@ impl Slave for FlagSlave {
         self.start = s.start;
         self.dirty = s.dirty;
         self.initializing = s.initializing;
-        self.cache = Outputs::default();
+        self.cache.clear();
         Ok(())
     }
 
@@ -1472,7 +1517,7 @@ impl Slave for FlagSlave {
         let var = self.real_variable(vr);
         let slot = rate_slot(var.binding).expect("a continuous input");
         self.values.rates[slot][order as usize - 1] = v;
-        self.cache = Outputs::default();
+        self.cache.clear();
         Ok(())
     }
 
@@ -1532,7 +1577,7 @@ impl crate::fmi3::Model for FlagSlave {
         self.sim.restore(&c.state).map_err(sim_error)?;
         self.values = c.values;
         self.time = c.time;
-        self.cache = Outputs::default();
+        self.cache.clear();
         Ok(())
     }
 
