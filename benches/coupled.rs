@@ -261,10 +261,19 @@ fn deforming_lattice(c: &mut Criterion) {
     }
 }
 
+/// Building the default model (modes, sheets and ports, both forms of the lattice, the exact
+/// beam and its stations): what every FMU instantiation and every study run pays first.
+fn model_build(c: &mut Criterion) {
+    let def = ModelDefinition::default_model();
+    c.bench_function("coupled_model_new_default", |bch| {
+        bch.iter(|| CoupledModel::new(black_box(&def)).unwrap())
+    });
+}
+
 criterion_group! {
     name = benches;
     // No HTML plots: criterion's plotters backend needs system fonts a fresh machine lacks.
     config = Criterion::default().without_plots();
-    targets = default_physics, coupled, deforming_lattice
+    targets = default_physics, coupled, deforming_lattice, model_build
 }
 criterion_main!(benches);

@@ -10,12 +10,11 @@
 //! ```
 //!
 //! Point masses are lumped on their node (translation only). The clamp w = w′ = 0 at x = 0 removes
-//! the first two dofs; the generalised symmetric eigenproblem K φ = ω² M φ is reduced to standard
-//! form with the Cholesky factor of M and solved with faer.
+//! the first two dofs; the lowest modes of the generalised symmetric eigenproblem K φ = ω² M φ
+//! come from subspace iteration with the sparse Cholesky factor of K ([`Beam::solve`], faer).
 #![allow(clippy::needless_range_loop)] // index loops mirror the equations' sums
 
 use super::StructureError;
-use faer::prelude::*;
 use faer::{Mat, Side};
 
 /// Properties of one element.
@@ -123,6 +122,14 @@ impl Beam {
     }
 
     /// Solve K φ = ω² M φ for the lowest `count` modes (M-orthonormal vectors).
+    ///
+    /// Subspace iteration (Bathe, *Finite Element Procedures*, 2nd ed., §11.6) on p =
+    /// max(2n, n + 8) vectors (at most the free dofs): Y = K⁻¹ M X with the sparse Cholesky
+    /// factor of the banded K (faer), then the Rayleigh–Ritz step on span Y, the p × p pencil
+    /// (YᵀKY, YᵀMY), gives the next M-orthonormal X. The error of mode i falls by λ_i/λ_{p+1}
+    /// per iteration (below 0.05 for a beam's fifth mode with p = 10); the iteration stops
+    /// when no wanted mode changes by more than 1e-13 of its norm (the diagonal of M weights
+    /// the dofs). The eigenvalues are the last Ritz values, the vectors M-normalised.
     pub fn solve(&self, count: usize) -> Result<EigenSolution, StructureError> {
         let (k, m) = self.assemble();
         let nf = k.nrows();
@@ -132,57 +139,130 @@ impl Beam {
                 available: nf,
             });
         }
-        let llt = m
-            .llt(Side::Lower)
-            .map_err(|_| StructureError::MassNotPositive)?;
-        let l = llt.L().to_owned();
-        // A = L⁻¹ K L⁻ᵀ
-        let mut x = k.clone();
-        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-            l.as_ref(),
-            x.as_mut(),
-            faer::Par::Seq,
-        );
-        let mut a = x.transpose().to_owned();
-        faer::linalg::triangular_solve::solve_lower_triangular_in_place(
-            l.as_ref(),
-            a.as_mut(),
-            faer::Par::Seq,
-        );
-        // symmetrise against round-off
-        let a = Mat::from_fn(nf, nf, |i, j| 0.5 * (a[(i, j)] + a[(j, i)]));
-        let evd = a
-            .self_adjoint_eigen(Side::Lower)
+        if count == 0 {
+            return Ok(EigenSolution {
+                omegas: Vec::new(),
+                vectors: Vec::new(),
+            });
+        }
+        // K and M are banded (Hermite elements couple the dofs of two nodes, |i − j| ≤ 3)
+        let banded = |a: &Mat<f64>| {
+            let mut triplets = Vec::new();
+            for j in 0..nf {
+                for i in j.saturating_sub(3)..nf.min(j + 4) {
+                    if a[(i, j)] != 0.0 {
+                        triplets.push(faer::sparse::Triplet::new(i, j, a[(i, j)]));
+                    }
+                }
+            }
+            faer::sparse::SparseColMat::<usize, f64>::try_new_from_triplets(nf, nf, &triplets)
+                .map_err(|_| StructureError::EigenFailed)
+        };
+        let (k_band, m_band) = (banded(&k)?, banded(&m)?);
+        let times = |a: &faer::sparse::SparseColMat<usize, f64>, x: &Mat<f64>| {
+            let mut out = Mat::zeros(nf, x.ncols());
+            faer::sparse::linalg::matmul::sparse_dense_matmul(
+                out.as_mut(),
+                faer::Accum::Replace,
+                a.as_ref(),
+                x.as_ref(),
+                1.0,
+                faer::Par::Seq,
+            );
+            out
+        };
+        let k_factor = k_band
+            .sp_cholesky(Side::Lower)
             .map_err(|_| StructureError::EigenFailed)?;
-        let s = evd.S();
-        let u = evd.U();
-        // φ = L⁻ᵀ y
-        let mut y = Mat::from_fn(nf, count, |i, j| u[(i, j)]);
-        faer::linalg::triangular_solve::solve_upper_triangular_in_place(
-            l.transpose(),
-            y.as_mut(),
-            faer::Par::Seq,
-        );
+        let p = (2 * count).max(count + 8).min(nf);
+        // start vectors: smooth shapes w = sin((j + ½)π x/L) of growing wave number (with their
+        // slopes on the rotation dofs), close to the modes and far from dependent
+        let length = *self.nodes.last().expect("a beam has nodes");
+        let mut x = Mat::from_fn(nf, p, |i, j| {
+            let xn = self.nodes[i / 2 + 1];
+            let kappa = (j as f64 + 0.5) * std::f64::consts::PI / length;
+            if i % 2 == 0 {
+                (kappa * xn).sin()
+            } else {
+                kappa * (kappa * xn).cos()
+            }
+        });
+        // the Ritz values: λ of the p × p pencil (Yᵀ M X, Yᵀ M Y), free of the cancellation
+        // a Rayleigh quotient xᵀKx of a smooth x suffers (relative round-off ε λ_max/λ_i)
+        let mut ritz = vec![0.0; p];
+        const MAX_ITERATIONS: usize = 200;
+        for iteration in 0..MAX_ITERATIONS {
+            let mx = times(&m_band, &x);
+            let mut y = mx.clone();
+            faer::linalg::solvers::Solve::solve_in_place(&k_factor, y.as_mut());
+            // Rayleigh–Ritz: Kr = Yᵀ K Y = Yᵀ M X (K Y = M X), Mr = Yᵀ M Y
+            let kr = y.transpose() * &mx;
+            let mr = y.transpose() * (times(&m_band, &y));
+            let kr = Mat::from_fn(p, p, |i, j| 0.5 * (kr[(i, j)] + kr[(j, i)]));
+            let mr = Mat::from_fn(p, p, |i, j| 0.5 * (mr[(i, j)] + mr[(j, i)]));
+            let llt = mr
+                .llt(Side::Lower)
+                .map_err(|_| StructureError::MassNotPositive)?;
+            let l = llt.L().to_owned();
+            let mut a = kr.clone();
+            faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                l.as_ref(),
+                a.as_mut(),
+                faer::Par::Seq,
+            );
+            let mut a = a.transpose().to_owned();
+            faer::linalg::triangular_solve::solve_lower_triangular_in_place(
+                l.as_ref(),
+                a.as_mut(),
+                faer::Par::Seq,
+            );
+            let a = Mat::from_fn(p, p, |i, j| 0.5 * (a[(i, j)] + a[(j, i)]));
+            let evd = a
+                .self_adjoint_eigen(Side::Lower)
+                .map_err(|_| StructureError::EigenFailed)?;
+            let mut q = evd.U().to_owned();
+            faer::linalg::triangular_solve::solve_upper_triangular_in_place(
+                l.transpose(),
+                q.as_mut(),
+                faer::Par::Seq,
+            );
+            let x_new = &y * &q;
+            // the wanted modes' change since the last iteration, in the M-norm, signs aligned
+            // (the residual ‖Kx − λMx‖ cannot show convergence: its round-off, ε‖K‖‖x‖, is
+            // ε λ_max/λ_i of ‖Kx‖)
+            let mx_new = times(&m_band, &x_new);
+            let converged = iteration > 0
+                && (0..count).all(|j| {
+                    let dot: f64 = (0..nf).map(|i| x[(i, j)] * mx_new[(i, j)]).sum();
+                    let sign = dot.signum();
+                    let mut d = 0.0;
+                    for i in 0..nf {
+                        let e = sign * x[(i, j)] - x_new[(i, j)];
+                        d += e * e * m[(i, i)].abs();
+                    }
+                    let norm: f64 = (0..nf)
+                        .map(|i| x_new[(i, j)].powi(2) * m[(i, i)].abs())
+                        .sum();
+                    d <= 1e-26 * norm
+                });
+            x = x_new;
+            for (j, r) in ritz.iter_mut().enumerate() {
+                *r = evd.S().column_vector()[j];
+            }
+            if converged || p == nf {
+                break;
+            }
+            if iteration + 1 == MAX_ITERATIONS {
+                return Err(StructureError::EigenFailed);
+            }
+        }
         let mut omegas = Vec::with_capacity(count);
         let mut vectors = Vec::with_capacity(count);
         for j in 0..count {
-            let lam0 = s.column_vector()[j];
-            if lam0.is_nan() || lam0 <= 0.0 {
-                return Err(StructureError::EigenFailed);
-            }
-            // One step of shifted inverse iteration, (K − λM) x = M φ, removes the error the
-            // Cholesky reduction leaves along the stiff high modes (backward error ~ε κ(M)).
-            let phi = Mat::from_fn(nf, 1, |i, _| y[(i, j)]);
-            let shifted = Mat::from_fn(nf, nf, |a, b| k[(a, b)] - lam0 * m[(a, b)]);
-            let rhs = &m * &phi;
-            let refined = shifted.partial_piv_lu().solve(&rhs);
-            let ok = refined.col(0).iter().all(|v| v.is_finite());
-            let x = if ok { refined } else { phi };
-            let mx = &m * &x;
-            let kx = &k * &x;
-            let xmx: f64 = (0..nf).map(|i| x[(i, 0)] * mx[(i, 0)]).sum();
-            let xkx: f64 = (0..nf).map(|i| x[(i, 0)] * kx[(i, 0)]).sum();
-            let lam = xkx / xmx;
+            let xj = Mat::from_fn(nf, 1, |i, _| x[(i, j)]);
+            let mx = times(&m_band, &xj);
+            let xmx: f64 = (0..nf).map(|i| xj[(i, 0)] * mx[(i, 0)]).sum();
+            let lam = ritz[j];
             if !(lam > 0.0 && xmx > 0.0) {
                 return Err(StructureError::EigenFailed);
             }
@@ -190,7 +270,7 @@ impl Beam {
             let scale = 1.0 / xmx.sqrt();
             let mut v = vec![0.0; nf + 2];
             for i in 0..nf {
-                v[i + 2] = x[(i, 0)] * scale;
+                v[i + 2] = xj[(i, 0)] * scale;
             }
             vectors.push(v);
         }

@@ -418,11 +418,14 @@ impl Simulator {
     ///
     /// While the lattice runs and no bridge load is fitted, the march keeps the sub-steps of
     /// the lattice's interval: a `t_end` inside a sub-step is reached by taking that sub-step
-    /// in full and evaluating its continuous extension at `t_end` (third order, see
-    /// [`StepAhead`]); the next call ends inside the same step again or goes on from its end.
+    /// in full and evaluating its continuous extension at `t_end` (the classical RK4's dense
+    /// output, third order: Hairer, Nørsett & Wanner, *Solving Ordinary Differential Equations
+    /// I*, §II.6); the next call ends inside the same step again or goes on from its end.
     /// The trajectory then does not depend on where the calls end, and a host stepping every
     /// 1 ms pays one RK4 step per lattice update, not two. Any change of an input or of the
-    /// state ([`Simulator::settle`]) restarts the march from the present, interpolated, state.
+    /// state (every setter, [`Simulator::set_input_ramp`]; a restored state brings its own) restarts
+    /// the march from the present, interpolated, state. With a bridge load, or with
+    /// [`Simulator::set_dense_output`] off, the march steps to every `t_end` instead.
     pub fn advance_to(&mut self, t_end: f64) -> Result<(), SimError> {
         let t0 = self.state.time;
         if !(t_end.is_finite() && t_end >= t0) {

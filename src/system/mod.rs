@@ -197,7 +197,9 @@ struct SheetLink {
 pub struct CoupledModel {
     def: ModelDefinition,
     modes: ModeSet,
-    coefficients: NonlinearCoefficients,
+    /// The cubic model's coefficients, computed when first asked for (the exact beam does not
+    /// need them: a millisecond saved on every model build).
+    coefficients: std::sync::OnceLock<NonlinearCoefficients>,
     sheets: Vec<SheetElectric>,
     ports: Vec<PortInfo>,
     edges: Vec<EdgePoint>,
@@ -335,7 +337,7 @@ impl CoupledModel {
     pub fn new(def: &ModelDefinition) -> Result<Self, BuildError> {
         let modes = ModeSet::from_definition(def)?;
         let modes_for_aero = modes.clone();
-        let coefficients = NonlinearCoefficients::new(&modes);
+        let coefficients = std::sync::OnceLock::new();
         let sheets = electric::sheets(def);
         let ports = electric::ports(def, &sheets);
         let l = def.substrate.length;
@@ -415,7 +417,7 @@ impl CoupledModel {
             }
             BeamKinematics::Cubic => LargeAmplitudeBeam::Cubic(CubicBeam::new(
                 &modes,
-                &coefficients,
+                coefficients.get_or_init(|| NonlinearCoefficients::new(&modes)),
                 CubicSwitches {
                     stiffness: def.nonlinear.stiffness == Switch::On,
                     inertia: def.nonlinear.inertia,
@@ -488,7 +490,8 @@ impl CoupledModel {
     }
     /// Nonlinear modal coefficients.
     pub fn coefficients(&self) -> &NonlinearCoefficients {
-        &self.coefficients
+        self.coefficients
+            .get_or_init(|| NonlinearCoefficients::new(&self.modes))
     }
     /// Sheets' electrical constants.
     pub fn sheets(&self) -> &[SheetElectric] {
