@@ -55,6 +55,90 @@ pub fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
+/// A version's states from rows `Variant = "the standard's name",`: the enum, its names
+/// (`Display`), its one-byte codes (the row's index, stable: serialized FMU states) and its bit
+/// in the masks of the state table.
+macro_rules! phases {
+    ($(#[$m:meta])* $E:ident { $($(#[$vm:meta])* $v:ident = $n:literal,)* }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        pub enum $E { $($(#[$vm])* $v,)* }
+        impl $E {
+            /// Every state, in the order of the codes.
+            pub const ALL: &'static [$E] = &[$($E::$v),*];
+            /// The standard's name of the state.
+            pub fn name(self) -> &'static str { match self { $($E::$v => $n),* } }
+            /// Stable one-byte code (serialized FMU states).
+            pub fn code(self) -> u8 { self as u8 }
+            /// Inverse of [`Self::code`].
+            pub fn from_code(c: u8) -> Option<$E> { Self::ALL.get(c as usize).copied() }
+            const fn bit(self) -> u16 { 1 << (self as u16) }
+        }
+        impl std::fmt::Display for $E {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result { f.write_str(self.name()) }
+        }
+    };
+}
+pub(crate) use phases;
+
+/// A version's functions from a list of `Variant` (`Variant(a: T)` for one with data), each
+/// followed by `[Common]` if it is that call of the core and by `= "C name"` (an expression
+/// of `a` for one with data) unless its C name is the prefix and the variant: the enum, its C
+/// names and the version's call for each of the core's [`Common`] calls.
+macro_rules! calls {
+    ($(#[$m:meta])* $E:ident($p:literal) {
+        $($(#[$vm:meta])* $v:ident $(($a:ident: $t:ty))? $([$c:ident])? $(= $n:expr)?),* $(,)?
+    }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        #[allow(missing_docs)]
+        pub enum $E { $($(#[$vm])* $v $(($t))?,)* }
+        impl $E {
+            /// The C function name.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $($E::$v $(($a))? => $crate::fmi_core::first!($($n,)? concat!($p, stringify!($v))),)*
+                }
+            }
+            /// The version's call that is the core's `c`.
+            pub fn common(c: $crate::fmi_core::Common) -> $E {
+                match c { $($($crate::fmi_core::Common::$c => $E::$v,)?)* }
+            }
+        }
+        impl From<$E> for &'static str {
+            fn from(c: $E) -> Self { c.name() }
+        }
+    };
+}
+pub(crate) use calls;
+
+/// The first of one or two expressions (for `calls!`: a row's C name, else the default).
+macro_rules! first {
+    ($x:expr $(, $y:expr)?) => {
+        $x
+    };
+}
+pub(crate) use first;
+
+/// The `extern "C"` functions of a version from one table, rows `cName generic(args) -> ret =>
+/// body;`: with `generic`, each row a generic `unsafe fn` of that name (`S` the model type
+/// bounded by `$bound`, `body` its code); with `export` (in scope: `S`, the module of those
+/// functions as `g`), each row a `#[no_mangle]` C function calling `g::generic::<S>`.
+macro_rules! c_table {
+    (generic $bound:path; $($c:ident $g:ident($($a:ident: $t:ty),*) -> $r:ty => $body:expr;)*) => {$(
+        #[doc = concat!("`", stringify!($c), "` for the model `S`.\n\n# Safety\nThe arguments as the standard defines them.")]
+        #[allow(clippy::too_many_arguments)]
+        pub unsafe fn $g<S: $bound>($($a: $t),*) -> $r { unsafe { $body } }
+    )*};
+    (export; $($c:ident $g:ident($($a:ident: $t:ty),*) -> $r:ty => $body:expr;)*) => {$(
+        #[doc = concat!("`", stringify!($c), "`")]
+        #[unsafe(no_mangle)]
+        #[allow(clippy::too_many_arguments)]
+        pub unsafe extern "C" fn $c($($a: $t),*) -> $r { unsafe { g::$g::<S>($($a),*) } }
+    )*};
+}
+pub(crate) use c_table;
+
 /// Categories declared in `<LogCategories>` (the same names are standard in both versions).
 pub const CATEGORIES: &[(&str, &str)] = &[
     (
@@ -247,14 +331,11 @@ pub trait Version: Sized + 'static {
     type Phase: Copy + Eq + fmt::Display + fmt::Debug + Send + 'static;
     /// The functions that take an instance.
     type Call: Copy + Eq + fmt::Debug;
-    /// The state after instantiation and `fmiXReset`.
-    const INSTANTIATED: Self::Phase;
-    /// The state after `fmiXTerminate`.
-    const TERMINATED: Self::Phase;
-    /// The state a call that returned `fmiXError` leaves.
-    const ERROR: Self::Phase;
-    /// The state a call that returned `fmiXFatal` leaves.
-    const FATAL: Self::Phase;
+    /// The states after instantiation (and `fmiXReset`), after `fmiXTerminate`, after a call
+    /// that returned `fmiXError` and after one that returned `fmiXFatal`.
+    const STATES: [Self::Phase; 4];
+    /// Every state, in the order of their one-byte codes (serialized FMU states).
+    const PHASES: &'static [Self::Phase];
     /// The states a serialized FMU state may restore into (never the fatal one).
     const RESTORABLE: &'static [Self::Phase];
     /// The serialized FMU state's magic and format.
@@ -263,6 +344,8 @@ pub trait Version: Sized + 'static {
     const STOP_ORIGIN: &'static str;
     /// The C name of the FMU-state argument (`FMUstate`, `FMUState`).
     const STATE_ARG: &'static str;
+    /// The C names of the value-reference array, the value array and one of its strings.
+    const ARGS: [&'static str; 3];
     /// `call` in the version's terms.
     fn call(call: Common) -> Self::Call;
     /// The C function name of a call.
@@ -270,11 +353,17 @@ pub trait Version: Sized + 'static {
     /// The state table: whether `call` is allowed in `phase`.
     fn allowed(call: Self::Call, phase: Self::Phase) -> bool;
     /// Why a call refused in `phase` is refused, if there is more to say than the state.
-    fn refusal(call: Self::Call, phase: Self::Phase) -> Option<&'static str>;
-    /// Stable one-byte code of a state (serialized FMU states).
-    fn code(phase: Self::Phase) -> u8;
+    fn refusal(_call: Self::Call, _phase: Self::Phase) -> Option<&'static str> {
+        None
+    }
+    /// Stable one-byte code of a state (its index in [`Version::PHASES`]).
+    fn code(phase: Self::Phase) -> u8 {
+        Self::PHASES.iter().position(|p| *p == phase).unwrap_or(0) as u8
+    }
     /// Inverse of [`Version::code`].
-    fn from_code(code: u8) -> Option<Self::Phase>;
+    fn from_code(code: u8) -> Option<Self::Phase> {
+        Self::PHASES.get(code as usize).copied()
+    }
 }
 
 /// Errors of the generic layers; every message names the function and the values.
@@ -468,7 +557,7 @@ impl<V: Version, S: Slave> Instance<V, S> {
             Ok(slave) => {
                 let mut inst = Instance {
                     name: args.instance_name,
-                    phase: V::INSTANTIATED,
+                    phase: V::STATES[0],
                     sink,
                     filter: LogFilter::new(logging_on),
                     stop: None,
@@ -539,8 +628,8 @@ impl<V: Version, S: Slave> Instance<V, S> {
         self.report(status, &err.to_string());
         match (&err, status) {
             (FmiError::IllegalCall { .. }, _) => {}
-            (_, Status::Error) => self.phase = V::ERROR,
-            (_, Status::Fatal) => self.phase = V::FATAL,
+            (_, Status::Error) => self.phase = V::STATES[2],
+            (_, Status::Fatal) => self.phase = V::STATES[3],
             _ => {}
         }
         status
@@ -668,12 +757,12 @@ impl<V: Version, S: Slave> Instance<V, S> {
 
     /// `fmiXTerminate`.
     pub fn terminate(&mut self) -> Status {
-        self.transition(V::call(Common::Terminate), V::TERMINATED, |_| Ok(()))
+        self.transition(V::call(Common::Terminate), V::STATES[1], |_| Ok(()))
     }
 
     /// `fmiXReset` (also forgets the experiment's stop time).
     pub fn reset(&mut self) -> Status {
-        let st = self.transition(V::call(Common::Reset), V::INSTANTIATED, |s| s.reset());
+        let st = self.transition(V::call(Common::Reset), V::STATES[0], |s| s.reset());
         if st == Status::Ok {
             self.stop = None;
         }
@@ -1033,6 +1122,241 @@ pub unsafe fn set_debug_logging<V: Version, S: Slave>(
     }
 }
 
+/// The instantiation functions' frame: `prepare` checks and converts the host's arguments (its
+/// message is logged through `sink`, prefixed with the function), the model is instantiated
+/// and `after` sees the new instance. NULL on every failure, a caught panic included.
+pub fn instantiate<V: Version, S: Slave, L: LogSink + 'static>(
+    sink: L,
+    logging_on: bool,
+    prepare: impl FnOnce() -> Result<InstantiateArgs, String>,
+    after: impl FnOnce(&Instance<V, S>),
+) -> *mut c_void {
+    let f = V::name(V::call(Common::Instantiate));
+    let r = catch_unwind(AssertUnwindSafe(|| match prepare() {
+        Err(m) => {
+            sink.log(Status::Error, "logStatusError", &format!("{f}: {m}"));
+            std::ptr::null_mut()
+        }
+        Ok(args) => match Instance::<V, S>::instantiate(args, logging_on, Box::new(sink)) {
+            Some(inst) => {
+                after(&inst);
+                let strings = Vec::new();
+                Box::into_raw(Box::new(InstanceBox { inst, strings })) as *mut c_void
+            }
+            None => std::ptr::null_mut(),
+        },
+    }));
+    r.unwrap_or(std::ptr::null_mut())
+}
+
+/// The status of `r`, its value written to `out` first.
+pub fn put<T>(out: &mut T, r: Result<T, Status>) -> Status {
+    r.map(|v| *out = v).err().unwrap_or(Status::Ok)
+}
+
+/// `fmiXGet{T}` of C values of the model's own type: the value references (`nvr`) and the
+/// values (`nv`) as slices, then `get`.
+///
+/// # Safety
+/// `c` as in [`guard`]; the arrays as in [`slice()`].
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn get_values<V: Version, S: Slave, T>(
+    c: *mut c_void,
+    call: V::Call,
+    vr: *const u32,
+    nvr: usize,
+    v: *mut T,
+    nv: usize,
+    get: impl FnOnce(&mut Instance<V, S>, &[u32], &mut [T]) -> Status,
+) -> c_int {
+    let ([vrs, values, ..], f) = (V::ARGS, V::name(call));
+    // SAFETY: guaranteed by the caller.
+    unsafe {
+        guard::<V, S>(c, call, |b| {
+            let vrs = slice(vr, nvr, f, vrs)?;
+            Ok(get(&mut b.inst, vrs, slice_mut(v, nv, f, values)?))
+        })
+    }
+}
+
+/// `fmiXGet{T}` of values the C side holds in another type `C` (booleans, strings): the
+/// model's values, then `out` writes them into the host's array (strings it keeps in the box
+/// until the next call).
+///
+/// # Safety
+/// As [`get_values`].
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn get_mapped<V: Version, S: Slave, T: Clone + Default, C>(
+    c: *mut c_void,
+    call: V::Call,
+    vr: *const u32,
+    nvr: usize,
+    v: *mut C,
+    nv: usize,
+    get: impl FnOnce(&mut Instance<V, S>, &[u32], &mut [T]) -> Status,
+    out: impl FnOnce(&mut Vec<CString>, Vec<T>, &mut [C]),
+) -> c_int {
+    let ([vrs, values, ..], f) = (V::ARGS, V::name(call));
+    // SAFETY: guaranteed by the caller.
+    unsafe {
+        guard::<V, S>(c, call, |b| {
+            let vrs = slice(vr, nvr, f, vrs)?;
+            let dst = slice_mut(v, nv, f, values)?;
+            let mut tmp = vec![T::default(); nv];
+            let st = get(&mut b.inst, vrs, &mut tmp);
+            out(&mut b.strings, tmp, dst);
+            Ok(st)
+        })
+    }
+}
+
+/// For [`get_mapped`]: the strings kept as C strings, their pointers written out.
+pub fn put_strings(keep: &mut Vec<CString>, vals: Vec<String>, out: &mut [*const c_char]) {
+    *keep = vals.iter().map(|s| c_string(s)).collect();
+    for (o, s) in out.iter_mut().zip(keep.iter()) {
+        *o = s.as_ptr();
+    }
+}
+
+/// `fmiXSet{T}` of C values of the model's own type, as [`get_values`].
+///
+/// # Safety
+/// As [`get_values`].
+#[allow(clippy::too_many_arguments)]
+pub unsafe fn set_values<V: Version, S: Slave, T>(
+    c: *mut c_void,
+    call: V::Call,
+    vr: *const u32,
+    nvr: usize,
+    v: *const T,
+    nv: usize,
+    set: impl FnOnce(&mut Instance<V, S>, &[u32], &[T]) -> Status,
+) -> c_int {
+    let ([vrs, values, ..], f) = (V::ARGS, V::name(call));
+    // SAFETY: guaranteed by the caller.
+    unsafe {
+        guard::<V, S>(c, call, |b| {
+            let vrs = slice(vr, nvr, f, vrs)?;
+            Ok(set(&mut b.inst, vrs, slice(v, nv, f, values)?))
+        })
+    }
+}
+
+/// `fmiXSetString`, as [`set_values`] with the strings converted.
+///
+/// # Safety
+/// As [`get_values`]; each string NULL (refused) or NUL-terminated.
+pub unsafe fn set_strings<V: Version, S: Slave>(
+    c: *mut c_void,
+    call: V::Call,
+    vr: *const u32,
+    nvr: usize,
+    v: *const *const c_char,
+    nv: usize,
+    set: impl FnOnce(&mut Instance<V, S>, &[u32], &[&str]) -> Status,
+) -> c_int {
+    let ([vrs, values, ..], f) = (V::ARGS, V::name(call));
+    // SAFETY: guaranteed by the caller.
+    unsafe {
+        guard::<V, S>(c, call, |b| {
+            let vrs = slice(vr, nvr, f, vrs)?;
+            let vals = strings(v, nv, f, [values, V::ARGS[2]])?;
+            let refs: Vec<&str> = vals.iter().map(String::as_str).collect();
+            Ok(set(&mut b.inst, vrs, &refs))
+        })
+    }
+}
+
+/// A capability declared absent in modelDescription.xml: `fmiXError` with `reason`.
+///
+/// # Safety
+/// `c` as in [`guard`].
+pub unsafe fn unsupported<V: Version, S: Slave>(
+    c: *mut c_void,
+    call: V::Call,
+    reason: &'static str,
+) -> c_int {
+    // SAFETY: guaranteed by the caller.
+    unsafe { guard::<V, S>(c, call, |b| Ok(b.inst.unsupported(call, reason))) }
+}
+
+/// The `#[no_mangle]` functions both versions have in the same shape: `fmiXGetVersion`
+/// (returning `$version`), `fmiXSetDebugLogging` (its `loggingOn` of the C type `$bool`),
+/// `fmiXFreeInstance` and the six FMU-state functions, for the version `$V` and the model `S`
+/// in scope.
+macro_rules! common_fns {
+    ($V:ty, $bool:ty; $version_fn:ident = $version:literal, $debug:ident, $free:ident,
+     $get:ident, $set:ident, $free_state:ident, $size:ident, $ser:ident, $de:ident) => {
+        use std::ffi::c_void as Void;
+        use $crate::fmi_core::state_abi as sa;
+        #[doc = concat!("`", stringify!($version_fn), "`")]
+        #[unsafe(no_mangle)]
+        pub extern "C" fn $version_fn() -> *const std::ffi::c_char {
+            $version.as_ptr()
+        }
+        #[doc = concat!("`", stringify!($debug), "`")]
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $debug(
+            c: *mut Void,
+            on: $bool,
+            n: usize,
+            cats: *const *const std::ffi::c_char,
+        ) -> std::ffi::c_int {
+            unsafe { $crate::fmi_core::set_debug_logging::<$V, S>(c, on != 0, n, cats) }
+        }
+        #[doc = concat!("`", stringify!($free), "`")]
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $free(c: *mut Void) {
+            unsafe { $crate::fmi_core::free_instance::<$V, S>(c) }
+        }
+        #[doc = concat!("`", stringify!($get), "`")]
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $get(c: *mut Void, s: *mut *mut Void) -> std::ffi::c_int {
+            unsafe { sa::get::<$V, S>(c, s) }
+        }
+        #[doc = concat!("`", stringify!($set), "`")]
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $set(c: *mut Void, s: *mut Void) -> std::ffi::c_int {
+            unsafe { sa::set::<$V, S>(c, s) }
+        }
+        #[doc = concat!("`", stringify!($free_state), "`")]
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $free_state(c: *mut Void, s: *mut *mut Void) -> std::ffi::c_int {
+            unsafe { sa::free::<$V, S>(c, s) }
+        }
+        #[doc = concat!("`", stringify!($size), "`")]
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $size(
+            c: *mut Void,
+            s: *mut Void,
+            n: *mut usize,
+        ) -> std::ffi::c_int {
+            unsafe { sa::size::<$V, S>(c, s, n) }
+        }
+        #[doc = concat!("`", stringify!($ser), "`")]
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $ser(
+            c: *mut Void,
+            s: *mut Void,
+            b: *mut u8,
+            n: usize,
+        ) -> std::ffi::c_int {
+            unsafe { sa::serialize::<$V, S>(c, s, b, n) }
+        }
+        #[doc = concat!("`", stringify!($de), "`")]
+        #[unsafe(no_mangle)]
+        pub unsafe extern "C" fn $de(
+            c: *mut Void,
+            b: *const u8,
+            n: usize,
+            s: *mut *mut Void,
+        ) -> std::ffi::c_int {
+            unsafe { sa::deserialize::<$V, S>(c, b, n, s) }
+        }
+    };
+}
+pub(crate) use common_fns;
+
 /// The FMU-state functions of both C ABIs (`fmiXGetFMUstate` … `fmiXDeSerializeFMUstate`),
 /// written once over the version.
 pub mod state_abi {
@@ -1042,7 +1366,7 @@ pub mod state_abi {
     ///
     /// # Safety
     /// `state` non-NULL; `*state` NULL or a state of this layer.
-    unsafe fn put<V: Version, S: Slave>(state: *mut *mut c_void, s: FmuState<V, S>) {
+    unsafe fn store<V: Version, S: Slave>(state: *mut *mut c_void, s: FmuState<V, S>) {
         // SAFETY: guaranteed by the caller.
         unsafe {
             if (*state).is_null() {
@@ -1075,6 +1399,20 @@ pub mod state_abi {
         }
     }
 
+    /// The new state of `r` stored in `*state` (see [`store`]), or the failure's status.
+    ///
+    /// # Safety
+    /// As [`store`].
+    unsafe fn store_result<V: Version, S: Slave>(
+        state: *mut *mut c_void,
+        r: Result<FmuState<V, S>, Status>,
+    ) -> Status {
+        // SAFETY: guaranteed by the caller.
+        r.map(|s| unsafe { store(state, s) })
+            .err()
+            .unwrap_or(Status::Ok)
+    }
+
     /// `fmiXGetFMUstate`: a new state, or overwrites `*state` if it is non-NULL.
     ///
     /// # Safety
@@ -1087,13 +1425,7 @@ pub mod state_abi {
                 if state.is_null() {
                     return Err(null_state::<V>(call));
                 }
-                Ok(match b.inst.get_fmu_state() {
-                    Ok(s) => {
-                        put(state, s);
-                        Status::Ok
-                    }
-                    Err(st) => st,
-                })
+                Ok(store_result(state, b.inst.get_fmu_state()))
             })
         }
     }
@@ -1146,13 +1478,7 @@ pub mod state_abi {
             guard::<V, S>(c, call, |b| {
                 let s = state_ref::<V, S>(state, call)?;
                 let out = slice_mut(size, 1, V::name(call), "size")?;
-                Ok(match b.inst.serialized_size(s) {
-                    Ok(n) => {
-                        out[0] = n;
-                        Status::Ok
-                    }
-                    Err(st) => st,
-                })
+                Ok(put(&mut out[0], b.inst.serialized_size(s)))
             })
         }
     }
@@ -1196,13 +1522,7 @@ pub mod state_abi {
                 if state.is_null() {
                     return Err(null_state::<V>(call));
                 }
-                Ok(match b.inst.deserialize(data) {
-                    Ok(s) => {
-                        put(state, s);
-                        Status::Ok
-                    }
-                    Err(st) => st,
-                })
+                Ok(store_result(state, b.inst.deserialize(data)))
             })
         }
     }

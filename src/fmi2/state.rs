@@ -1,116 +1,46 @@
 //! The FMI 2.0 Co-Simulation state machine (standard §4.2.4) as a table: which call is allowed in
 //! which state.
 
-use std::fmt;
-
-/// States of a Co-Simulation slave after `fmi2Instantiate` (the standard's `startAndEnd` is "no
-/// instance", so it has no value here).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Phase {
-    /// After `fmi2Instantiate` / `fmi2Reset`.
-    Instantiated,
-    /// Between `fmi2EnterInitializationMode` and `fmi2ExitInitializationMode`.
-    InitializationMode,
-    /// `slaveInitialized` / step complete: ready for `fmi2DoStep`.
-    StepComplete,
-    /// An asynchronous step is running (never entered: steps are synchronous).
-    StepInProgress,
-    /// The last `fmi2DoStep` returned `fmi2Discard`.
-    StepFailed,
-    /// The last step was cancelled (never entered).
-    StepCanceled,
-    /// After `fmi2Terminate`.
-    Terminated,
-    /// A call returned `fmi2Error`.
-    Error,
-    /// A call returned `fmi2Fatal`.
-    Fatal,
-}
-
-impl Phase {
-    const fn bit(self) -> u16 {
-        1 << (self as u16)
-    }
-    /// The standard's name of the state.
-    pub fn name(self) -> &'static str {
-        match self {
-            Phase::Instantiated => "instantiated",
-            Phase::InitializationMode => "initializationMode",
-            Phase::StepComplete => "stepComplete",
-            Phase::StepInProgress => "stepInProgress",
-            Phase::StepFailed => "stepFailed",
-            Phase::StepCanceled => "stepCanceled",
-            Phase::Terminated => "terminated",
-            Phase::Error => "error",
-            Phase::Fatal => "fatal",
-        }
-    }
-    /// Stable one-byte code (serialized FMU states).
-    pub fn code(self) -> u8 {
-        self as u8
-    }
-    /// Inverse of [`Phase::code`].
-    pub fn from_code(c: u8) -> Option<Phase> {
-        use Phase::*;
-        [
-            Instantiated,
-            InitializationMode,
-            StepComplete,
-            StepInProgress,
-            StepFailed,
-            StepCanceled,
-            Terminated,
-            Error,
-            Fatal,
-        ]
-        .get(c as usize)
-        .copied()
+crate::fmi_core::phases! {
+    /// States of a Co-Simulation slave after `fmi2Instantiate` (the standard's `startAndEnd` is
+    /// "no instance", so it has no value here).
+    Phase {
+        /// After `fmi2Instantiate` / `fmi2Reset`.
+        Instantiated = "instantiated",
+        /// Between `fmi2EnterInitializationMode` and `fmi2ExitInitializationMode`.
+        InitializationMode = "initializationMode",
+        /// `slaveInitialized` / step complete: ready for `fmi2DoStep`.
+        StepComplete = "stepComplete",
+        /// An asynchronous step is running (never entered: steps are synchronous).
+        StepInProgress = "stepInProgress",
+        /// The last `fmi2DoStep` returned `fmi2Discard`.
+        StepFailed = "stepFailed",
+        /// The last step was cancelled (never entered).
+        StepCanceled = "stepCanceled",
+        /// After `fmi2Terminate`.
+        Terminated = "terminated",
+        /// A call returned `fmi2Error`.
+        Error = "error",
+        /// A call returned `fmi2Fatal`.
+        Fatal = "fatal",
     }
 }
 
-impl fmt::Display for Phase {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
+crate::fmi_core::calls! {
+    /// The FMI 2.0 CS functions that take an instance.
+    Call("fmi2") {
+        /// `fmi2Instantiate` (no instance yet: named in its log lines, never in the table).
+        Instantiate [Instantiate], SetDebugLogging [SetDebugLogging], FreeInstance [FreeInstance],
+        SetupExperiment, EnterInitializationMode, ExitInitializationMode, Terminate [Terminate],
+        Reset [Reset], GetReal, GetInteger, GetBoolean, GetString, SetReal, SetInteger, SetBoolean,
+        SetString, GetFmuState [GetFmuState] = "fmi2GetFMUstate",
+        SetFmuState [SetFmuState] = "fmi2SetFMUstate", FreeFmuState [FreeFmuState] = "fmi2FreeFMUstate",
+        SerializedFmuStateSize [SerializedFmuStateSize] = "fmi2SerializedFMUstateSize",
+        SerializeFmuState [SerializeFmuState] = "fmi2SerializeFMUstate",
+        DeSerializeFmuState [DeserializeFmuState] = "fmi2DeSerializeFMUstate",
+        GetDirectionalDerivative, SetRealInputDerivatives, GetRealOutputDerivatives, DoStep [DoStep],
+        CancelStep, GetStatus, GetRealStatus, GetIntegerStatus, GetBooleanStatus, GetStringStatus,
     }
-}
-
-/// The FMI 2.0 CS functions that take an instance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[allow(missing_docs)]
-pub enum Call {
-    /// `fmi2Instantiate` (no instance yet: named in its log lines, never in the table).
-    Instantiate,
-    SetDebugLogging,
-    FreeInstance,
-    SetupExperiment,
-    EnterInitializationMode,
-    ExitInitializationMode,
-    Terminate,
-    Reset,
-    GetReal,
-    GetInteger,
-    GetBoolean,
-    GetString,
-    SetReal,
-    SetInteger,
-    SetBoolean,
-    SetString,
-    GetFmuState,
-    SetFmuState,
-    FreeFmuState,
-    SerializedFmuStateSize,
-    SerializeFmuState,
-    DeSerializeFmuState,
-    GetDirectionalDerivative,
-    SetRealInputDerivatives,
-    GetRealOutputDerivatives,
-    DoStep,
-    CancelStep,
-    GetStatus,
-    GetRealStatus,
-    GetIntegerStatus,
-    GetBooleanStatus,
-    GetStringStatus,
 }
 
 use Phase as P;
@@ -208,10 +138,8 @@ pub struct Fmi2;
 impl crate::fmi_core::Version for Fmi2 {
     type Phase = Phase;
     type Call = Call;
-    const INSTANTIATED: Phase = Phase::Instantiated;
-    const TERMINATED: Phase = Phase::Terminated;
-    const ERROR: Phase = Phase::Error;
-    const FATAL: Phase = Phase::Fatal;
+    const STATES: [Phase; 4] = [P::Instantiated, P::Terminated, P::Error, P::Fatal];
+    const PHASES: &'static [Phase] = Phase::ALL;
     const RESTORABLE: &'static [Phase] = &super::instance::RESTORABLE;
     /// Serialized FMU states: the core's envelope with this version's magic and format.
     const ENVELOPE: crate::fmi_core::StateEnvelope = crate::fmi_core::StateEnvelope {
@@ -220,22 +148,9 @@ impl crate::fmi_core::Version for Fmi2 {
     };
     const STOP_ORIGIN: &'static str = "fmi2SetupExperiment";
     const STATE_ARG: &'static str = "FMUstate";
+    const ARGS: [&'static str; 3] = ["vr", "value", "value[i]"];
     fn call(call: crate::fmi_core::Common) -> Call {
-        use crate::fmi_core::Common as C;
-        match call {
-            C::Instantiate => Call::Instantiate,
-            C::SetDebugLogging => Call::SetDebugLogging,
-            C::FreeInstance => Call::FreeInstance,
-            C::Terminate => Call::Terminate,
-            C::Reset => Call::Reset,
-            C::DoStep => Call::DoStep,
-            C::GetFmuState => Call::GetFmuState,
-            C::SetFmuState => Call::SetFmuState,
-            C::FreeFmuState => Call::FreeFmuState,
-            C::SerializedFmuStateSize => Call::SerializedFmuStateSize,
-            C::SerializeFmuState => Call::SerializeFmuState,
-            C::DeserializeFmuState => Call::DeSerializeFmuState,
-        }
+        Call::common(call)
     }
     fn name(call: Call) -> &'static str {
         call.name()
@@ -243,62 +158,9 @@ impl crate::fmi_core::Version for Fmi2 {
     fn allowed(call: Call, phase: Phase) -> bool {
         call.allowed_in(phase)
     }
-    fn refusal(_: Call, _: Phase) -> Option<&'static str> {
-        None
-    }
-    fn code(phase: Phase) -> u8 {
-        phase.code()
-    }
-    fn from_code(code: u8) -> Option<Phase> {
-        Phase::from_code(code)
-    }
-}
-
-impl From<Call> for &'static str {
-    fn from(c: Call) -> Self {
-        c.name()
-    }
 }
 
 impl Call {
-    /// The C function name (`fmi2DoStep`, …).
-    pub fn name(self) -> &'static str {
-        match self {
-            Call::Instantiate => "fmi2Instantiate",
-            Call::SetDebugLogging => "fmi2SetDebugLogging",
-            Call::FreeInstance => "fmi2FreeInstance",
-            Call::SetupExperiment => "fmi2SetupExperiment",
-            Call::EnterInitializationMode => "fmi2EnterInitializationMode",
-            Call::ExitInitializationMode => "fmi2ExitInitializationMode",
-            Call::Terminate => "fmi2Terminate",
-            Call::Reset => "fmi2Reset",
-            Call::GetReal => "fmi2GetReal",
-            Call::GetInteger => "fmi2GetInteger",
-            Call::GetBoolean => "fmi2GetBoolean",
-            Call::GetString => "fmi2GetString",
-            Call::SetReal => "fmi2SetReal",
-            Call::SetInteger => "fmi2SetInteger",
-            Call::SetBoolean => "fmi2SetBoolean",
-            Call::SetString => "fmi2SetString",
-            Call::GetFmuState => "fmi2GetFMUstate",
-            Call::SetFmuState => "fmi2SetFMUstate",
-            Call::FreeFmuState => "fmi2FreeFMUstate",
-            Call::SerializedFmuStateSize => "fmi2SerializedFMUstateSize",
-            Call::SerializeFmuState => "fmi2SerializeFMUstate",
-            Call::DeSerializeFmuState => "fmi2DeSerializeFMUstate",
-            Call::GetDirectionalDerivative => "fmi2GetDirectionalDerivative",
-            Call::SetRealInputDerivatives => "fmi2SetRealInputDerivatives",
-            Call::GetRealOutputDerivatives => "fmi2GetRealOutputDerivatives",
-            Call::DoStep => "fmi2DoStep",
-            Call::CancelStep => "fmi2CancelStep",
-            Call::GetStatus => "fmi2GetStatus",
-            Call::GetRealStatus => "fmi2GetRealStatus",
-            Call::GetIntegerStatus => "fmi2GetIntegerStatus",
-            Call::GetBooleanStatus => "fmi2GetBooleanStatus",
-            Call::GetStringStatus => "fmi2GetStringStatus",
-        }
-    }
-
     /// Whether the call is allowed in `phase`.
     pub fn allowed_in(self, phase: Phase) -> bool {
         ALLOWED

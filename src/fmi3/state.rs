@@ -3,129 +3,58 @@
 //! allowed in which state.
 
 use super::variables::Access;
-use std::fmt;
-
-/// States of a Co-Simulation instance after `fmi3InstantiateCoSimulation`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Phase {
-    /// After instantiation / `fmi3Reset`.
-    Instantiated,
-    /// Between `fmi3EnterInitializationMode` and `fmi3ExitInitializationMode`.
-    InitializationMode,
-    /// Ready for `fmi3DoStep` (also after a step that returned `fmi3Discard`).
-    StepMode,
-    /// After `fmi3Terminate`.
-    Terminated,
-    /// A call returned `fmi3Error`.
-    Error,
-    /// A call returned `fmi3Fatal`.
-    Fatal,
-}
-
-impl Phase {
-    const fn bit(self) -> u8 {
-        1 << (self as u8)
-    }
-    /// The standard's name of the state.
-    pub fn name(self) -> &'static str {
-        match self {
-            Phase::Instantiated => "Instantiated",
-            Phase::InitializationMode => "Initialization Mode",
-            Phase::StepMode => "Step Mode",
-            Phase::Terminated => "Terminated",
-            Phase::Error => "Error",
-            Phase::Fatal => "Fatal",
-        }
-    }
-    /// Stable one-byte code (serialized FMU states).
-    pub fn code(self) -> u8 {
-        self as u8
-    }
-    /// Inverse of [`Phase::code`].
-    pub fn from_code(c: u8) -> Option<Phase> {
-        use Phase::*;
-        [
-            Instantiated,
-            InitializationMode,
-            StepMode,
-            Terminated,
-            Error,
-            Fatal,
-        ]
-        .get(c as usize)
-        .copied()
+crate::fmi_core::phases! {
+    /// States of a Co-Simulation instance after `fmi3InstantiateCoSimulation`.
+    Phase {
+        /// After instantiation / `fmi3Reset`.
+        Instantiated = "Instantiated",
+        /// Between `fmi3EnterInitializationMode` and `fmi3ExitInitializationMode`.
+        InitializationMode = "Initialization Mode",
+        /// Ready for `fmi3DoStep` (also after a step that returned `fmi3Discard`).
+        StepMode = "Step Mode",
+        /// After `fmi3Terminate`.
+        Terminated = "Terminated",
+        /// A call returned `fmi3Error`.
+        Error = "Error",
+        /// A call returned `fmi3Fatal`.
+        Fatal = "Fatal",
     }
 }
 
-impl fmt::Display for Phase {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
+crate::fmi_core::calls! {
+    /// The FMI 3.0 functions that take an instance.
+    Call("fmi3") {
+        /// `fmi3InstantiateCoSimulation` (no instance yet: named in its log lines, never in the
+        /// table).
+        InstantiateCoSimulation [Instantiate], SetDebugLogging [SetDebugLogging],
+        FreeInstance [FreeInstance], EnterInitializationMode, ExitInitializationMode,
+        EnterEventMode, Terminate [Terminate], Reset [Reset], Get(a: Access) = a.get_name(),
+        Set(a: Access) = a.set_name(), GetNumberOfVariableDependencies, GetVariableDependencies,
+        GetFmuState [GetFmuState] = "fmi3GetFMUState", SetFmuState [SetFmuState] = "fmi3SetFMUState",
+        FreeFmuState [FreeFmuState] = "fmi3FreeFMUState",
+        SerializedFmuStateSize [SerializedFmuStateSize] = "fmi3SerializedFMUStateSize",
+        SerializeFmuState [SerializeFmuState] = "fmi3SerializeFMUState",
+        DeserializeFmuState [DeserializeFmuState] = "fmi3DeserializeFMUState",
+        GetDirectionalDerivative, GetAdjointDerivative, EnterConfigurationMode,
+        ExitConfigurationMode, GetIntervalDecimal, GetIntervalFraction, GetShiftDecimal,
+        GetShiftFraction, SetIntervalDecimal, SetIntervalFraction, SetShiftDecimal,
+        SetShiftFraction, EvaluateDiscreteStates, UpdateDiscreteStates, EnterContinuousTimeMode,
+        CompletedIntegratorStep, SetTime, SetContinuousStates, GetContinuousStateDerivatives,
+        GetEventIndicators, GetContinuousStates, GetNominalsOfContinuousStates,
+        GetNumberOfEventIndicators, GetNumberOfContinuousStates, EnterStepMode,
+        GetOutputDerivatives, DoStep [DoStep], ActivateModelPartition,
     }
-}
-
-/// The FMI 3.0 functions that take an instance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[allow(missing_docs)]
-pub enum Call {
-    /// `fmi3InstantiateCoSimulation` (no instance yet: named in its log lines, never in the
-    /// table).
-    InstantiateCoSimulation,
-    SetDebugLogging,
-    FreeInstance,
-    EnterInitializationMode,
-    ExitInitializationMode,
-    EnterEventMode,
-    Terminate,
-    Reset,
-    Get(Access),
-    Set(Access),
-    GetNumberOfVariableDependencies,
-    GetVariableDependencies,
-    GetFmuState,
-    SetFmuState,
-    FreeFmuState,
-    SerializedFmuStateSize,
-    SerializeFmuState,
-    DeserializeFmuState,
-    GetDirectionalDerivative,
-    GetAdjointDerivative,
-    EnterConfigurationMode,
-    ExitConfigurationMode,
-    GetIntervalDecimal,
-    GetIntervalFraction,
-    GetShiftDecimal,
-    GetShiftFraction,
-    SetIntervalDecimal,
-    SetIntervalFraction,
-    SetShiftDecimal,
-    SetShiftFraction,
-    EvaluateDiscreteStates,
-    UpdateDiscreteStates,
-    EnterContinuousTimeMode,
-    CompletedIntegratorStep,
-    SetTime,
-    SetContinuousStates,
-    GetContinuousStateDerivatives,
-    GetEventIndicators,
-    GetContinuousStates,
-    GetNominalsOfContinuousStates,
-    GetNumberOfEventIndicators,
-    GetNumberOfContinuousStates,
-    EnterStepMode,
-    GetOutputDerivatives,
-    DoStep,
-    ActivateModelPartition,
 }
 
 use Phase as P;
-const INST: u8 = P::Instantiated.bit();
-const INIT: u8 = P::InitializationMode.bit();
-const STEP: u8 = P::StepMode.bit();
-const TERM: u8 = P::Terminated.bit();
-const ERR: u8 = P::Error.bit();
-const FATAL: u8 = P::Fatal.bit();
+const INST: u16 = P::Instantiated.bit();
+const INIT: u16 = P::InitializationMode.bit();
+const STEP: u16 = P::StepMode.bit();
+const TERM: u16 = P::Terminated.bit();
+const ERR: u16 = P::Error.bit();
+const FATAL: u16 = P::Fatal.bit();
 /// Every state but `Fatal`.
-const LIVE: u8 = INST | INIT | STEP | TERM | ERR;
+const LIVE: u16 = INST | INIT | STEP | TERM | ERR;
 
 /// Why a function is never allowed in this FMU (it belongs to an interface or a mode the FMU
 /// does not declare); `None` for the functions of the table.
@@ -161,30 +90,16 @@ fn absent(call: Call) -> Option<&'static str> {
     })
 }
 
-impl From<Call> for &'static str {
-    fn from(c: Call) -> Self {
-        c.name()
-    }
-}
-
 /// FMI 3.0 for the [core](crate::fmi_core): its states, calls and table.
 pub struct Fmi3;
 
 impl crate::fmi_core::Version for Fmi3 {
     type Phase = Phase;
     type Call = Call;
-    const INSTANTIATED: Phase = Phase::Instantiated;
-    const TERMINATED: Phase = Phase::Terminated;
-    const ERROR: Phase = Phase::Error;
-    const FATAL: Phase = Phase::Fatal;
+    const STATES: [Phase; 4] = [P::Instantiated, P::Terminated, P::Error, P::Fatal];
+    const PHASES: &'static [Phase] = Phase::ALL;
     /// Never `Fatal`.
-    const RESTORABLE: &'static [Phase] = &[
-        Phase::Instantiated,
-        Phase::InitializationMode,
-        Phase::StepMode,
-        Phase::Terminated,
-        Phase::Error,
-    ];
+    const RESTORABLE: &'static [Phase] = Phase::ALL.split_at(5).0;
     /// Serialized FMU states: the core's envelope with this version's magic and format.
     const ENVELOPE: crate::fmi_core::StateEnvelope = crate::fmi_core::StateEnvelope {
         magic: b"FMI3CS\x00\x01",
@@ -192,22 +107,9 @@ impl crate::fmi_core::Version for Fmi3 {
     };
     const STOP_ORIGIN: &'static str = "fmi3EnterInitializationMode";
     const STATE_ARG: &'static str = "FMUState";
+    const ARGS: [&'static str; 3] = ["valueReferences", "values", "values[i]"];
     fn call(call: crate::fmi_core::Common) -> Call {
-        use crate::fmi_core::Common as C;
-        match call {
-            C::Instantiate => Call::InstantiateCoSimulation,
-            C::SetDebugLogging => Call::SetDebugLogging,
-            C::FreeInstance => Call::FreeInstance,
-            C::Terminate => Call::Terminate,
-            C::Reset => Call::Reset,
-            C::DoStep => Call::DoStep,
-            C::GetFmuState => Call::GetFmuState,
-            C::SetFmuState => Call::SetFmuState,
-            C::FreeFmuState => Call::FreeFmuState,
-            C::SerializedFmuStateSize => Call::SerializedFmuStateSize,
-            C::SerializeFmuState => Call::SerializeFmuState,
-            C::DeserializeFmuState => Call::DeserializeFmuState,
-        }
+        Call::common(call)
     }
     fn name(call: Call) -> &'static str {
         call.name()
@@ -218,12 +120,6 @@ impl crate::fmi_core::Version for Fmi3 {
     fn refusal(call: Call, phase: Phase) -> Option<&'static str> {
         call.absent_reason()
             .or((phase == Phase::Error).then_some(AFTER_ERROR))
-    }
-    fn code(phase: Phase) -> u8 {
-        phase.code()
-    }
-    fn from_code(code: u8) -> Option<Phase> {
-        Phase::from_code(code)
     }
 }
 
@@ -247,7 +143,7 @@ impl Call {
     ///   state).
     /// - `fmi3Fatal`: §2.2.4: "The importer must not call any other function for any instance
     ///   of the FMU." Only `fmi3FreeInstance` is accepted, to release the memory.
-    pub fn mask(self) -> u8 {
+    pub fn mask(self) -> u16 {
         use Call::*;
         if absent(self).is_some() {
             return 0;
@@ -285,89 +181,6 @@ impl Call {
     /// Whether the call is allowed in `phase`.
     pub fn allowed_in(self, phase: Phase) -> bool {
         self.mask() & phase.bit() != 0
-    }
-
-    /// The C function name (`fmi3DoStep`, …).
-    pub fn name(self) -> &'static str {
-        use Call::*;
-        match self {
-            InstantiateCoSimulation => "fmi3InstantiateCoSimulation",
-            SetDebugLogging => "fmi3SetDebugLogging",
-            FreeInstance => "fmi3FreeInstance",
-            EnterInitializationMode => "fmi3EnterInitializationMode",
-            ExitInitializationMode => "fmi3ExitInitializationMode",
-            EnterEventMode => "fmi3EnterEventMode",
-            Terminate => "fmi3Terminate",
-            Reset => "fmi3Reset",
-            Get(a) => match a {
-                Access::Float32 => "fmi3GetFloat32",
-                Access::Float64 => "fmi3GetFloat64",
-                Access::Int8 => "fmi3GetInt8",
-                Access::UInt8 => "fmi3GetUInt8",
-                Access::Int16 => "fmi3GetInt16",
-                Access::UInt16 => "fmi3GetUInt16",
-                Access::Int32 => "fmi3GetInt32",
-                Access::UInt32 => "fmi3GetUInt32",
-                Access::Int64 => "fmi3GetInt64",
-                Access::UInt64 => "fmi3GetUInt64",
-                Access::Boolean => "fmi3GetBoolean",
-                Access::String => "fmi3GetString",
-                Access::Binary => "fmi3GetBinary",
-                Access::Clock => "fmi3GetClock",
-            },
-            Set(a) => match a {
-                Access::Float32 => "fmi3SetFloat32",
-                Access::Float64 => "fmi3SetFloat64",
-                Access::Int8 => "fmi3SetInt8",
-                Access::UInt8 => "fmi3SetUInt8",
-                Access::Int16 => "fmi3SetInt16",
-                Access::UInt16 => "fmi3SetUInt16",
-                Access::Int32 => "fmi3SetInt32",
-                Access::UInt32 => "fmi3SetUInt32",
-                Access::Int64 => "fmi3SetInt64",
-                Access::UInt64 => "fmi3SetUInt64",
-                Access::Boolean => "fmi3SetBoolean",
-                Access::String => "fmi3SetString",
-                Access::Binary => "fmi3SetBinary",
-                Access::Clock => "fmi3SetClock",
-            },
-            GetNumberOfVariableDependencies => "fmi3GetNumberOfVariableDependencies",
-            GetVariableDependencies => "fmi3GetVariableDependencies",
-            GetFmuState => "fmi3GetFMUState",
-            SetFmuState => "fmi3SetFMUState",
-            FreeFmuState => "fmi3FreeFMUState",
-            SerializedFmuStateSize => "fmi3SerializedFMUStateSize",
-            SerializeFmuState => "fmi3SerializeFMUState",
-            DeserializeFmuState => "fmi3DeserializeFMUState",
-            GetDirectionalDerivative => "fmi3GetDirectionalDerivative",
-            GetAdjointDerivative => "fmi3GetAdjointDerivative",
-            EnterConfigurationMode => "fmi3EnterConfigurationMode",
-            ExitConfigurationMode => "fmi3ExitConfigurationMode",
-            GetIntervalDecimal => "fmi3GetIntervalDecimal",
-            GetIntervalFraction => "fmi3GetIntervalFraction",
-            GetShiftDecimal => "fmi3GetShiftDecimal",
-            GetShiftFraction => "fmi3GetShiftFraction",
-            SetIntervalDecimal => "fmi3SetIntervalDecimal",
-            SetIntervalFraction => "fmi3SetIntervalFraction",
-            SetShiftDecimal => "fmi3SetShiftDecimal",
-            SetShiftFraction => "fmi3SetShiftFraction",
-            EvaluateDiscreteStates => "fmi3EvaluateDiscreteStates",
-            UpdateDiscreteStates => "fmi3UpdateDiscreteStates",
-            EnterContinuousTimeMode => "fmi3EnterContinuousTimeMode",
-            CompletedIntegratorStep => "fmi3CompletedIntegratorStep",
-            SetTime => "fmi3SetTime",
-            SetContinuousStates => "fmi3SetContinuousStates",
-            GetContinuousStateDerivatives => "fmi3GetContinuousStateDerivatives",
-            GetEventIndicators => "fmi3GetEventIndicators",
-            GetContinuousStates => "fmi3GetContinuousStates",
-            GetNominalsOfContinuousStates => "fmi3GetNominalsOfContinuousStates",
-            GetNumberOfEventIndicators => "fmi3GetNumberOfEventIndicators",
-            GetNumberOfContinuousStates => "fmi3GetNumberOfContinuousStates",
-            EnterStepMode => "fmi3EnterStepMode",
-            GetOutputDerivatives => "fmi3GetOutputDerivatives",
-            DoStep => "fmi3DoStep",
-            ActivateModelPartition => "fmi3ActivateModelPartition",
-        }
     }
 }
 

@@ -38,46 +38,32 @@ impl fmt::Display for VarType3 {
     }
 }
 
-/// The type of an `fmi3Get{VariableType}` / `fmi3Set{VariableType}` function.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-#[allow(missing_docs)]
-pub enum Access {
-    Float32,
-    Float64,
-    Int8,
-    UInt8,
-    Int16,
-    UInt16,
-    Int32,
-    UInt32,
-    Int64,
-    UInt64,
-    Boolean,
-    String,
-    Binary,
-    Clock,
+macro_rules! access {
+    ($($v:ident),*) => {
+        /// The type of an `fmi3Get{VariableType}` / `fmi3Set{VariableType}` function.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+        #[allow(missing_docs)]
+        pub enum Access { $($v),* }
+        impl Access {
+            /// `Float64`, `Int32`, … as in the function names.
+            pub fn as_str(self) -> &'static str { match self { $(Access::$v => stringify!($v)),* } }
+            /// `fmi3Get{VariableType}`.
+            pub fn get_name(self) -> &'static str {
+                match self { $(Access::$v => concat!("fmi3Get", stringify!($v))),* }
+            }
+            /// `fmi3Set{VariableType}`.
+            pub fn set_name(self) -> &'static str {
+                match self { $(Access::$v => concat!("fmi3Set", stringify!($v))),* }
+            }
+        }
+    };
 }
+access!(
+    Float32, Float64, Int8, UInt8, Int16, UInt16, Int32, UInt32, Int64, UInt64, Boolean, String,
+    Binary, Clock
+);
 
 impl Access {
-    /// `Float64`, `Int32`, … as in the function names.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Access::Float32 => "Float32",
-            Access::Float64 => "Float64",
-            Access::Int8 => "Int8",
-            Access::UInt8 => "UInt8",
-            Access::Int16 => "Int16",
-            Access::UInt16 => "UInt16",
-            Access::Int32 => "Int32",
-            Access::UInt32 => "UInt32",
-            Access::Int64 => "Int64",
-            Access::UInt64 => "UInt64",
-            Access::Boolean => "Boolean",
-            Access::String => "String",
-            Access::Binary => "Binary",
-            Access::Clock => "Clock",
-        }
-    }
     /// Whether variables of type `ty` are read and written with this function (FMI 3.0
     /// §2.2.6.2: enumerations with `fmi3Get/SetInt64`).
     pub fn serves(self, ty: VarType3) -> bool {
