@@ -1002,45 +1002,47 @@ fn a_tiny_max_time_step_is_refused_and_one_step_has_bounded_work() {
     // Declared in the description…
     let decl = &f.xml[f.xml.find("name=\"simulation.max_time_step\"").unwrap()..];
     let decl = &decl[..decl.find("</ScalarVariable>").unwrap()];
-    assert!(decl.contains("min=\"1e-7\""), "{decl}");
-    // …and enforced by fmi2SetReal, naming the variable and the value.
+    assert!(decl.contains("min=\"1e-5\""), "{decl}");
+    // …and enforced by fmi2SetReal, naming the variable and the value (1e-7 s, the model
+    // file's own floor, costs seconds of CPU per 30 ms step: below the FMU's minimum).
     for (v, text) in [
         (1e-300, "simulation.max_time_step = 1e-300"),
-        (5e-8, "simulation.max_time_step = 5e-8"),
+        (1e-7, "simulation.max_time_step = 1e-7"),
+        (9.9e-6, "simulation.max_time_step = 9.9e-6"),
         (0.0, "simulation.max_time_step = 0"),
     ] {
         let i = Inst::new(false);
         assert_eq!(i.api.set(i.c, vr, v), ERROR, "{v}: {}", i.log.text());
         assert!(
-            i.log.contains(&format!("fmi2SetReal: {text}")) && i.log.contains("min = 1e-7"),
+            i.log.contains(&format!("fmi2SetReal: {text}")) && i.log.contains("min = 1e-5"),
             "{v}: {}",
             i.log.text()
         );
     }
-    // The smallest allowed step with a 10-s communication step would be 1e8 RK4 steps: refused
-    // before it starts, with the numbers.
+    // The smallest allowed step with a 1000-s communication step would be 1e8 RK4 steps:
+    // refused before it starts, with the numbers.
     let i = Inst::new(false);
-    assert_eq!(i.api.set(i.c, vr, 1e-7), OK);
+    assert_eq!(i.api.set(i.c, vr, 1e-5), OK);
     i.api.init(i.c);
     let (api, c) = (Api::load(&f.lib), i.c as usize);
     let st = within(
         20,
-        "fmi2DoStep(0, 10) at max_time_step = 1e-7",
-        move || unsafe { (api.do_step)(c as Comp, 0.0, 10.0, 0) },
+        "fmi2DoStep(0, 1000) at max_time_step = 1e-5",
+        move || unsafe { (api.do_step)(c as Comp, 0.0, 1000.0, 0) },
     );
     assert_eq!(st, ERROR, "{}", i.log.text());
     assert!(
-        i.log.contains("fmi2DoStep: communicationStepSize = 10 s")
+        i.log.contains("fmi2DoStep: communicationStepSize = 1000 s")
             && i.log.contains("internal steps")
-            && i.log.contains("max_time_step = 1e-7 s"),
+            && i.log.contains("max_time_step = 1e-5 s"),
         "{}",
         i.log.text()
     );
     // A short step at that time step is fine.
     unsafe { assert_eq!((i.api.reset)(i.c), OK) };
-    assert_eq!(i.api.set(i.c, vr, 1e-7), OK);
+    assert_eq!(i.api.set(i.c, vr, 1e-5), OK);
     i.api.init(i.c);
-    unsafe { assert_eq!((i.api.do_step)(i.c, 0.0, 1e-4, 0), OK) };
+    unsafe { assert_eq!((i.api.do_step)(i.c, 0.0, 1e-3, 0), OK) };
     // A flow speed beyond the declared max is refused; at the fastest allowed one the lattice
     // updates every Δx/U: the bound counts those updates too.
     let j = Inst::new(false);
@@ -1052,12 +1054,12 @@ fn a_tiny_max_time_step_is_refused_and_one_step_has_bounded_work() {
         j.log.text()
     );
     let j = Inst::new(false);
-    assert_eq!(j.api.set(j.c, vr, 1e-7), OK);
+    assert_eq!(j.api.set(j.c, vr, 1e-5), OK);
     j.api.init(j.c);
     assert_eq!(j.api.set(j.c, f.vr("U"), 300.0), OK, "{}", j.log.text());
     let (api, c) = (Api::load(&f.lib), j.c as usize);
-    let st = within(20, "fmi2DoStep(0, 10) at U = 300", move || unsafe {
-        (api.do_step)(c as Comp, 0.0, 10.0, 0)
+    let st = within(20, "fmi2DoStep(0, 1000) at U = 300", move || unsafe {
+        (api.do_step)(c as Comp, 0.0, 1000.0, 0)
     });
     assert_eq!(st, ERROR, "{}", j.log.text());
     assert!(

@@ -526,9 +526,12 @@ impl Builder {
 
 const POS: (Option<f64>, Option<f64>) = (Some(0.0), None);
 
-/// Smallest `simulation.max_time_step` the FMU accepts, s (declared as its `min`): the model's
-/// own floor [`crate::spec::MIN_MAX_TIME_STEP`].
-pub const MIN_TIME_STEP: f64 = crate::spec::MIN_MAX_TIME_STEP;
+/// Smallest `simulation.max_time_step` the FMU accepts, s (declared as its `min`): 1e-5 s, the
+/// step the flag's fastest dynamics need (the highest retained mode, the aerodynamic update
+/// Δx/U; see [`crate::spec::MIN_MAX_TIME_STEP`]), 100 times the model's own floor. A smaller
+/// step costs seconds of CPU per simulated second (a 30 ms communication step at 1e-7 s took
+/// 5 s); at 1e-5 s a 30 ms step takes at most 3000 RK4 steps.
+pub const MIN_TIME_STEP: f64 = 1e-5;
 
 /// Largest flow speed U, m/s (declared as its `max`): the speed of sound in air at 15 °C; the
 /// incompressible vortex lattice means nothing at or beyond it.
@@ -943,7 +946,7 @@ impl VariableTable {
             Fixed,
             Binding::MaxTimeStep,
             "s",
-            "Largest internal RK4 step (>= 1e-7 s)",
+            "Largest internal RK4 step (>= 1e-5 s)",
             def.simulation.max_time_step,
             (Some(MIN_TIME_STEP), None),
         );
