@@ -1,7 +1,7 @@
 //! The FMI 2.0 C ABI. The functions are declared with the C types of the standard's headers
 //! from the `libc` crate (`size_t`, `unsigned int`, `int`, `char`).
 //!
-//! [`fmi2_table!`] is the table of the FMI 2.0 CS functions: per row the C name, the generic
+//! `fmi2_table!` is the table of the FMI 2.0 CS functions: per row the C name, the generic
 //! function's name, the C signature and the code, which converts the raw arguments and calls
 //! the safe [`Instance`] through the core's panic guard ([`crate::fmi_core::guard`]: no panic
 //! unwinds into the host). [`generic`] holds the table's functions, generic over the

@@ -2,7 +2,7 @@
 //! (`fmi3ValueReference` is `uint32_t`, sizes `size_t`, `fmi3Boolean` a one-byte `bool`, taken
 //! as `u8` and checked so that no byte the host passes can be an invalid Rust `bool`).
 //!
-//! [`fmi3_table!`] is the table of the FMI 3.0 functions this FMU serves: per row the C name,
+//! `fmi3_table!` is the table of the FMI 3.0 functions this FMU serves: per row the C name,
 //! the generic function's name, the C signature and the code, which converts the raw arguments
 //! and calls the safe [`Instance`] through the core's panic guard
 //! ([`crate::fmi_core::guard`]: no panic unwinds into the host). [`generic`] holds the table's
