@@ -3137,12 +3137,11 @@ fn fuzz(name: &str, fmu: &FmuRef, foreign: &FmuRef, index: u64) {
                 if slowest.0 > tot.slowest.0 {
                     tot.slowest = (slowest.0, seed, slowest.1);
                     let op = format!("{:?}", job.ops.get(slowest.1));
-                    slowest_op = op
-                        .trim_start_matches("Some(")
-                        .split([' ', '(', '{'])
-                        .next()
-                        .unwrap_or("")
-                        .to_string();
+                    // the call with its arguments (value references, values), cut at 240
+                    // characters
+                    let op = op.strip_prefix("Some(").and_then(|o| o.strip_suffix(')'));
+                    let op = op.unwrap_or("?");
+                    slowest_op = op.chars().take(240).collect();
                 }
             }
             failure => {
