@@ -120,6 +120,18 @@ pub struct RunReport {
     pub energy_balance_residual: f64,
     /// Energy ledger at the end, J.
     pub energy: LedgerReport,
+    /// The march's work since the simulator was built.
+    pub march: MarchReport,
+}
+
+/// The march's work: RK4 steps and lattice updates since the simulator was built
+/// ([`Simulator::time_steps`], [`Simulator::lattice_updates`]).
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct MarchReport {
+    /// RK4 steps taken.
+    pub rk4_steps: u64,
+    /// Lattice updates (the start of the lattice not counted).
+    pub lattice_updates: u64,
 }
 
 /// Serializable energy ledger, J.
@@ -361,9 +373,10 @@ pub fn run_with(
     };
     let t0 = sim.time();
     let mut qdd = vec![0.0; n];
+    let mut ports = Vec::with_capacity(np);
     let mut record = |sim: &mut Simulator, h: &mut History| -> Result<(), RunError> {
-        sim.modal_accelerations(&mut qdd);
-        let tip = sim.tip();
+        let tip = sim.tip_and_accelerations(&mut qdd);
+        sim.ports(&mut ports);
         let q = sim.modal_coordinates();
         h.time.push(sim.time());
         h.tip_deflection.push(tip.deflection);
@@ -373,8 +386,7 @@ pub fn run_with(
             h.modal[i].push(q[i]);
             h.modal_acceleration[i].push(qdd[i]);
         }
-        for k in 0..np {
-            let p = sim.port(k);
+        for (k, p) in ports.iter().enumerate() {
             h.port_voltage[k].push(p.voltage);
             h.port_power[k].push(p.load_power + p.host_power);
             h.port_dc_voltage[k].push(p.dc_voltage);
@@ -714,6 +726,10 @@ pub fn summarise(
         ports,
         energy_balance_residual: ledger.relative_residual(),
         energy: ledger.into(),
+        march: MarchReport {
+            rk4_steps: sim.time_steps(),
+            lattice_updates: sim.lattice_updates(),
+        },
     }
 }
 

@@ -197,7 +197,9 @@ struct SheetLink {
 pub struct CoupledModel {
     def: ModelDefinition,
     modes: ModeSet,
-    coefficients: NonlinearCoefficients,
+    /// The cubic model's coefficients, computed when first asked for (the exact beam does not
+    /// need them: a millisecond saved on every model build).
+    coefficients: std::sync::OnceLock<NonlinearCoefficients>,
     sheets: Vec<SheetElectric>,
     ports: Vec<PortInfo>,
     edges: Vec<EdgePoint>,
@@ -335,7 +337,7 @@ impl CoupledModel {
     pub fn new(def: &ModelDefinition) -> Result<Self, BuildError> {
         let modes = ModeSet::from_definition(def)?;
         let modes_for_aero = modes.clone();
-        let coefficients = NonlinearCoefficients::new(&modes);
+        let coefficients = std::sync::OnceLock::new();
         let sheets = electric::sheets(def);
         let ports = electric::ports(def, &sheets);
         let l = def.substrate.length;
@@ -415,7 +417,7 @@ impl CoupledModel {
             }
             BeamKinematics::Cubic => LargeAmplitudeBeam::Cubic(CubicBeam::new(
                 &modes,
-                &coefficients,
+                coefficients.get_or_init(|| NonlinearCoefficients::new(&modes)),
                 CubicSwitches {
                     stiffness: def.nonlinear.stiffness == Switch::On,
                     inertia: def.nonlinear.inertia,
@@ -488,7 +490,8 @@ impl CoupledModel {
     }
     /// Nonlinear modal coefficients.
     pub fn coefficients(&self) -> &NonlinearCoefficients {
-        &self.coefficients
+        self.coefficients
+            .get_or_init(|| NonlinearCoefficients::new(&self.modes))
     }
     /// Sheets' electrical constants.
     pub fn sheets(&self) -> &[SheetElectric] {
@@ -677,12 +680,20 @@ pub struct Simulator {
     backup: Vec<f64>,
     /// Some port has a Shockley-diode bridge (split stiff step needed).
     has_shockley: bool,
+    /// Some port has a bridge load (voltage-port mode).
+    has_bridges: bool,
+    /// [`Simulator::advance_to`] may end inside an RK4 step ([`Simulator::set_dense_output`]).
+    dense_output: bool,
+    /// The buffers of the last step ahead, for the next one (no allocation per step).
+    spare_ahead: Option<state::StepAhead>,
     /// Scratch for the `&self` output methods (tip, port): no allocation per query.
     output_scratch: std::cell::RefCell<(Work, Vec<f64>)>,
     /// Polynomial host inputs over the current march ([`Simulator::set_input_ramp`]).
     ramp: Option<InputRamp>,
     /// RK4 steps taken since construction ([`Simulator::time_steps`]).
     time_steps: u64,
+    /// Lattice updates since construction ([`Simulator::lattice_updates`]).
+    lattice_updates: u64,
 }
 
 impl Simulator {
@@ -755,6 +766,8 @@ impl Simulator {
             .ports
             .iter()
             .any(|p| p.bridge.is_some_and(|b| b.shockley().is_some()));
+        let has_bridges =
+            mode == PortMode::Voltage && model.ports.iter().any(|p| p.bridge.is_some());
         let mut sim = Simulator {
             model,
             mode,
@@ -764,9 +777,13 @@ impl Simulator {
             stages: std::array::from_fn(|_| vec![0.0; len]),
             backup: vec![0.0; len],
             has_shockley,
+            has_bridges,
+            dense_output: true,
+            spare_ahead: None,
             output_scratch: std::cell::RefCell::new((work.clone(), vec![0.0; len])),
             ramp: None,
             time_steps: 0,
+            lattice_updates: 0,
             state: SimState {
                 time: 0.0,
                 y,
@@ -774,6 +791,7 @@ impl Simulator {
                 initial_energy: 0.0,
                 charge_offsets: vec![0.0; nsheets],
                 aero: None,
+                ahead: None,
             },
             work,
         };
@@ -839,11 +857,30 @@ impl Simulator {
         self.mode
     }
     /// RK4 steps taken since construction: a statistic of the march (not part of the state:
-    /// a restored snapshot keeps the count). With the lattice running, a march that steps its
-    /// end time by Δt takes one step per lattice step (two only where an end time falls between
-    /// two lattice updates, or more sub-steps when `simulation.max_time_step` < Δt).
+    /// a restored snapshot keeps the count). With the lattice running, the march takes one
+    /// step per lattice step (more sub-steps when `simulation.max_time_step` < Δt) wherever
+    /// its calls end, as long as the inputs do not change ([`Simulator::advance_to`]); with
+    /// dense output off, or a bridge load fitted, an end time between two lattice updates
+    /// splits that lattice step in two.
     pub fn time_steps(&self) -> u64 {
         self.time_steps
+    }
+
+    /// Lattice updates since construction (the lattice's start at U > 0 not counted): a
+    /// statistic of the march, not part of the state.
+    pub fn lattice_updates(&self) -> u64 {
+        self.lattice_updates
+    }
+
+    /// Whether [`Simulator::advance_to`] may end inside an RK4 step and give the state there
+    /// from the step's continuous extension (default `true`). `false` steps to every end time,
+    /// splitting the lattice's steps there (the march of earlier versions; for comparisons).
+    /// Switching it drops a step taken ahead.
+    pub fn set_dense_output(&mut self, enabled: bool) {
+        if !enabled {
+            self.settle();
+        }
+        self.dense_output = enabled;
     }
     /// Current time, s.
     pub fn time(&self) -> f64 {
@@ -871,6 +908,10 @@ impl Simulator {
                 expected: "a finite flow speed ≥ 0 m/s".into(),
             });
         }
+        if u == self.state.inputs.flow_speed {
+            return Ok(());
+        }
+        self.settle();
         let t = self.state.time;
         let n = self.n;
         if u == 0.0 {
@@ -934,7 +975,10 @@ impl Simulator {
                 expected: "a finite value".into(),
             });
         }
-        self.state.inputs.port_input[k] = value;
+        if self.state.inputs.port_input[k] != value {
+            self.settle();
+            self.state.inputs.port_input[k] = value;
+        }
         Ok(())
     }
 
@@ -947,7 +991,10 @@ impl Simulator {
                 expected: "a finite force in N".into(),
             });
         }
-        self.state.inputs.external_force = newtons;
+        if self.state.inputs.external_force != newtons {
+            self.settle();
+            self.state.inputs.external_force = newtons;
+        }
         Ok(())
     }
 
@@ -965,8 +1012,12 @@ impl Simulator {
                 });
             }
         }
-        self.state.inputs.shaker_amplitude = amplitude;
-        self.state.inputs.shaker_frequency = frequency_hz;
+        let i = &self.state.inputs;
+        if (i.shaker_amplitude, i.shaker_frequency) != (amplitude, frequency_hz) {
+            self.settle();
+            self.state.inputs.shaker_amplitude = amplitude;
+            self.state.inputs.shaker_frequency = frequency_hz;
+        }
         Ok(())
     }
 
@@ -990,8 +1041,11 @@ impl Simulator {
                 });
             }
         }
-        self.state.inputs.resistance[k] = ohms;
-        self.state.inputs.conductance[k] = ohms.map_or(0.0, |r| 1.0 / r);
+        if self.state.inputs.resistance[k] != ohms {
+            self.settle();
+            self.state.inputs.resistance[k] = ohms;
+            self.state.inputs.conductance[k] = ohms.map_or(0.0, |r| 1.0 / r);
+        }
         Ok(())
     }
 
@@ -1006,6 +1060,7 @@ impl Simulator {
                 expected: format!("{n} finite displacements and {n} finite velocities"),
             });
         }
+        self.settle();
         // current ports: keep the sheet voltages (as voltage mode keeps its electric states),
         // i.e. new internal-node charges for the new bending
         let sheet_v = (self.mode == PortMode::Current).then(|| {
@@ -1029,6 +1084,7 @@ impl Simulator {
 
     /// Hold these aerodynamic generalised forces (N) until changed (used by the aero coupling).
     pub fn set_aero_forces(&mut self, q: &[f64]) {
+        self.settle();
         self.state.inputs.aero_force.copy_from_slice(q);
     }
 
@@ -1061,6 +1117,35 @@ impl Simulator {
         let (dynamics, y, w, [k1, ..]) = self.parts();
         dynamics.derivative(t, y, k1, w);
         out.copy_from_slice(&k1[n..2 * n]);
+    }
+
+    /// Tip deflection, velocity and acceleration, and the modal accelerations q̈ into `qdd`
+    /// (length n): [`Simulator::tip`] and [`Simulator::modal_accelerations`] from one
+    /// evaluation of the right-hand side.
+    pub fn tip_and_accelerations(&self, qdd: &mut [f64]) -> TipOutputs {
+        let n = self.n;
+        let y = &self.state.y;
+        let mut scratch = self.output_scratch.borrow_mut();
+        let (w, dy) = &mut *scratch;
+        self.dynamics().derivative(self.state.time, y, dy, w);
+        qdd.copy_from_slice(&dy[n..2 * n]);
+        let k = self
+            .model
+            .beam
+            .tip(&y[..n], &y[n..2 * n], Some(&dy[n..2 * n]), &w.beam);
+        TipOutputs {
+            deflection: k.deflection,
+            velocity: k.velocity,
+            acceleration: k.acceleration,
+        }
+    }
+
+    /// Outputs of every port into `out` ([`Simulator::port`] for all, the sheets' rates
+    /// evaluated once).
+    pub fn ports(&self, out: &mut Vec<PortOutputs>) {
+        let mut scratch = self.output_scratch.borrow_mut();
+        self.dynamics()
+            .all_port_outputs(&self.state.y, &mut scratch.0, out);
     }
 
     /// Outputs of port k.
@@ -1138,6 +1223,9 @@ impl Simulator {
                     expected: "finite reference time and coefficients".into(),
                 });
             }
+        }
+        if ramp.is_some() || self.ramp.is_some() {
+            self.settle();
         }
         self.ramp = ramp;
         self.apply_ramp(self.state.time);
