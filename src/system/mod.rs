@@ -1090,20 +1090,7 @@ impl Simulator {
 
     /// Tip deflection, velocity and acceleration.
     pub fn tip(&self) -> TipOutputs {
-        let n = self.n;
-        let y = &self.state.y;
-        let mut scratch = self.output_scratch.borrow_mut();
-        let (w, dy) = &mut *scratch;
-        self.dynamics().derivative(self.state.time, y, dy, w);
-        let k = self
-            .model
-            .beam
-            .tip(&y[..n], &y[n..2 * n], Some(&dy[n..2 * n]), &w.beam);
-        TipOutputs {
-            deflection: k.deflection,
-            velocity: k.velocity,
-            acceleration: k.acceleration,
-        }
+        self.tip_with(None)
     }
 
     /// Total aerodynamic lift of the last update, N (0 in still air).
@@ -1123,12 +1110,19 @@ impl Simulator {
     /// (length n): [`Simulator::tip`] and [`Simulator::modal_accelerations`] from one
     /// evaluation of the right-hand side.
     pub fn tip_and_accelerations(&self, qdd: &mut [f64]) -> TipOutputs {
+        self.tip_with(Some(qdd))
+    }
+
+    /// The tip's outputs from one evaluation of the right-hand side, q̈ into `qdd` if given.
+    fn tip_with(&self, qdd: Option<&mut [f64]>) -> TipOutputs {
         let n = self.n;
         let y = &self.state.y;
         let mut scratch = self.output_scratch.borrow_mut();
         let (w, dy) = &mut *scratch;
         self.dynamics().derivative(self.state.time, y, dy, w);
-        qdd.copy_from_slice(&dy[n..2 * n]);
+        if let Some(qdd) = qdd {
+            qdd.copy_from_slice(&dy[n..2 * n]);
+        }
         let k = self
             .model
             .beam
