@@ -73,11 +73,24 @@ fn package_contents_and_guid() {
         ModelDefinition::from_toml(std::str::from_utf8(get("resources/model.toml")).unwrap())
             .unwrap();
     assert_eq!(back, def);
+    for_host_checks(
+        "",
+        &[
+            (dir.join("a.fmu"), "fully_covered_voltage.fmu"),
+            (dir.join("c.fmu"), "fully_covered_current.fmu"),
+        ],
+    );
+}
+
+/// With `PIEZOFLAG_FMU_OUT=DIR`, copy each exported FMU to `DIR/sub/name` for the host checks
+/// (tests/python); nothing without it.
+fn for_host_checks(sub: &str, fmus: &[(std::path::PathBuf, &str)]) {
     if let Ok(out) = std::env::var("PIEZOFLAG_FMU_OUT") {
-        let out = std::path::PathBuf::from(out);
+        let out = std::path::PathBuf::from(out).join(sub);
         std::fs::create_dir_all(&out).unwrap();
-        std::fs::copy(dir.join("a.fmu"), out.join("fully_covered_voltage.fmu")).unwrap();
-        std::fs::copy(dir.join("c.fmu"), out.join("fully_covered_current.fmu")).unwrap();
+        for (path, name) in fmus {
+            std::fs::copy(path, out.join(name)).unwrap();
+        }
     }
 }
 
@@ -114,11 +127,7 @@ fn deforming_lattice_exports_as_fixed_parameters() {
         ModelDefinition::from_toml(std::str::from_utf8(get("resources/model.toml")).unwrap())
             .unwrap();
     assert_eq!(back, def);
-    if let Ok(out) = std::env::var("PIEZOFLAG_FMU_OUT") {
-        let out = std::path::PathBuf::from(out);
-        std::fs::create_dir_all(&out).unwrap();
-        std::fs::copy(dir.join("d.fmu"), out.join("deforming_voltage.fmu")).unwrap();
-    }
+    for_host_checks("", &[(dir.join("d.fmu"), "deforming_voltage.fmu")]);
 }
 
 /// The FMI 3 package: its entries, the platform tuple, the token (deterministic, not the FMI 2
@@ -224,12 +233,13 @@ fn fmi3_package_contents_and_token() {
         get("terminalsAndIcons/icon.png")[..8],
         *b"\x89PNG\r\n\x1a\n"
     );
-    if let Ok(out) = std::env::var("PIEZOFLAG_FMU_OUT") {
-        let out = std::path::PathBuf::from(out);
-        std::fs::create_dir_all(&out).unwrap();
-        std::fs::copy(dir.join("a.fmu"), out.join("flag3.fmu")).unwrap();
-        std::fs::copy(dir.join("c.fmu"), out.join("flag3_current.fmu")).unwrap();
-    }
+    for_host_checks(
+        "",
+        &[
+            (dir.join("a.fmu"), "flag3.fmu"),
+            (dir.join("c.fmu"), "flag3_current.fmu"),
+        ],
+    );
 }
 
 #[test]
@@ -390,14 +400,7 @@ fn partly_covered_model_exports_with_series_current_ports() {
         assert_eq!((api.terminate)(c), common::OK);
         (api.free)(c);
     }
-    if let Ok(out) = std::env::var("PIEZOFLAG_FMU_OUT") {
-        std::fs::create_dir_all(&out).unwrap();
-        std::fs::copy(
-            dir.join("p.fmu"),
-            std::path::Path::new(&out).join("partly_covered_voltage.fmu"),
-        )
-        .unwrap();
-    }
+    for_host_checks("", &[(dir.join("p.fmu"), "partly_covered_voltage.fmu")]);
 }
 
 #[test]
@@ -775,15 +778,12 @@ fn fmi3_scalar_port_layout_package() {
             .unwrap()
             .contains("fmi3_ports")
     );
-    if let Ok(out) = std::env::var("PIEZOFLAG_FMU_OUT") {
-        // in a subdirectory: the host checks take every FMU of DIR itself as an array-layout one
-        let out = std::path::PathBuf::from(out).join("scalar_ports");
-        std::fs::create_dir_all(&out).unwrap();
-        for (mode, name) in [
-            ("Voltage", "flag3_scalars.fmu"),
-            ("Current", "flag3_scalars_current.fmu"),
-        ] {
-            std::fs::copy(dir.join(format!("scalars_{mode}.fmu")), out.join(name)).unwrap();
-        }
-    }
+    // in a subdirectory: the host checks take every FMU of DIR itself as an array-layout one
+    for_host_checks(
+        "scalar_ports",
+        &[
+            (dir.join("scalars_Voltage.fmu"), "flag3_scalars.fmu"),
+            (dir.join("scalars_Current.fmu"), "flag3_scalars_current.fmu"),
+        ],
+    );
 }
