@@ -24,11 +24,17 @@ impl AeroClock {
     pub(super) fn last_event(&self) -> f64 {
         self.t0 + self.k as f64 * self.model.time_step()
     }
-    /// Two times within this of each other near t are one instant for the clock, s:
-    /// 10⁻⁹ Δt plus 8 ulp of |t| (the round-off of a host's t + h).
+    /// Two times within this of each other near t are one instant for the clock, s
+    /// ([`round_off_slack`] of Δt).
     pub(super) fn coincidence(&self, t: f64) -> f64 {
-        1e-9 * self.model.time_step() + 8.0 * f64::EPSILON * t.abs()
+        round_off_slack(self.model.time_step(), t)
     }
+}
+
+/// Two times near `t` closer than this are one instant on a grid of spacing `step`, s:
+/// 10⁻⁹ of the spacing plus 8 ulp of |t| (the round-off of a host's t + h, which grows with |t|).
+fn round_off_slack(step: f64, t: f64) -> f64 {
+    1e-9 * step + 8.0 * f64::EPSILON * t.abs()
 }
 
 impl Simulator {
@@ -441,15 +447,14 @@ impl Simulator {
         // a step taken past the last call's end: end inside it again, or go on from its end
         if let Some(a) = &self.state.ahead {
             let end_time = a.end_time;
-            if t_end < end_time - (1e-9 * a.step + 8.0 * f64::EPSILON * end_time.abs()) {
+            if t_end < end_time - round_off_slack(a.step, end_time) {
                 self.show_ahead(t_end);
                 return Ok(());
             }
-            let a = self.state.ahead.take().expect("checked above");
             self.state.y.copy_from_slice(&a.end);
             self.state.time = end_time;
+            self.settle();
             self.apply_ramp(end_time);
-            self.spare_ahead = Some(a);
         }
         let hmax = self.model.def.simulation.max_time_step;
         let scale = t_end.abs().max(1.0);
@@ -501,7 +506,7 @@ impl Simulator {
                 && dense
             {
                 let span = next - t;
-                let slack = 1e-9 * nominal + 8.0 * f64::EPSILON * next.abs();
+                let slack = round_off_slack(nominal, next);
                 let steps = ((span - slack) / nominal).ceil().max(1.0);
                 let h = span / steps;
                 let r = (t_end - t) / h;
@@ -515,20 +520,18 @@ impl Simulator {
                     } else {
                         self.state.time + h
                     };
-                    let from = self.state.time;
-                    match self.step_past(h, end_time, t_end) {
-                        Ok(()) => return Ok(()),
-                        // diverged past t_end: step to t_end itself
-                        Err(_) => debug_assert_eq!(self.state.time, from),
+                    if self.step_past(h, end_time, t_end).is_ok() {
+                        return Ok(());
                     }
+                    // diverged past t_end (the state is back at the step's start): step to
+                    // t_end itself
                     dense = false;
                     continue;
                 }
             }
-            let t = self.state.time;
             let span = boundary - t;
             // round-off in `span` grows with |t|: allow it before adding a sub-step
-            let slack = 1e-9 * nominal + 8.0 * f64::EPSILON * boundary.abs();
+            let slack = round_off_slack(nominal, boundary);
             let steps = ((span - slack) / nominal).ceil().max(1.0) as usize;
             let h = span / steps as f64;
             for s in 0..steps {
