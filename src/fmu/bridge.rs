@@ -431,7 +431,6 @@ impl FlagSlave {
     }
 
     fn port(&mut self, k: usize) -> Result<PortOutputs, SlaveError> {
-        self.ensure_built()?;
         Ok(self.all_ports()?[k])
     }
 
@@ -504,48 +503,15 @@ impl FlagSlave {
     /// `None` when every output is finite. Reads through the output cache, so the host's
     /// reads after the step cost nothing more.
     fn first_nonfinite_output(&mut self) -> Option<String> {
-        // every output is one of these values or the sum of the powers: when all are finite,
-        // so is every output (the scan below names the first one that is not)
-        if let (Ok(tip), Ok(_)) = (self.tip(), self.all_ports()) {
-            let ports = &self.cache.ports;
-            let total: f64 = ports.iter().map(|p| p.host_power + p.load_power).sum();
-            let port_values = ports.iter().flat_map(|p| {
-                [
-                    p.voltage,
-                    p.source_current,
-                    p.host_power,
-                    p.load_power,
-                    p.dc_voltage,
-                ]
-            });
-            if [
-                tip.deflection,
-                tip.velocity,
-                tip.acceleration,
-                total,
-                self.sim.lift(),
-            ]
-            .into_iter()
-            .chain(port_values)
-            .chain(self.sim.modal_coordinates().iter().copied())
-            .all(f64::is_finite)
-            {
-                return None;
-            }
-        }
-        let outputs: Vec<u32> = self
-            .exported
+        let exported = Arc::clone(&self.exported);
+        exported
             .table
             .variables()
             .iter()
             .filter(|v| {
                 v.info.ty == VarType::Real && v.info.causality == crate::fmi2::Causality::Output
             })
-            .map(|v| v.info.vr)
-            .collect();
-        outputs
-            .into_iter()
-            .find_map(|vr| self.get_real(vr).err().map(|e| e.to_string()))
+            .find_map(|v| self.get_real(v.info.vr).err().map(|e| e.to_string()))
     }
 
     /// The output rates now (computed once per state), for the inputs' present rates.
