@@ -684,15 +684,25 @@ impl AeroModel {
         };
         let (n, nr) = (pre.n, pre.nr);
         let u = self.speed;
+        // modes beyond the given q or q̇ count as 0
+        let full = q.len() >= n && qdot.len() >= n;
         let get = |v: &[f64], m: usize| v.get(m).copied().unwrap_or(0.0);
-        for r in 0..nr {
-            let zs = &z_slope[r * n..(r + 1) * n];
-            let zp = &z_phi[r * n..(r + 1) * n];
+        for ((zs, zp), out) in z_slope
+            .chunks_exact(n.max(1))
+            .zip(z_phi.chunks_exact(n.max(1)))
+            .zip(&mut self.output_rows[..nr])
+        {
             let mut s = 0.0;
-            for m in 0..n {
-                s += u * zs[m] * get(q, m) + zp[m] * get(qdot, m);
+            if full {
+                for (((&zs, &zp), &q), &qd) in zs.iter().zip(zp).zip(&q[..n]).zip(&qdot[..n]) {
+                    s += u * zs * q + zp * qd;
+                }
+            } else {
+                for m in 0..n {
+                    s += u * zs[m] * get(q, m) + zp[m] * get(qdot, m);
+                }
             }
-            self.output_rows[r] = s;
+            *out = s;
         }
     }
 

@@ -182,21 +182,25 @@ impl CubicBeam {
     }
 
     /// The mass matrix is diag(M_i) (no axial inertia).
+    #[inline(always)]
     pub fn diagonal_mass(&self) -> bool {
         self.inertia == InertiaVariant::Off
     }
 
     /// Generalised masses M_i, kg.
+    #[inline(always)]
     pub fn masses(&self) -> &[f64] {
         &self.masses
     }
 
     /// φ_i(x_f): the generalised force of a unit vertical force at the shaker.
+    #[inline(always)]
     pub fn shaker_vector(&self) -> &[f64] {
         &self.shaker_phi
     }
 
     /// The monomials of (q, q̇) the switched-on terms need.
+    #[inline(always)]
     pub fn evaluate(&self, q: &[f64], qd: &[f64], w: &mut CubicWork) {
         let kn = &self.kernels;
         if self.stiffness {
@@ -214,6 +218,7 @@ impl CubicBeam {
 
     /// Subtract F^BN(q), Σ M_ijkl q_j q̇_k q̇_l (and the printed variant's
     /// Σ M_ijkl q̇_j q_k q̇_l) from rhs, for the state of the last `evaluate`.
+    #[inline(always)]
     pub fn subtract_internal_forces(
         &self,
         q: &[f64],
@@ -262,6 +267,7 @@ impl CubicBeam {
 
     /// The mass matrix M + N(q) (n × n, row-major) for the state of the last `evaluate`
     /// (with axial inertia; see [`CubicBeam::diagonal_mass`]).
+    #[inline(always)]
     pub fn mass_matrix(&self, w: &CubicWork, mass: &mut [f64]) {
         let n = self.n;
         let kn = &self.kernels;
@@ -282,6 +288,7 @@ impl CubicBeam {
 
     /// Add the small-slope drag's generalised forces to rhs and return their power (W; 0
     /// without drag). See [`ExactBeam::add_linear_drag_forces`].
+    #[inline(always)]
     pub fn add_drag_forces(
         &self,
         q: &[f64],

@@ -65,7 +65,7 @@ pub enum BendingMeasure {
 
 impl BendingMeasure {
     /// g of edge slopes (s_fore, s_aft).
-    #[inline]
+    #[inline(always)]
     pub fn g(self, s_fore: f64, s_aft: f64) -> f64 {
         match self {
             BendingMeasure::Cubic => {
@@ -75,7 +75,7 @@ impl BendingMeasure {
         }
     }
     /// G′(s).
-    #[inline]
+    #[inline(always)]
     pub fn slope_factor(self, s: f64) -> f64 {
         match self {
             BendingMeasure::Cubic => 1.0 + 0.5 * s * s,
@@ -95,7 +95,7 @@ impl LargeAmplitudeBeam {
 
     /// Evaluate the kinematics of the state (q, q̇) into `w`; the methods below taking `w`
     /// use it.
-    #[inline]
+    #[inline(always)]
     pub fn evaluate(&self, q: &[f64], qd: &[f64], w: &mut BeamWork) {
         match (self, w) {
             (LargeAmplitudeBeam::Exact(b), BeamWork::Exact(w)) => b.evaluate(q, qd, w),
@@ -109,7 +109,7 @@ impl LargeAmplitudeBeam {
     /// ∫ m a_i·c, the curved section's forces, and the drag along the deformed normal, inertia and
     /// drag in one pass over the nodes. Cubic beam: F^BN and the axial inertia's velocity terms,
     /// and the small-slope drag.
-    #[inline]
+    #[inline(always)]
     pub fn nonlinear_and_drag_forces(
         &self,
         q: &[f64],
@@ -134,7 +134,7 @@ impl LargeAmplitudeBeam {
     }
 
     /// The mass matrix M(q) into `mass` (n × n, row-major), or diag(M_i) without writing.
-    #[inline]
+    #[inline(always)]
     pub fn mass_matrix<'a>(&'a self, w: &BeamWork, mass: &mut [f64]) -> MassMatrix<'a> {
         match (self, w) {
             (LargeAmplitudeBeam::Exact(b), BeamWork::Exact(w)) => {
@@ -155,7 +155,7 @@ impl LargeAmplitudeBeam {
 
     /// The generalised force of a unit vertical force at the shaker into `out`: a_{i,y}(x_f)
     /// (exact), φ_i(x_f) (cubic).
-    #[inline]
+    #[inline(always)]
     pub fn shaker_vector(&self, w: &mut BeamWork, out: &mut [f64]) {
         match (self, w) {
             (LargeAmplitudeBeam::Exact(b), BeamWork::Exact(w)) => b.shaker_vector(w, out),
@@ -266,6 +266,7 @@ impl LargeAmplitudeBeam {
     }
 
     /// The bending measure of the sheets.
+    #[inline(always)]
     pub fn bending_measure(&self) -> BendingMeasure {
         match self {
             LargeAmplitudeBeam::Cubic(b) if b.electric_nonlinear() => BendingMeasure::Cubic,

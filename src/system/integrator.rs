@@ -31,6 +31,14 @@ impl AeroClock {
     }
 }
 
+/// An RK4 stage's state y + a k into `out`.
+#[inline]
+fn stage(out: &mut [f64], y: &[f64], a: f64, k: &[f64]) {
+    for ((o, &y), &k) in out.iter_mut().zip(y).zip(k) {
+        *o = y + a * k;
+    }
+}
+
 /// Two times near `t` closer than this are one instant on a grid of spacing `step`, s:
 /// 10⁻⁹ of the spacing plus 8 ulp of |t| (the round-off of a host's t + h, which grows with |t|).
 fn round_off_slack(step: f64, t: f64) -> f64 {
@@ -46,31 +54,23 @@ impl Simulator {
         self.work.mass_failed = false;
         self.apply_ramp(t);
         let (dynamics, y, w, [k1, _, _, _, yt]) = self.parts();
-        let len = y.len();
         dynamics.derivative(t, y, k1, w);
-        for i in 0..len {
-            yt[i] = y[i] + 0.5 * h * k1[i];
-        }
+        stage(yt, y, 0.5 * h, k1);
         self.apply_ramp(t + 0.5 * h);
         let (dynamics, y, w, [_, k2, k3, _, yt]) = self.parts();
         dynamics.derivative(t + 0.5 * h, yt, k2, w);
-        for i in 0..len {
-            yt[i] = y[i] + 0.5 * h * k2[i];
-        }
+        stage(yt, y, 0.5 * h, k2);
         dynamics.derivative(t + 0.5 * h, yt, k3, w);
-        for i in 0..len {
-            yt[i] = y[i] + h * k3[i];
-        }
+        stage(yt, y, h, k3);
         self.apply_ramp(t + h);
         let (dynamics, y, w, [k1, k2, k3, k4, yt]) = self.parts();
         dynamics.derivative(t + h, yt, k4, w);
-        for i in 0..len {
-            y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        let c = h / 6.0;
+        for ((((y, &k1), &k2), &k3), &k4) in y.iter_mut().zip(&*k1).zip(&*k2).zip(&*k3).zip(&*k4) {
+            let next = *y + c * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
             // a response decaying at rest would reach subnormal numbers, whose arithmetic is
             // ~100× slower: flush them (1e-250 of any unit is physically zero)
-            if y[i].abs() < 1e-250 {
-                y[i] = 0.0;
-            }
+            *y = if next.abs() < 1e-250 { 0.0 } else { next };
         }
         self.state.time = t + h;
     }

@@ -226,6 +226,8 @@ pub struct CoupledModel {
     /// The deforming lattice (`aero.lattice = "deforming"`, at U = 1 m/s), which the
     /// simulators run instead of the station form.
     deforming: Option<DeformingLattice>,
+    /// The CPU's vector instruction set, detected once: the right-hand side is compiled for it.
+    arch: pulp::Arch,
 }
 
 /// The electric coupling as one dense map when all ports are parallel groups without bridges
@@ -458,6 +460,7 @@ impl CoupledModel {
             *r = *d;
         }
         Ok(CoupledModel {
+            arch: pulp::Arch::new(),
             beam,
             stations,
             rest_shape,

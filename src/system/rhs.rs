@@ -29,6 +29,7 @@ pub(super) struct NotPositiveDefinite;
 
 /// Solve A x = b in place for a small SPD matrix (row-major n×n); b becomes x. A non-positive
 /// or NaN pivot stops the factorisation with an error (A and b partly overwritten).
+#[inline(always)]
 fn cholesky_solve(a: &mut [f64], b: &mut [f64], n: usize) -> Result<(), NotPositiveDefinite> {
     let (a, b) = (&mut a[..n * n], &mut b[..n]);
     // the reciprocals of the pivots: one division per column instead of one per entry
@@ -118,6 +119,7 @@ impl Dynamics<'_> {
 
     /// Norton source current of port p from the sheets' ġ_m in `w.dg`: Σ p_m Θ_m ġ_m
     /// (parallel) or C_eq Σ p_m Θ_m ġ_m / C_m (series; module doc).
+    #[inline(always)]
     fn norton_current(&self, p: &PortInfo, w: &Work) -> f64 {
         let m = self.model;
         let source = |mm: &PortMember| mm.polarity * m.links[mm.sheet].coupling * w.dg[mm.sheet];
@@ -135,6 +137,7 @@ impl Dynamics<'_> {
 
     /// Bending measure g = G(s_aft) − G(s_fore) of a sheet from its edge slopes, G(s) = s + s³/6
     /// with `nonlinear.electric = on`, G(s) = s otherwise (the rate is [`Self::sheet_rates`]'s).
+    #[inline(always)]
     fn bending(&self, s_fore: f64, s_aft: f64) -> f64 {
         self.model.beam.bending_measure().g(s_fore, s_aft)
     }
@@ -207,6 +210,7 @@ impl Dynamics<'_> {
     }
 
     /// Terminal voltage of port k from a state vector.
+    #[inline(always)]
     pub(super) fn port_voltage(&self, y: &[f64], k: usize) -> f64 {
         if self.mode == PortMode::Current {
             return self.inputs.port_input[k];
@@ -225,6 +229,7 @@ impl Dynamics<'_> {
     }
 
     /// Slopes and ġ_m at the sheet edges for state y: fills w.slopes, w.slope_rates, w.dg (ġ_m).
+    #[inline(always)]
     pub(super) fn sheet_rates(&self, y: &[f64], w: &mut Work) {
         let m = &self.model;
         self.edge_rates(y, w);
@@ -234,6 +239,7 @@ impl Dynamics<'_> {
     }
 
     /// Slopes and the rates Ġ_e = G′(s_e) ṡ_e at the edge points: fills w.slopes, w.slope_rates.
+    #[inline(always)]
     fn edge_rates(&self, y: &[f64], w: &mut Work) {
         let n = self.n;
         let m = &self.model;
@@ -323,6 +329,7 @@ impl Dynamics<'_> {
     }
 
     /// Total point force at x_f at time t, N.
+    #[inline(always)]
     pub(super) fn point_force(&self, t: f64) -> f64 {
         let i = &self.inputs;
         if i.shaker_amplitude == 0.0 {
@@ -332,8 +339,38 @@ impl Dynamics<'_> {
             + i.shaker_amplitude * (2.0 * std::f64::consts::PI * i.shaker_frequency * t).sin()
     }
 
-    /// dy/dt at (t, y).
+    /// dy/dt at (t, y), compiled for the CPU's vector instructions (the model's
+    /// [`pulp::Arch`]): the body and every helper it calls are inlined into one entry point per
+    /// instruction set. Rust never fuses a multiply and an add it was not told to, so the
+    /// results are the same on every instruction set, to the bit.
     pub(super) fn derivative(&self, t: f64, y: &[f64], dy: &mut [f64], w: &mut Work) {
+        struct Op<'a, 'b> {
+            dynamics: &'a Dynamics<'b>,
+            t: f64,
+            y: &'a [f64],
+            dy: &'a mut [f64],
+            w: &'a mut Work,
+        }
+        impl pulp::WithSimd for Op<'_, '_> {
+            type Output = ();
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _: S) {
+                self.dynamics
+                    .derivative_body(self.t, self.y, self.dy, self.w)
+            }
+        }
+        self.model.arch.dispatch(Op {
+            dynamics: self,
+            t,
+            y,
+            dy,
+            w,
+        });
+    }
+
+    /// [`Self::derivative`] on the instruction set of its caller.
+    #[inline(always)]
+    fn derivative_body(&self, t: f64, y: &[f64], dy: &mut [f64], w: &mut Work) {
         let n = self.n;
         let m = self.model;
         let inp = &self.inputs;
@@ -415,6 +452,7 @@ impl Dynamics<'_> {
         }
     }
 
+    #[inline(always)]
     pub(super) fn sheet_voltages(&self, y: &[f64], w: &mut Work) {
         let n = self.n;
         let m = self.model;
@@ -446,6 +484,7 @@ impl Dynamics<'_> {
     /// Right-hand side of the modal equations before the nonlinear structural terms:
     /// point force, aerodynamic force, linear damping and stiffness, electric force (from the
     /// port voltages through the modal map χ (n × ports) when given, else from the edge charges).
+    #[inline(always)]
     fn electric_forces(&self, y: &[f64], w: &mut Work, f: f64, modal: Option<&[f64]>) {
         let n = self.n;
         let m = self.model;
@@ -481,6 +520,7 @@ impl Dynamics<'_> {
 
     /// Nonlinear structural terms, drag, the mass-matrix solve, and dy[..2n]: M(q) q̈ = rhs −
     /// the beam's nonlinear forces + drag, for the kinematics evaluated in `derivative`.
+    #[inline(always)]
     fn mechanics(&self, y: &[f64], dy: &mut [f64], w: &mut Work) {
         let n = self.n;
         let m = self.model;
@@ -511,6 +551,7 @@ impl Dynamics<'_> {
     }
 
     /// Port equations for any wiring and port mode, then the ledger.
+    #[inline(always)]
     fn general_ports(&self, y: &[f64], dy: &mut [f64], w: &mut Work, f: f64) {
         let n = self.n;
         let m = self.model;
@@ -575,6 +616,7 @@ impl Dynamics<'_> {
     }
 
     /// Ledger powers: damping, loads, host, point force, air.
+    #[inline(always)]
     fn ledger(&self, y: &[f64], dy: &mut [f64], w: &Work, f: f64, p_load: f64, p_host: f64) {
         let n = self.n;
         let m = self.model;
