@@ -22,8 +22,8 @@
 //!
 //! Every kernel but [`evaluate`] reads the results of the last [`evaluate`]: the caller keeps
 //! them of the same state. The integrals ∫ are cumulative from the clamp on the grid, by
-//! [`cumulative_kernel`] (every row of a buffer at once) and `quadrature::cumulative` (one
-//! row, scalar).
+//! [`cumulative_kernel`] (every row of a buffer at once); the tip's integrals over the whole
+//! grid by `quadrature::integral_to_end` (scalar).
 //!
 //! **Layout of `kin`** (and of `integrand`, its integrands before integration): function-major,
 //! 2n + 2 rows of N nodal values, a_{i,x} in row i, a_{i,y} in row n + i, c_x in row 2n, c_y in

@@ -318,33 +318,15 @@ impl ExactBeam {
         qdd: Option<&[f64]>,
         w: &ExactWork,
     ) -> PointKinematics {
-        let k = self.s.len() - 1;
-        self.point(k, q, qd, qdd, w)
-    }
-
-    /// Kinematics at node k.
-    fn point(
-        &self,
-        k: usize,
-        q: &[f64],
-        qd: &[f64],
-        qdd: Option<&[f64]>,
-        w: &ExactWork,
-    ) -> PointKinematics {
         let nn = self.s.len();
+        let k = nn - 1;
         let n = self.n;
-        // r = (s + ∫(cos θ − 1), Σ q φ + ∫(sin θ − θ)) at node k: integrate up to k
-        let mut fx = vec![0.0; nn];
-        let mut fy = vec![0.0; nn];
-        for j in 0..nn {
-            fx[j] = w.cos[j] - 1.0;
-            fy[j] = w.sin[j] - w.theta[j];
-        }
-        let mut ix = vec![0.0; nn];
-        let mut iy = vec![0.0; nn];
-        quadrature::cumulative(&self.segments, &fx, &mut ix);
-        quadrature::cumulative(&self.segments, &fy, &mut iy);
-        let mut y = iy[k];
+        // r = (s + ∫(cos θ − 1), Σ q φ + ∫(sin θ − θ)) at the tip: the integrals over whole
+        // panels, each the last row of its integration matrix (the node weights) against the
+        // nodal values, as the cumulative integral's last node has them
+        let ix = quadrature::integral_to_end(&self.segments, |j| w.cos[j] - 1.0);
+        let iy = quadrature::integral_to_end(&self.segments, |j| w.sin[j] - w.theta[j]);
+        let mut y = iy;
         let (mut vx, mut vy) = (0.0, 0.0);
         let [mut axx, mut ayy] = self.c(w, k);
         for i in 0..n {
@@ -361,7 +343,7 @@ impl ExactBeam {
             ayy = 0.0;
         }
         PointKinematics {
-            position: [self.s[k] + ix[k], y],
+            position: [self.s[k] + ix, y],
             velocity: [vx, vy],
             acceleration: [axx, ayy],
             rotation: w.theta[k],

@@ -250,18 +250,26 @@ impl Grid {
     }
 }
 
-/// Cumulative integral from the clamp of nodal values f into out (the scalar form of
-/// [`super::kernels`]' cumulative integration, for one row).
-pub(super) fn cumulative(segments: &[Segment], f: &[f64], out: &mut [f64]) {
+/// ∫₀ᴸ f over the whole grid for the nodal values f(j) (node j): the sum over the panels of
+/// the last row of each integration matrix (the node weights) against the panel's values, the
+/// value the cumulative integral takes at the last node.
+pub(super) fn integral_to_end(segments: &[Segment], f: impl Fn(usize) -> f64) -> f64 {
     let mut base = 0.0;
+    let mut values = [0.0f64; 64];
     for sg in segments {
         let p = sg.len;
-        let fs = &f[sg.first..sg.first + p];
-        for r in 0..p {
-            out[sg.first + r] = base + dot(&sg.integration[r * p..(r + 1) * p], fs);
+        let last = &sg.integration[(p - 1) * p..p * p];
+        if p <= values.len() {
+            for (c, v) in values[..p].iter_mut().enumerate() {
+                *v = f(sg.first + c);
+            }
+            base += dot(last, &values[..p]);
+        } else {
+            let fs: Vec<f64> = (0..p).map(|c| f(sg.first + c)).collect();
+            base += dot(last, &fs);
         }
-        base = out[sg.first + p - 1];
     }
+    base
 }
 
 /// The row (one weight per node of `s`) that integrates nodal values from the clamp to the
