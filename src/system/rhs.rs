@@ -28,9 +28,27 @@ pub(super) struct Dynamics<'a> {
 pub(super) struct NotPositiveDefinite;
 
 /// Solve A x = b in place for a small SPD matrix (row-major n×n); b becomes x. A non-positive
-/// or NaN pivot stops the factorisation with an error (A and b partly overwritten).
+/// or NaN pivot stops the factorisation with an error (A and b partly overwritten). The common
+/// sizes are compiled with n fixed (loops unrolled, no bounds checks): the same operations in
+/// the same order.
 #[inline(always)]
 fn cholesky_solve(a: &mut [f64], b: &mut [f64], n: usize) -> Result<(), NotPositiveDefinite> {
+    match n {
+        1 => cholesky_solve_sized(a, b, 1),
+        2 => cholesky_solve_sized(a, b, 2),
+        3 => cholesky_solve_sized(a, b, 3),
+        4 => cholesky_solve_sized(a, b, 4),
+        5 => cholesky_solve_sized(a, b, 5),
+        6 => cholesky_solve_sized(a, b, 6),
+        7 => cholesky_solve_sized(a, b, 7),
+        8 => cholesky_solve_sized(a, b, 8),
+        _ => cholesky_solve_sized(a, b, n),
+    }
+}
+
+/// [`cholesky_solve`]'s body, inlined where n is a constant.
+#[inline(always)]
+fn cholesky_solve_sized(a: &mut [f64], b: &mut [f64], n: usize) -> Result<(), NotPositiveDefinite> {
     let (a, b) = (&mut a[..n * n], &mut b[..n]);
     // the reciprocals of the pivots: one division per column instead of one per entry
     let mut inv = [0.0f64; 16];
