@@ -22,6 +22,50 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     s
 }
 
+/// out_r = [`dot`](row r of a, x) for the rows of the row-major matrix a (out.len() rows of
+/// x.len() columns), every row with [`dot`]'s accumulators and order (the same results to the
+/// bit), four rows side by side so that their sums overlap.
+#[inline(always)]
+pub(crate) fn dot_rows(a: &[f64], x: &[f64], out: &mut [f64]) {
+    let len = x.len();
+    if len == 0 {
+        out.fill(0.0);
+        return;
+    }
+    let rows = out.len();
+    let a = &a[..rows * len];
+    let mut blocks = a.chunks_exact(4 * len);
+    let mut outs = out.chunks_exact_mut(4);
+    for (block, out) in (&mut blocks).zip(&mut outs) {
+        let r: [&[f64]; 4] = std::array::from_fn(|k| &block[k * len..(k + 1) * len]);
+        let mut acc = [[0.0f64; 4]; 4];
+        let chunks = len / 4;
+        for c in 0..chunks {
+            let xc = &x[4 * c..4 * c + 4];
+            for k in 0..4 {
+                let rc = &r[k][4 * c..4 * c + 4];
+                for i in 0..4 {
+                    acc[k][i] += rc[i] * xc[i];
+                }
+            }
+        }
+        for k in 0..4 {
+            let mut s = (acc[k][0] + acc[k][1]) + (acc[k][2] + acc[k][3]);
+            for (a, b) in r[k][4 * chunks..].iter().zip(&x[4 * chunks..]) {
+                s += a * b;
+            }
+            out[k] = s;
+        }
+    }
+    for (row, o) in blocks
+        .remainder()
+        .chunks_exact(len)
+        .zip(outs.into_remainder())
+    {
+        *o = dot(row, x);
+    }
+}
+
 /// out_r = Σ_c a_rc x_c (or out_r −= … with `subtract`) for the rows of the row-major matrix a
 /// (out.len() rows of x.len() columns), on the vectors of `arch`: four rows at a time sharing
 /// the loads of x, fused multiply-adds.
@@ -277,6 +321,25 @@ mod tests {
     fn ulps(a: f64, b: f64) -> f64 {
         let spacing = f64::from_bits(b.abs().to_bits() + 1) - b.abs();
         (a - b).abs() / spacing.max(f64::MIN_POSITIVE)
+    }
+
+    #[test]
+    fn dot_rows_is_dot_of_every_row_to_the_bit() {
+        // 0..=9 rows (full blocks of four and the rest), lengths with and without a remainder
+        for len in [0usize, 1, 3, 4, 7, 12, 35] {
+            for rows in 0..=9 {
+                let a: Vec<f64> = (0..rows * len)
+                    .map(|k| ((k * 7919) % 1000) as f64 / 997.0 - 0.41)
+                    .collect();
+                let x: Vec<f64> = (0..len).map(|k| 1.0 / (k as f64 + 1.3)).collect();
+                let mut out = vec![f64::NAN; rows];
+                dot_rows(&a, &x, &mut out);
+                for r in 0..rows {
+                    let expected = dot(&a[r * len..(r + 1) * len], &x);
+                    assert_eq!(out[r].to_bits(), expected.to_bits(), "len {len}, row {r}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -204,8 +204,18 @@ impl CubicBeam {
     pub fn evaluate(&self, q: &[f64], qd: &[f64], w: &mut CubicWork) {
         let kn = &self.kernels;
         if self.stiffness {
-            for (t, &[a, b, d]) in kn.triples.iter().enumerate() {
-                w.triples[t] = q[a] * q[b] * q[d];
+            // the triples j ≤ k ≤ l in the order of `kn.triples`, (q_j q_k) q_l
+            let n = self.n;
+            let q = &q[..n];
+            let mut out = w.triples.iter_mut();
+            for j in 0..n {
+                for k in j..n {
+                    let pair = q[j] * q[k];
+                    // q first: its end stops the zip before it takes a slot of `out`
+                    for (&ql, t) in q[k..].iter().zip(&mut out) {
+                        *t = pair * ql;
+                    }
+                }
             }
         }
         if self.inertia != InertiaVariant::Off {
@@ -230,9 +240,17 @@ impl CubicBeam {
         let kn = &self.kernels;
         if self.stiffness {
             let nt = kn.triples.len();
-            for i in 0..n {
-                let row = &kn.stiffness[i * nt..(i + 1) * nt];
-                rhs[i] -= dot(row, &w.triples[..nt]);
+            let mut force = [0.0f64; 16];
+            if n <= force.len() {
+                crate::numeric::dot_rows(&kn.stiffness, &w.triples[..nt], &mut force[..n]);
+                for (r, f) in rhs[..n].iter_mut().zip(&force) {
+                    *r -= f;
+                }
+            } else {
+                for i in 0..n {
+                    let row = &kn.stiffness[i * nt..(i + 1) * nt];
+                    rhs[i] -= dot(row, &w.triples[..nt]);
+                }
             }
         }
         if self.inertia != InertiaVariant::Off {

@@ -412,13 +412,8 @@ impl Dynamics<'_> {
                 // meets no chunk)
                 self.edge_rates(y, w);
                 let v = &y[2 * n..2 * n + np];
-                for (ce, row) in w
-                    .edge_charge
-                    .iter_mut()
-                    .zip(pp.coupling_map.chunks_exact(np.max(1)))
-                {
-                    *ce = dot(row, v);
-                }
+                let edges = (pp.coupling_map.len() / np.max(1)).min(w.edge_charge.len());
+                crate::numeric::dot_rows(&pp.coupling_map, v, &mut w.edge_charge[..edges]);
             }
             None => {
                 self.sheet_rates(y, w);
@@ -518,8 +513,16 @@ impl Dynamics<'_> {
         if let Some(chi) = modal {
             let np = m.ports.len();
             let v = &y[2 * n..2 * n + np];
-            for (r, row) in w.rhs[..n].iter_mut().zip(chi.chunks_exact(np.max(1))) {
-                *r -= dot(row, v);
+            let mut force = [0.0f64; 16];
+            if n <= force.len() {
+                crate::numeric::dot_rows(chi, v, &mut force[..n]);
+                for (r, f) in w.rhs[..n].iter_mut().zip(&force) {
+                    *r -= f;
+                }
+            } else {
+                for (r, row) in w.rhs[..n].iter_mut().zip(chi.chunks_exact(np.max(1))) {
+                    *r -= dot(row, v);
+                }
             }
             return;
         }
