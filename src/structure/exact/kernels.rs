@@ -65,6 +65,8 @@ pub struct ExactWork {
     /// Scratch, one value per node.
     pub(super) f: Vec<f64>,
     pub(super) f2: Vec<f64>,
+    /// Scratch of the drag: F_k n·ṙ per node, summed in node order.
+    drag_power: Vec<f64>,
     /// Scratch of [`ExactBeam::station_velocities`] and [`ExactBeam::project_station_forces`],
     /// one value per station.
     station_sin: Vec<f64>,
@@ -89,7 +91,8 @@ impl ExactBeam {
             integrand: zn,
             weighted: vec![0.0; nn * 2 * self.n],
             f: z.clone(),
-            f2: z,
+            f2: z.clone(),
+            drag_power: z,
             station_sin: Vec::new(),
             station_cos: Vec::new(),
             state: vec![f64::NAN; 2 * self.n],
@@ -325,21 +328,58 @@ impl ExactBeam {
                     saxpy(simd, v, y, gy);
                 }
                 let u = drag.flow_speed;
-                for ((((((gx, gy), &s), &co), &wk), &mu), (&cx, &cy)) in gx
-                    .iter_mut()
-                    .zip(gy.iter_mut())
-                    .zip(&w.sin[..nn])
-                    .zip(&w.cos[..nn])
-                    .zip(&self.weight[..nn])
-                    .zip(&self.weight_mass[..nn])
-                    .zip(cx.iter().zip(cy))
+                // per node: n·ṙ and v_n = (ṙ − U e_x)·n, n = (−sin θ, cos θ); the force
+                // F_k = W_k f(v_n) (f = −½ρC_d b |v_n| v_n, as DragParameters::force_per_length)
+                // and the force density g; on the CPU's vectors, each lane the scalar tail's
+                // operations in its order (no fused multiply-add)
+                let p = &mut w.drag_power[..nn];
+                let lanes = S::F64_LANES;
+                let head = nn / lanes * lanes;
                 {
-                    // n·ṙ and v_n = (ṙ − U e_x)·n, n = (−sin θ, cos θ)
-                    let nr = -*gx * s + *gy * co;
+                    let (gxv, _) = S::as_mut_simd_f64s(&mut gx[..head]);
+                    let (gyv, _) = S::as_mut_simd_f64s(&mut gy[..head]);
+                    let (pv, _) = S::as_mut_simd_f64s(&mut p[..head]);
+                    let (sv, _) = S::as_simd_f64s(&w.sin[..head]);
+                    let (cov, _) = S::as_simd_f64s(&w.cos[..head]);
+                    let (wv, _) = S::as_simd_f64s(&self.weight[..head]);
+                    let (muv, _) = S::as_simd_f64s(&self.weight_mass[..head]);
+                    let (cxv, _) = S::as_simd_f64s(&cx[..head]);
+                    let (cyv, _) = S::as_simd_f64s(&cy[..head]);
+                    let (uu, minus_factor, inertia_v) = (
+                        simd.splat_f64s(u),
+                        simd.splat_f64s(-drag.factor),
+                        simd.splat_f64s(inertia),
+                    );
+                    for k in 0..gxv.len() {
+                        let (s, co) = (sv[k], cov[k]);
+                        let nr = simd.add_f64s(
+                            simd.mul_f64s(simd.neg_f64s(gxv[k]), s),
+                            simd.mul_f64s(gyv[k], co),
+                        );
+                        let vn = simd.add_f64s(nr, simd.mul_f64s(uu, s));
+                        let f = simd.mul_f64s(simd.mul_f64s(minus_factor, simd.abs_f64s(vn)), vn);
+                        let fk = simd.mul_f64s(f, wv[k]);
+                        let im = simd.mul_f64s(inertia_v, muv[k]);
+                        gxv[k] = simd.sub_f64s(
+                            simd.mul_f64s(simd.neg_f64s(fk), s),
+                            simd.mul_f64s(im, cxv[k]),
+                        );
+                        gyv[k] = simd.sub_f64s(simd.mul_f64s(fk, co), simd.mul_f64s(im, cyv[k]));
+                        pv[k] = simd.mul_f64s(fk, nr);
+                    }
+                }
+                for k in head..nn {
+                    let (s, co) = (w.sin[k], w.cos[k]);
+                    let (wk, mu) = (self.weight[k], self.weight_mass[k]);
+                    let nr = -gx[k] * s + gy[k] * co;
                     let fk = drag.force_per_length(nr + u * s) * wk;
-                    power += fk * nr;
-                    *gx = -fk * s - inertia * mu * cx;
-                    *gy = fk * co - inertia * mu * cy;
+                    gx[k] = -fk * s - inertia * mu * cx[k];
+                    gy[k] = fk * co - inertia * mu * cy[k];
+                    p[k] = fk * nr;
+                }
+                // the power in node order
+                for &pk in p.iter() {
+                    power += pk;
                 }
             }
             None => {
