@@ -497,7 +497,16 @@ fn studies_never_crash() {
     let dc = prop_oneof![
         Just(vec!["--no-dc".to_string()]),
         (
-            opt("c0", pick(&["1e-9", "2e-9"])),
+            // not the wild values inside C₀'s range (1e-4 F): a valid DC run of N·R·C₀ =
+            // 450 s at every speed of a study is long work, not a hang
+            opt("c0", pick(&["1e-9", "2e-9"])).prop_filter(
+                "a C0 within 1e-9..=1e-6 F or out of range",
+                |a| {
+                    a.first()
+                        .and_then(|v| v.strip_prefix("--c0=")?.parse::<f64>().ok())
+                        .is_none_or(|c| !(c > 1e-6 && c <= 1.0))
+                }
+            ),
             opt("dc-settle", pick(&["1", "6"])),
             opt("dc-window", pick(&["0.001", "0.005"])),
         )
