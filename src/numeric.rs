@@ -27,9 +27,23 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 /// bit), four rows side by side so that their sums overlap.
 #[inline(always)]
 pub(crate) fn dot_rows(a: &[f64], x: &[f64], out: &mut [f64]) {
+    dot_rows_into::<false>(a, x, out)
+}
+
+/// out_r −= [`dot`](row r of a, x): [`dot_rows`] subtracted from out.
+#[inline(always)]
+pub(crate) fn sub_dot_rows(a: &[f64], x: &[f64], out: &mut [f64]) {
+    dot_rows_into::<true>(a, x, out)
+}
+
+#[inline(always)]
+fn dot_rows_into<const SUBTRACT: bool>(a: &[f64], x: &[f64], out: &mut [f64]) {
+    let put = |o: &mut f64, s: f64| {
+        if SUBTRACT { *o -= s } else { *o = s }
+    };
     let len = x.len();
     if len == 0 {
-        out.fill(0.0);
+        out.iter_mut().for_each(|o| put(o, 0.0));
         return;
     }
     let rows = out.len();
@@ -54,7 +68,7 @@ pub(crate) fn dot_rows(a: &[f64], x: &[f64], out: &mut [f64]) {
             for (a, b) in r[k][4 * chunks..].iter().zip(&x[4 * chunks..]) {
                 s += a * b;
             }
-            out[k] = s;
+            put(&mut out[k], s);
         }
     }
     for (row, o) in blocks
@@ -62,7 +76,7 @@ pub(crate) fn dot_rows(a: &[f64], x: &[f64], out: &mut [f64]) {
         .chunks_exact(len)
         .zip(outs.into_remainder())
     {
-        *o = dot(row, x);
+        put(o, dot(row, x));
     }
 }
 
@@ -334,9 +348,17 @@ mod tests {
                 let x: Vec<f64> = (0..len).map(|k| 1.0 / (k as f64 + 1.3)).collect();
                 let mut out = vec![f64::NAN; rows];
                 dot_rows(&a, &x, &mut out);
+                let mut less: Vec<f64> = (0..rows).map(|r| 0.3 * r as f64 - 1.0).collect();
+                sub_dot_rows(&a, &x, &mut less);
                 for r in 0..rows {
                     let expected = dot(&a[r * len..(r + 1) * len], &x);
                     assert_eq!(out[r].to_bits(), expected.to_bits(), "len {len}, row {r}");
+                    let start = 0.3 * r as f64 - 1.0;
+                    assert_eq!(
+                        less[r].to_bits(),
+                        (start - expected).to_bits(),
+                        "len {len}, row {r}"
+                    );
                 }
             }
         }

@@ -240,18 +240,7 @@ impl CubicBeam {
         let kn = &self.kernels;
         if self.stiffness {
             let nt = kn.triples.len();
-            let mut force = [0.0f64; 16];
-            if n <= force.len() {
-                crate::numeric::dot_rows(&kn.stiffness, &w.triples[..nt], &mut force[..n]);
-                for (r, f) in rhs[..n].iter_mut().zip(&force) {
-                    *r -= f;
-                }
-            } else {
-                for i in 0..n {
-                    let row = &kn.stiffness[i * nt..(i + 1) * nt];
-                    rhs[i] -= dot(row, &w.triples[..nt]);
-                }
-            }
+            crate::numeric::sub_dot_rows(&kn.stiffness, &w.triples[..nt], &mut rhs[..n]);
         }
         if self.inertia != InertiaVariant::Off {
             let np = kn.pairs.len();

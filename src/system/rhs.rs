@@ -513,17 +513,7 @@ impl Dynamics<'_> {
         if let Some(chi) = modal {
             let np = m.ports.len();
             let v = &y[2 * n..2 * n + np];
-            let mut force = [0.0f64; 16];
-            if n <= force.len() {
-                crate::numeric::dot_rows(chi, v, &mut force[..n]);
-                for (r, f) in w.rhs[..n].iter_mut().zip(&force) {
-                    *r -= f;
-                }
-            } else {
-                for (r, row) in w.rhs[..n].iter_mut().zip(chi.chunks_exact(np.max(1))) {
-                    *r -= dot(row, v);
-                }
-            }
+            crate::numeric::sub_dot_rows(chi, v, &mut w.rhs[..n]);
             return;
         }
         for (e, edge) in m.edges.iter().enumerate() {

@@ -255,19 +255,15 @@ impl Grid {
 /// value the cumulative integral takes at the last node.
 pub(super) fn integral_to_end(segments: &[Segment], f: impl Fn(usize) -> f64) -> f64 {
     let mut base = 0.0;
-    let mut values = [0.0f64; 64];
+    // a panel has at most PANEL_NODES nodes (Grid::new)
+    let mut values = [0.0f64; PANEL_NODES];
     for sg in segments {
         let p = sg.len;
         let last = &sg.integration[(p - 1) * p..p * p];
-        if p <= values.len() {
-            for (c, v) in values[..p].iter_mut().enumerate() {
-                *v = f(sg.first + c);
-            }
-            base += dot(last, &values[..p]);
-        } else {
-            let fs: Vec<f64> = (0..p).map(|c| f(sg.first + c)).collect();
-            base += dot(last, &fs);
+        for (c, v) in values[..p].iter_mut().enumerate() {
+            *v = f(sg.first + c);
         }
+        base += dot(last, &values[..p]);
     }
     base
 }
