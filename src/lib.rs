@@ -18,6 +18,25 @@
 //! - [`fmu`]: the exported model: variable table, descriptions, bridge, packaging;
 //! - [`cli`]: the `piezoflag` command line.
 
+/// `impl Clone` for a struct whose `clone_from` clones field by field into the existing
+/// fields, so that the vectors keep their allocations (a derived `Clone` replaces the whole
+/// value). The field list is destructured without `..`: a field added to the struct and not
+/// to the list does not compile.
+macro_rules! clone_fieldwise {
+    ($ty:ident { $($field:ident),* $(,)? }) => {
+        impl Clone for $ty {
+            fn clone(&self) -> Self {
+                let $ty { $($field),* } = self;
+                $ty { $($field: $field.clone()),* }
+            }
+            fn clone_from(&mut self, source: &Self) {
+                let $ty { $($field),* } = self;
+                $($field.clone_from(&source.$field);)*
+            }
+        }
+    };
+}
+
 pub mod aero;
 pub mod analysis;
 pub mod cli;

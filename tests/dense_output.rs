@@ -173,3 +173,22 @@ fn a_state_saved_inside_a_step_goes_on_bit_for_bit() {
     assert_eq!(ta, tb);
     assert_eq!(a.serialize_state(), b.serialize_state());
 }
+
+/// A snapshot taken into the buffers of another state (`snapshot_into` reuses them: the
+/// buffer here holds a state of another time, with no step ahead) and restored into a
+/// simulator that has run elsewhere goes on exactly as the original.
+#[test]
+fn a_snapshot_into_a_used_buffer_restores_bit_for_bit() {
+    let mut a = simulator(1, true);
+    let mut buffer = a.snapshot();
+    a.advance_to(0.2505).unwrap();
+    a.snapshot_into(&mut buffer);
+    let mut b = simulator(1, true);
+    b.advance_to(0.1).unwrap();
+    b.restore(&buffer).unwrap();
+    assert_eq!(a.serialize_state(), b.serialize_state());
+    let ta = samples_from(&mut a, 0.2505, 0.4);
+    let tb = samples_from(&mut b, 0.2505, 0.4);
+    assert_eq!(ta, tb);
+    assert_eq!(a.serialize_state(), b.serialize_state());
+}

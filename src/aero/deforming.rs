@@ -116,7 +116,7 @@ struct Layout {
 
 /// The deforming (nonlinear) vortex lattice; see the module docs. `Clone + Send`; no global
 /// state.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct DeformingLattice {
     layout: Arc<Layout>,
     density: f64,
@@ -137,6 +137,19 @@ pub struct DeformingLattice {
     /// Scratch: the wake's velocity at the N_x N_s collocation points, m/s.
     wake_at_collocation: Vec<Vector3<f64>>,
 }
+
+clone_fieldwise!(DeformingLattice {
+    layout,
+    density,
+    speed,
+    wake_lines,
+    wake_velocity,
+    wake_gamma,
+    gamma,
+    forces,
+    plate_lines,
+    wake_at_collocation,
+});
 
 impl DeformingLattice {
     /// The lattice for a plate of `length` L (m) and `span` b (m) with the ring layout of `opts`

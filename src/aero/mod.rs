@@ -324,7 +324,7 @@ pub struct DiscreteAero {
 /// and describe the form's own memory. The two forms do not mix on one instance: the station
 /// calls on a modal model return [`AeroError::WrongOutputs`], and the modal calls on a station
 /// model (which has no modes, `mode_count() == 0`) do nothing and return an empty slice.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct AeroModel {
     pre: Arc<Pre>,
     density: f64,
@@ -351,6 +351,22 @@ pub struct AeroModel {
     /// The vector instruction set of the wake's matrix–vector products, detected once.
     arch: pulp::Arch,
 }
+
+clone_fieldwise!(AeroModel {
+    pre,
+    density,
+    speed,
+    ring,
+    head,
+    acc,
+    te,
+    rate_rows,
+    rate_rows_old,
+    loads,
+    output_rows,
+    gather,
+    arch,
+});
 
 /// Largest number of influence coefficients (symmetric plate × (plate + wake)) accepted:
 /// 1.5e8 (1.2 GB of f64), far above the default 150 × 300.

@@ -6,12 +6,29 @@ use super::deforming::DeformingLattice;
 use super::{AeroError, AeroModel};
 
 /// The running vortex lattice (`aero.lattice`).
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub enum UnsteadyLattice {
     /// Rings and wake in the undeformed plane (`"flat"`).
     Flat(AeroModel),
     /// Rings on the deformed plate, wake shed from the moving trailing edge (`"deforming"`).
     Deforming(DeformingLattice),
+}
+
+impl Clone for UnsteadyLattice {
+    fn clone(&self) -> Self {
+        match self {
+            UnsteadyLattice::Flat(m) => UnsteadyLattice::Flat(m.clone()),
+            UnsteadyLattice::Deforming(m) => UnsteadyLattice::Deforming(m.clone()),
+        }
+    }
+    /// Into the existing lattice's buffers when both are of one kind.
+    fn clone_from(&mut self, source: &Self) {
+        match (self, source) {
+            (UnsteadyLattice::Flat(a), UnsteadyLattice::Flat(b)) => a.clone_from(b),
+            (UnsteadyLattice::Deforming(a), UnsteadyLattice::Deforming(b)) => a.clone_from(b),
+            (this, source) => *this = source.clone(),
+        }
+    }
 }
 
 impl UnsteadyLattice {

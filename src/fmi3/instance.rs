@@ -389,12 +389,11 @@ impl<S: Model> fmi_core::Instance<Fmi3, S> {
             return (self.fail(e), self.slave.time());
         }
         let now = self.slave.time();
-        let before = self.slave.step_checkpoint();
         let r = match self.slave.do_step(t, h) {
             Err(SlaveError::Discard { message }) => {
                 // back to the state at t; if even that fails the step is an error
                 self.slave
-                    .step_rollback(before)
+                    .step_rollback()
                     .map_err(model_err(f))
                     .and(Err(FmiError::Model {
                         function: f,

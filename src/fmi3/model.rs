@@ -24,13 +24,10 @@ pub trait Model: Slave {
     fn variable3(&self, vr: u32) -> Option<&VariableInfo>;
     /// Every FMI 3 variable (the independent variable included), in `<ModelVariables>` order.
     fn variables3(&self) -> Vec<&VariableInfo>;
-    /// What `fmi3DoStep` changes, saved before each step so that a step that returns
-    /// `fmi3Discard` can leave the FMU as it was before the call.
-    type StepCheckpoint;
-    /// Save what the next `do_step` may change.
-    fn step_checkpoint(&self) -> Self::StepCheckpoint;
-    /// Undo a step: back to `c`, taken by [`Model::step_checkpoint`] just before it.
-    fn step_rollback(&mut self, c: Self::StepCheckpoint) -> Result<(), crate::fmi2::SlaveError>;
+    /// Undo the last [`Slave::do_step`], which returned `Discard`: back to the state before
+    /// that call, so that `fmi3Discard` leaves the FMU as it was. The model's `do_step` saves
+    /// what it may change before it changes anything.
+    fn step_rollback(&mut self) -> Result<(), crate::fmi2::SlaveError>;
     /// The dependencies of an output per element (the same as `<ModelStructure><Output
     /// dependencies>`, refined to elements); `None` for a variable that is no output.
     fn dependencies3(&self, vr: u32) -> Option<Vec<Dependency>>;

@@ -104,7 +104,7 @@ impl Exported {
 }
 
 /// Host-settable values that live in the simulator (inputs and tunable parameters).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 struct Values {
     u: f64,
     force: f64,
@@ -116,6 +116,16 @@ struct Values {
     /// (`fmi2SetRealInputDerivatives`), in the order U, force, port inputs.
     rates: Vec<[f64; 2]>,
 }
+
+clone_fieldwise!(Values {
+    u,
+    force,
+    port_input,
+    resistance,
+    shaker_amplitude,
+    shaker_frequency,
+    rates,
+});
 
 /// Index in [`Values::rates`] of an input's binding.
 fn rate_slot(b: Binding) -> Option<usize> {
@@ -284,6 +294,8 @@ pub struct FlagSlave {
     initializing: bool,
     cache: Outputs,
     events: Vec<String>,
+    /// What the last `do_step` changed, as it was before ([`FlagSlave::save_checkpoint`]).
+    checkpoint: Option<FlagStepCheckpoint>,
 }
 
 /// Largest number of internal steps (RK4 steps plus aerodynamic updates) one `fmi2DoStep` may
@@ -377,6 +389,7 @@ impl FlagSlave {
             initializing: false,
             cache: Outputs::default(),
             events: Vec::new(),
+            checkpoint: None,
         })
     }
 
@@ -428,10 +441,6 @@ impl FlagSlave {
     fn tip(&mut self) -> Result<TipOutputs, SlaveError> {
         self.ensure_built()?;
         Ok(*self.cache.tip.get_or_insert_with(|| self.sim.tip()))
-    }
-
-    fn port(&mut self, k: usize) -> Result<PortOutputs, SlaveError> {
-        Ok(self.all_ports()?[k])
     }
 
     /// Every port's outputs (computed together, once per state).
@@ -500,18 +509,49 @@ impl FlagSlave {
     }
 
     /// The first Real output (in table order) whose value is not finite, as its message, or
-    /// `None` when every output is finite. Reads through the output cache, so the host's
-    /// reads after the step cost nothing more.
+    /// `None` when every output is finite. Fills the output caches once and reads every output
+    /// from them, so the host's reads after the step cost nothing more.
     fn first_nonfinite_output(&mut self) -> Option<String> {
-        let exported = Arc::clone(&self.exported);
-        exported
-            .table
-            .variables()
-            .iter()
-            .filter(|v| {
-                v.info.ty == VarType::Real && v.info.causality == crate::fmi2::Causality::Output
-            })
-            .find_map(|v| self.get_real(v.info.vr).err().map(|e| e.to_string()))
+        if let Err(e) = self.tip().and_then(|_| self.all_ports().map(|_| ())) {
+            return Some(e.to_string());
+        }
+        let outputs = self.exported.table.real_outputs();
+        let bad = outputs
+            .map(|v| (v.info.vr, self.state_output(v.binding)))
+            .find(|(_, x)| !x.is_some_and(f64::is_finite))?;
+        Some(match bad {
+            (vr, Some(x)) => self.finite(vr, x, "").err()?.to_string(),
+            // an output no cache holds: its own getter
+            (vr, None) => self.get_real(vr).err()?.to_string(),
+        })
+    }
+
+    /// The value of a state-dependent output from the output caches (tip and ports, see
+    /// [`Self::tip`], [`Self::all_ports`]) and the state; `None` for a binding that is no such
+    /// output or whose cache is empty.
+    fn state_output(&self, b: Binding) -> Option<f64> {
+        let port = |k: usize| self.cache.ports.get(k);
+        Some(match b {
+            Binding::Modal(i) => self.sim.modal_coordinates().get(i).copied().unwrap_or(0.0),
+            Binding::Lift => self.sim.lift(),
+            Binding::PortOutput(k) => match self.mode() {
+                PortMode::Voltage => port(k)?.voltage,
+                PortMode::Current => port(k)?.source_current,
+            },
+            Binding::PortHostPower(k) => port(k)?.host_power,
+            Binding::PortLoadPower(k) => port(k)?.load_power,
+            Binding::PortDcVoltage(k) => port(k)?.dc_voltage,
+            Binding::TotalPower => {
+                if self.cache.ports.len() != self.exported.table.ports {
+                    return None;
+                }
+                (self.cache.ports.iter()).fold(0.0, |sum, p| sum + (p.host_power + p.load_power))
+            }
+            Binding::TipDeflection => self.cache.tip?.deflection,
+            Binding::TipVelocity => self.cache.tip?.velocity,
+            Binding::TipAcceleration => self.cache.tip?.acceleration,
+            _ => return None,
+        })
     }
 
     /// The output rates now (computed once per state), for the inputs' present rates.
@@ -869,10 +909,10 @@ impl Slave for FlagSlave {
     /// back at `t`, as before the call, and the host may retry with other inputs or a smaller
     /// step.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), SlaveError> {
+        self.save_checkpoint();
         self.ensure_built()?;
         self.check_ramps(t, h)?;
         self.check_work(h)?;
-        let before = crate::fmi3::Model::step_checkpoint(self);
         let target = t + h;
         self.cache.clear();
         let marched = self.march(t, h);
@@ -885,7 +925,7 @@ impl Slave for FlagSlave {
             Ok(()) => match self.first_nonfinite_output() {
                 None => Ok(()),
                 Some(what) => {
-                    crate::fmi3::Model::step_rollback(self, before)?;
+                    crate::fmi3::Model::step_rollback(self)?;
                     Err(SlaveError::Discard {
                         message: format!("step t = {t} s, h = {h} s: {what}; the step is undone"),
                     })
@@ -956,35 +996,23 @@ impl Slave for FlagSlave {
                     .copied()
                     .unwrap_or(0.0)
             }
-            Binding::Modal(i) => {
+            Binding::Modal(_) | Binding::Lift => {
                 self.ensure_built()?;
-                self.sim.modal_coordinates().get(i).copied().unwrap_or(0.0)
+                self.state_output(b).expect("no cache needed")
             }
-            Binding::Lift => {
-                self.ensure_built()?;
-                self.sim.lift()
+            Binding::PortOutput(_)
+            | Binding::PortHostPower(_)
+            | Binding::PortLoadPower(_)
+            | Binding::PortDcVoltage(_)
+            | Binding::TotalPower => {
+                self.all_ports()?;
+                self.state_output(b)
+                    .expect("every port's outputs are cached")
             }
-            Binding::PortOutput(k) => {
-                let p = self.port(k)?;
-                match self.mode() {
-                    PortMode::Voltage => p.voltage,
-                    PortMode::Current => p.source_current,
-                }
+            Binding::TipDeflection | Binding::TipVelocity | Binding::TipAcceleration => {
+                self.tip()?;
+                self.state_output(b).expect("the tip's outputs are cached")
             }
-            Binding::PortHostPower(k) => self.port(k)?.host_power,
-            Binding::PortLoadPower(k) => self.port(k)?.load_power,
-            Binding::PortDcVoltage(k) => self.port(k)?.dc_voltage,
-            Binding::TotalPower => {
-                let mut sum = 0.0;
-                for k in 0..self.exported.table.ports {
-                    let p = self.port(k)?;
-                    sum += p.host_power + p.load_power;
-                }
-                sum
-            }
-            Binding::TipDeflection => self.tip()?.deflection,
-            Binding::TipVelocity => self.tip()?.velocity,
-            Binding::TipAcceleration => self.tip()?.acceleration,
             Binding::ModeCount
             | Binding::NonlinearStiffness
             | Binding::NonlinearElectric
@@ -1519,29 +1547,44 @@ pub const MAX_INPUT_DERIVATIVE_ORDER: i32 = 2;
 /// `maxOutputDerivativeOrder`: first derivatives of every continuous output.
 pub const MAX_OUTPUT_DERIVATIVE_ORDER: i32 = 1;
 
-/// What one `fmi3DoStep` changes: the simulator's dynamic state (the one
+/// What one `do_step` changes: the simulator's dynamic state (the one
 /// `fmi3SerializeFMUState` stores), the host's values and the time (the definition and the
 /// built model stay as they are during a step).
-pub struct FlagStepCheckpoint {
+#[derive(Debug)]
+struct FlagStepCheckpoint {
     state: crate::system::SimState,
     values: Values,
     time: f64,
 }
 
-impl crate::fmi3::Model for FlagSlave {
-    type StepCheckpoint = FlagStepCheckpoint;
-
-    fn step_checkpoint(&self) -> FlagStepCheckpoint {
-        FlagStepCheckpoint {
-            state: self.sim.snapshot(),
-            values: self.values.clone(),
-            time: self.time,
+impl FlagSlave {
+    /// Save what `do_step` may change into [`FlagSlave::checkpoint`], into the buffers of the
+    /// last step's (a step allocates nothing for it).
+    fn save_checkpoint(&mut self) {
+        match &mut self.checkpoint {
+            Some(c) => {
+                self.sim.snapshot_into(&mut c.state);
+                c.values.clone_from(&self.values);
+                c.time = self.time;
+            }
+            None => {
+                self.checkpoint = Some(FlagStepCheckpoint {
+                    state: self.sim.snapshot(),
+                    values: self.values.clone(),
+                    time: self.time,
+                })
+            }
         }
     }
+}
 
-    fn step_rollback(&mut self, c: FlagStepCheckpoint) -> Result<(), SlaveError> {
+impl crate::fmi3::Model for FlagSlave {
+    fn step_rollback(&mut self) -> Result<(), SlaveError> {
+        let c = self.checkpoint.as_ref().ok_or_else(|| SlaveError::Failed {
+            message: "no step to undo".into(),
+        })?;
         self.sim.restore(&c.state).map_err(sim_error)?;
-        self.values = c.values;
+        self.values.clone_from(&c.values);
         self.time = c.time;
         self.cache.clear();
         Ok(())

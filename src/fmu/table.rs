@@ -388,6 +388,8 @@ pub struct VariableTable {
     vars: Vec<Variable>,
     /// Per type (Real, Integer, Boolean, String): table position of vr 1, 2, …
     by_vr: [Vec<usize>; 4],
+    /// Table positions of the Real outputs, in table order.
+    real_outputs: Vec<usize>,
     /// Port mode the table was built for.
     pub mode: PortMode,
     /// Number of ports.
@@ -1020,9 +1022,14 @@ impl VariableTable {
         for (i, v) in b.vars.iter().enumerate() {
             by_vr[type_slot(v.info.ty)].push(i);
         }
+        let real_outputs = (b.vars.iter().enumerate())
+            .filter(|(_, v)| v.info.ty == VarType::Real && v.info.causality == Causality::Output)
+            .map(|(i, _)| i)
+            .collect();
         let (fmi3, fmi3_of) = fmi3_view(&b.vars);
         VariableTable {
             by_vr,
+            real_outputs,
             vars: b.vars,
             mode,
             ports: ports.len(),
@@ -1095,6 +1102,11 @@ impl VariableTable {
     /// All variables, in `<ModelVariables>` order (index = position + 1).
     pub fn variables(&self) -> &[Variable] {
         &self.vars
+    }
+
+    /// The Real outputs, in table order.
+    pub fn real_outputs(&self) -> impl Iterator<Item = &Variable> {
+        self.real_outputs.iter().map(|&i| &self.vars[i])
     }
 
     /// Find by type and value reference.

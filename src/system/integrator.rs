@@ -10,12 +10,14 @@ use crate::aero::unsteady::UnsteadyLattice;
 
 /// The running lattice and its event clock: aerodynamic updates happen at
 /// t0 + k Δt, Δt = Δx/U; t0 restarts at the last update whenever U changes.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub(super) struct AeroClock {
     pub(super) model: UnsteadyLattice,
     pub(super) t0: f64,
     pub(super) k: u64,
 }
+
+clone_fieldwise!(AeroClock { model, t0, k });
 
 impl AeroClock {
     pub(super) fn next_event(&self) -> f64 {

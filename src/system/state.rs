@@ -9,7 +9,7 @@ use crate::structure::large_amplitude::BeamWork;
 pub(super) const LEDGER: usize = 6; // damping, load, host, force, aero, drag
 
 /// Everything that changes during a run (inputs included), for save/restore.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct SimState {
     pub(super) time: f64,
     pub(super) y: Vec<f64>,
@@ -23,6 +23,16 @@ pub struct SimState {
     pub(super) ahead: Option<StepAhead>,
 }
 
+clone_fieldwise!(SimState {
+    time,
+    y,
+    inputs,
+    initial_energy,
+    charge_offsets,
+    aero,
+    ahead,
+});
+
 /// An RK4 step from t_n to t_n + h taken in full although the march ended inside it at the
 /// present time t: the present state is the step's continuous extension
 ///
@@ -34,7 +44,7 @@ pub struct SimState {
 /// RK4's global error), continuous, equal to y_n at θ = 0 and to the step's y_{n+1} at θ = 1,
 /// with the slope k₁ at θ = 0 and k₄ at θ = 1. It needs no evaluation beyond the step's four
 /// stages. The aerodynamic forces are held over the step, as in the step itself.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 pub(super) struct StepAhead {
     /// t_n, s.
     pub(super) start_time: f64,
@@ -51,6 +61,15 @@ pub(super) struct StepAhead {
     pub(super) end: Vec<f64>,
 }
 
+clone_fieldwise!(StepAhead {
+    start_time,
+    step,
+    end_time,
+    start,
+    stages,
+    end,
+});
+
 impl StepAhead {
     /// [b₁(θ), b₂(θ) = b₃(θ), b₄(θ)] of the continuous extension.
     pub(super) fn extension_weights(theta: f64) -> [f64; 3] {
@@ -63,7 +82,7 @@ impl StepAhead {
     }
 }
 
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, PartialEq)]
 pub(super) struct Inputs {
     pub(super) flow_speed: f64,
     pub(super) port_input: Vec<f64>,
@@ -75,6 +94,17 @@ pub(super) struct Inputs {
     pub(super) shaker_frequency: f64,
     pub(super) aero_force: Vec<f64>,
 }
+
+clone_fieldwise!(Inputs {
+    flow_speed,
+    port_input,
+    resistance,
+    conductance,
+    external_force,
+    shaker_amplitude,
+    shaker_frequency,
+    aero_force,
+});
 
 /// Scratch buffers for the right-hand side (no allocation per step).
 #[derive(Debug, Clone)]
@@ -115,6 +145,12 @@ impl Simulator {
         self.state.clone()
     }
 
+    /// [`Simulator::snapshot`] into `out`, reusing its buffers (no allocation when `out` holds
+    /// a state of this simulator).
+    pub fn snapshot_into(&self, out: &mut SimState) {
+        out.clone_from(&self.state);
+    }
+
     /// Restore a state taken from a simulator of the same model and port mode.
     pub fn restore(&mut self, s: &SimState) -> Result<(), SimError> {
         if s.y.len() != self.state.y.len()
@@ -129,7 +165,7 @@ impl Simulator {
                 ),
             });
         }
-        self.state = s.clone();
+        self.state.clone_from(s);
         Ok(())
     }
 
