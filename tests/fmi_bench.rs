@@ -1,6 +1,18 @@
 //! Benchmark (ignored by default; run with
-//! `cargo test --release --test fmi_bench -- --ignored --nocapture`): cost per fmi2DoStep
-//! from a C-level loop through the exported library, against the engine marched directly.
+//! `cargo test --release --test fmi_bench -- --ignored --nocapture cost_per_do_step`): cost
+//! per fmi2DoStep from a C-level loop through the exported library, against the engine marched
+//! directly.
+//!
+//! `do_step_loop` marches the default FMU `STEPS` (env, default 2000) steps of `H` (env, s,
+//! default 1e-4) at U = 23 m/s after 3 s on its limit cycle, for instruction counts under
+//! callgrind: the difference of two runs' counts over the difference of their `STEPS` is the
+//! instructions per `fmi2DoStep` (export, instantiation and warm-up cancel).
+//!
+//! ```text
+//! cargo test --release --test fmi_bench --no-run     # prints the test binary's path
+//! STEPS=1000 valgrind --tool=callgrind BINARY --ignored --exact do_step_loop
+//! STEPS=6000 valgrind --tool=callgrind BINARY --ignored --exact do_step_loop
+//! ```
 
 mod fmi_common;
 use fmi_common::*;
@@ -95,4 +107,28 @@ fn cost_per_do_step() {
             h / best_fmu_all
         );
     }
+}
+
+#[test]
+#[ignore]
+fn do_step_loop() {
+    let env = |k: &str, default: f64| std::env::var(k).map_or(default, |v| v.parse().expect(k));
+    let (steps, h) = (env("STEPS", 2000.0) as usize, env("H", 1e-4));
+    let def = ModelDefinition::default_model();
+    let f = export_unpacked(&def, PortMode::Voltage, &scratch("step_loop"));
+    let api = Api::load(&f.lib);
+    let log = Log::default();
+    let cb = callbacks(&log);
+    let c = api.instantiate_with("loop", &f.guid, &f.resource_uri(), &cb, false);
+    api.init(c);
+    assert_eq!(api.set(c, f.vr("U"), 23.0), OK);
+    let warm_up = (3.0 / h).round() as usize;
+    let mut t = 0.0;
+    for k in 0..warm_up + steps {
+        assert_eq!(unsafe { (api.do_step)(c, t, h, 1) }, OK, "{}", log.text());
+        t = (k + 1) as f64 * h;
+    }
+    let tip = api.get(c, &[f.vr("tip.deflection")])[0];
+    println!("{steps} steps of h = {h:e} s after {warm_up} warm-up steps; tip {tip:.9} m");
+    unsafe { (api.free)(c) };
 }
