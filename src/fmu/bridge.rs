@@ -296,6 +296,9 @@ pub struct FlagSlave {
     events: Vec<String>,
     /// What the last `do_step` changed, as it was before ([`FlagSlave::save_checkpoint`]).
     checkpoint: Option<FlagStepCheckpoint>,
+    /// A scan of the table found every Real output in the output caches
+    /// ([`FlagSlave::first_nonfinite_output`]).
+    outputs_in_caches: bool,
 }
 
 /// Largest number of internal steps (RK4 steps plus aerodynamic updates) one `fmi2DoStep` may
@@ -390,6 +393,7 @@ impl FlagSlave {
             cache: Outputs::default(),
             events: Vec::new(),
             checkpoint: None,
+            outputs_in_caches: false,
         })
     }
 
@@ -511,19 +515,58 @@ impl FlagSlave {
     /// The first Real output (in table order) whose value is not finite, as its message, or
     /// `None` when every output is finite. Fills the output caches once and reads every output
     /// from them, so the host's reads after the step cost nothing more.
+    ///
+    /// Once a scan of the table has found every output in the caches
+    /// ([`FlagSlave::outputs_in_caches`]), a step whose cached values are all finite needs no
+    /// scan: every output is one of them or their total.
     fn first_nonfinite_output(&mut self) -> Option<String> {
         if let Err(e) = self.tip().and_then(|_| self.all_ports().map(|_| ())) {
             return Some(e.to_string());
         }
+        if self.outputs_in_caches && self.cached_values_finite() {
+            return None;
+        }
+        let mut in_caches = true;
         let outputs = self.exported.table.real_outputs();
         let bad = outputs
             .map(|v| (v.info.vr, self.state_output(v.binding)))
-            .find(|(_, x)| !x.is_some_and(f64::is_finite))?;
+            .inspect(|(_, x)| in_caches &= x.is_some())
+            .find(|(_, x)| !x.is_some_and(f64::is_finite));
+        let Some(bad) = bad else {
+            self.outputs_in_caches = in_caches;
+            return None;
+        };
         Some(match bad {
             (vr, Some(x)) => self.finite(vr, x, "").err()?.to_string(),
             // an output no cache holds: its own getter
             (vr, None) => self.get_real(vr).err()?.to_string(),
         })
+    }
+
+    /// Whether every value [`Self::state_output`] reads is finite: the tip's outputs, each
+    /// port's, their total power, the modal coordinates and the lift (false while a cache is
+    /// empty).
+    fn cached_values_finite(&self) -> bool {
+        let Some(tip) = self.cache.tip else {
+            return false;
+        };
+        let ports = &self.cache.ports;
+        let total = ports
+            .iter()
+            .fold(0.0, |sum, p| sum + (p.host_power + p.load_power));
+        let finite = |x: f64| x.is_finite();
+        ports.len() == self.exported.table.ports
+            && [tip.deflection, tip.velocity, tip.acceleration, total]
+                .into_iter()
+                .all(finite)
+            && finite(self.sim.lift())
+            && self.sim.modal_coordinates().iter().all(|x| x.is_finite())
+            && ports.iter().all(|p| {
+                [p.voltage, p.source_current, p.host_power, p.load_power]
+                    .into_iter()
+                    .all(finite)
+                    && finite(p.dc_voltage)
+            })
     }
 
     /// The value of a state-dependent output from the output caches (tip and ports, see
