@@ -26,7 +26,7 @@ pub trait Model: Slave {
     fn variables3(&self) -> Vec<&VariableInfo>;
     /// Undo the last [`Slave::do_step`], which returned `Discard`: back to the state before
     /// that call, so that `fmi3Discard` leaves the FMU as it was. The model's `do_step` saves
-    /// what it may change before it changes anything.
+    /// what a step changes before it marches.
     fn step_rollback(&mut self) -> Result<(), crate::fmi2::SlaveError>;
     /// The dependencies of an output per element (the same as `<ModelStructure><Output
     /// dependencies>`, refined to elements); `None` for a variable that is no output.

@@ -952,8 +952,8 @@ impl Slave for FlagSlave {
     /// back at `t`, as before the call, and the host may retry with other inputs or a smaller
     /// step.
     fn do_step(&mut self, t: f64, h: f64) -> Result<(), SlaveError> {
-        self.save_checkpoint();
         self.ensure_built()?;
+        self.save_checkpoint();
         self.check_ramps(t, h)?;
         self.check_work(h)?;
         let target = t + h;
