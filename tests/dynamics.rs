@@ -440,3 +440,50 @@ fn shockley_bridge_converges_with_the_step_and_balances_energy() {
     );
     assert!(res1 < 1e-6 && res3 < 1e-6, "ledger {res1:.2e} {res3:.2e}");
 }
+
+/// The ports' source currents are the currents their port equations see: with no host current,
+/// C dV/dt = I_s − G V = `source_current`, to round-off, whether the equations take I_s from
+/// the modal map (the exact beam) or from the sheets' edge rates (the cubic beam with its
+/// nonlinear electric measure); every port's outputs agree to the bit read one by one or all
+/// at once.
+#[test]
+fn port_source_currents_are_the_port_equations() {
+    for extra in [
+        &[][..],
+        &["structure.kinematics=cubic", "nonlinear.electric=on"][..],
+    ] {
+        let mut o = vec!["initial.tip_deflection=0.05"];
+        o.extend_from_slice(extra);
+        let mut sim = simulator(&fully_covered(&o));
+        sim.advance_to(0.0505).unwrap();
+        let np = sim.model().ports().len();
+        let mut ports = Vec::new();
+        sim.ports(&mut ports);
+        let rates = sim.output_rates(0.0, &vec![0.0; np]).unwrap();
+        let scale = ports
+            .iter()
+            .fold(0.0_f64, |m, p| m.max(p.source_current.abs()));
+        assert!(scale > 0.0, "{extra:?}: no current");
+        for (k, p) in ports.iter().enumerate() {
+            let one = sim.port(k);
+            let bits = |p: &piezoflag::system::PortOutputs| {
+                [
+                    p.voltage,
+                    p.source_current,
+                    p.host_power,
+                    p.load_power,
+                    p.dc_voltage,
+                ]
+                .map(f64::to_bits)
+            };
+            assert_eq!(bits(&one), bits(p), "{extra:?}: port {k}");
+            let c = sim.model().ports()[k].capacitance;
+            let from_equation = c * rates.ports[k].voltage;
+            assert!(
+                (p.source_current - from_equation).abs() <= 1e-12 * scale,
+                "{extra:?}: port {k}: source current {:e} A, C dV/dt = {from_equation:e} A",
+                p.source_current
+            );
+        }
+    }
+}

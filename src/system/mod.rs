@@ -742,6 +742,7 @@ impl Simulator {
             slope_rates: vec![0.0; nedges],
             edge_charge: vec![0.0; nedges],
             dg: vec![0.0; nsheets],
+            port_source: vec![0.0; model.ports.len()],
             sheet_v: vec![0.0; nsheets],
             shaker: model.shaker_phi.clone(),
             drag_power: 0.0,

@@ -100,19 +100,78 @@ fn cholesky_solve_sized(a: &mut [f64], b: &mut [f64], n: usize) -> Result<(), No
 
 impl Dynamics<'_> {
     pub(super) fn port_outputs(&self, y: &[f64], k: usize, w: &mut Work) -> PortOutputs {
+        if let Some(chi) = self.modal_sources() {
+            return self.port_outputs_with_source(y, k, self.modal_source(chi, y, k));
+        }
         self.sheet_rates(y, w);
-        self.port_outputs_from_rates(y, k, w)
+        self.port_outputs_with_source(y, k, self.norton_current(&self.model.ports[k], w))
     }
 
     /// Every port's outputs into `out` (one evaluation of the sheets' rates for all).
     pub(super) fn all_port_outputs(&self, y: &[f64], w: &mut Work, out: &mut Vec<PortOutputs>) {
-        self.sheet_rates(y, w);
         out.clear();
-        out.extend((0..self.model.ports.len()).map(|k| self.port_outputs_from_rates(y, k, w)));
+        let ports = 0..self.model.ports.len();
+        if let Some(chi) = self.modal_sources() {
+            // I = χᵀ q̇ for all ports, in the right-hand side's loop
+            let (n, np) = (self.n, self.model.ports.len());
+            let source = &mut w.port_source[..np];
+            source.fill(0.0);
+            for (row, &rate) in chi.chunks_exact(np.max(1)).zip(&y[n..2 * n]) {
+                for (s, &c) in source.iter_mut().zip(row) {
+                    *s += c * rate;
+                }
+            }
+            // each port's state is its voltage (parallel, no bridge): the outputs of
+            // `port_outputs_with_source`, without a bridge
+            let inputs = &self.inputs;
+            let v = &y[2 * n..2 * n + np];
+            let (g, i_host) = (&inputs.conductance[..np], &inputs.port_input[..np]);
+            out.extend((v.iter().zip(g).zip(i_host).zip(&w.port_source[..np])).map(
+                |(((&v, &g), &i_host), &src)| {
+                    let load_i = g * v;
+                    PortOutputs {
+                        voltage: v,
+                        source_current: src - load_i,
+                        host_power: v * i_host,
+                        load_power: v * load_i,
+                        dc_voltage: 0.0,
+                    }
+                },
+            ));
+            return;
+        }
+        self.sheet_rates(y, w);
+        let source = |k| self.norton_current(&self.model.ports[k], w);
+        out.extend(ports.map(|k| self.port_outputs_with_source(y, k, source(k))));
     }
 
-    /// The outputs of port k with the sheets' rates ġ_m in `w.dg` ([`Self::sheet_rates`]).
-    fn port_outputs_from_rates(&self, y: &[f64], k: usize, w: &Work) -> PortOutputs {
+    /// The modal map χ (n × ports) when the right-hand side takes the ports' source currents
+    /// from it: voltage ports that are all parallel groups without bridges, with a bending
+    /// measure linear in the edge slopes.
+    #[inline]
+    fn modal_sources(&self) -> Option<&[f64]> {
+        match self.mode {
+            PortMode::Voltage => self.model.parallel_ports.as_ref()?.modal_map.as_deref(),
+            PortMode::Current => None,
+        }
+    }
+
+    /// Port k's source current I_k = Σ_i χ_ik q̇_i, summed as the right-hand side sums it (so
+    /// the outputs' current is the equations' to the bit).
+    #[inline]
+    fn modal_source(&self, chi: &[f64], y: &[f64], k: usize) -> f64 {
+        let (n, np) = (self.n, self.model.ports.len());
+        let qd = &y[n..2 * n];
+        let mut source = 0.0;
+        for (row, &rate) in chi.chunks_exact(np.max(1)).zip(qd) {
+            source += row[k] * rate;
+        }
+        source
+    }
+
+    /// The outputs of port k for its Norton source current `src` (A).
+    #[inline(always)]
+    fn port_outputs_with_source(&self, y: &[f64], k: usize, src: f64) -> PortOutputs {
         let n = self.n;
         let p = &self.model.ports[k];
         let v = self.port_voltage(y, k);
@@ -121,7 +180,6 @@ impl Dynamics<'_> {
             let vdc = y[2 * n + self.offsets[k] + p.state_count() - 1];
             (vdc, vdc * vdc / b.load_resistance)
         });
-        let src = self.norton_current(p, w);
         let host_i = match self.mode {
             PortMode::Voltage => self.inputs.port_input[k],
             PortMode::Current => src - load_i,

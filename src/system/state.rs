@@ -116,6 +116,8 @@ pub(super) struct Work {
     pub(super) slope_rates: Vec<f64>,
     pub(super) edge_charge: Vec<f64>,
     pub(super) dg: Vec<f64>,
+    /// The ports' source currents of the modal map (outputs), A.
+    pub(super) port_source: Vec<f64>,
     pub(super) sheet_v: Vec<f64>,
     /// Generalised force of a unit vertical force at the shaker (φ_i(x_f) for the cubic beam).
     pub(super) shaker: Vec<f64>,
