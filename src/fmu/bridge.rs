@@ -526,21 +526,24 @@ impl FlagSlave {
         if self.outputs_in_caches && self.cached_values_finite() {
             return None;
         }
+        let exported = Arc::clone(&self.exported);
         let mut in_caches = true;
-        let outputs = self.exported.table.real_outputs();
-        let bad = outputs
-            .map(|v| (v.info.vr, self.state_output(v.binding)))
-            .inspect(|(_, x)| in_caches &= x.is_some())
-            .find(|(_, x)| !x.is_some_and(f64::is_finite));
-        let Some(bad) = bad else {
-            self.outputs_in_caches = in_caches;
-            return None;
-        };
-        Some(match bad {
-            (vr, Some(x)) => self.finite(vr, x, "").err()?.to_string(),
-            // an output no cache holds: its own getter
-            (vr, None) => self.get_real(vr).err()?.to_string(),
-        })
+        for v in exported.table.real_outputs() {
+            let vr = v.info.vr;
+            let bad = match self.state_output(v.binding) {
+                Some(x) => self.finite(vr, x, "").err(),
+                // an output no cache holds: its own getter
+                None => {
+                    in_caches = false;
+                    self.get_real(vr).err()
+                }
+            };
+            if let Some(e) = bad {
+                return Some(e.to_string());
+            }
+        }
+        self.outputs_in_caches = in_caches;
+        None
     }
 
     /// Whether every value [`Self::state_output`] reads is finite: the tip's outputs, each
