@@ -80,6 +80,18 @@ fn dot_rows_into<const SUBTRACT: bool>(a: &[f64], x: &[f64], out: &mut [f64]) {
     }
 }
 
+/// out = aᵀ x for the row-major matrix a (x.len() rows of out.len() columns): out = 0, then
+/// out += x_r (row r) for r = 0, 1, … in order, so every caller sums an entry alike.
+#[inline(always)]
+pub(crate) fn transpose_rows(a: &[f64], x: &[f64], out: &mut [f64]) {
+    out.fill(0.0);
+    for (row, &xr) in a.chunks_exact(out.len().max(1)).zip(x) {
+        for (o, &c) in out.iter_mut().zip(row) {
+            *o += c * xr;
+        }
+    }
+}
+
 /// out_r = Σ_c a_rc x_c (or out_r −= … with `subtract`) for the rows of the row-major matrix a
 /// (out.len() rows of x.len() columns), on the vectors of `arch`: four rows at a time sharing
 /// the loads of x, fused multiply-adds.

@@ -554,12 +554,9 @@ impl FlagSlave {
             return false;
         };
         let ports = &self.cache.ports;
-        let total = ports
-            .iter()
-            .fold(0.0, |sum, p| sum + (p.host_power + p.load_power));
         let finite = |x: f64| x.is_finite();
-        ports.len() == self.exported.table.ports
-            && [tip.deflection, tip.velocity, tip.acceleration, total]
+        self.state_output(Binding::TotalPower).is_some_and(finite)
+            && [tip.deflection, tip.velocity, tip.acceleration]
                 .into_iter()
                 .all(finite)
             && finite(self.sim.lift())

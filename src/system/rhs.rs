@@ -100,44 +100,22 @@ fn cholesky_solve_sized(a: &mut [f64], b: &mut [f64], n: usize) -> Result<(), No
 
 impl Dynamics<'_> {
     pub(super) fn port_outputs(&self, y: &[f64], k: usize, w: &mut Work) -> PortOutputs {
-        if let Some(chi) = self.modal_sources() {
-            return self.port_outputs_with_source(y, k, self.modal_source(chi, y, k));
-        }
-        self.sheet_rates(y, w);
-        self.port_outputs_with_source(y, k, self.norton_current(&self.model.ports[k], w))
+        let src = match self.modal_sources(y, w) {
+            Some(source) => source[k],
+            None => {
+                self.sheet_rates(y, w);
+                self.norton_current(&self.model.ports[k], w)
+            }
+        };
+        self.port_outputs_with_source(y, k, src)
     }
 
-    /// Every port's outputs into `out` (one evaluation of the sheets' rates for all).
+    /// Every port's outputs into `out` (one evaluation of the sources for all).
     pub(super) fn all_port_outputs(&self, y: &[f64], w: &mut Work, out: &mut Vec<PortOutputs>) {
         out.clear();
         let ports = 0..self.model.ports.len();
-        if let Some(chi) = self.modal_sources() {
-            // I = χᵀ q̇ for all ports, in the right-hand side's loop
-            let (n, np) = (self.n, self.model.ports.len());
-            let source = &mut w.port_source[..np];
-            source.fill(0.0);
-            for (row, &rate) in chi.chunks_exact(np.max(1)).zip(&y[n..2 * n]) {
-                for (s, &c) in source.iter_mut().zip(row) {
-                    *s += c * rate;
-                }
-            }
-            // each port's state is its voltage (parallel, no bridge): the outputs of
-            // `port_outputs_with_source`, without a bridge
-            let inputs = &self.inputs;
-            let v = &y[2 * n..2 * n + np];
-            let (g, i_host) = (&inputs.conductance[..np], &inputs.port_input[..np]);
-            out.extend((v.iter().zip(g).zip(i_host).zip(&w.port_source[..np])).map(
-                |(((&v, &g), &i_host), &src)| {
-                    let load_i = g * v;
-                    PortOutputs {
-                        voltage: v,
-                        source_current: src - load_i,
-                        host_power: v * i_host,
-                        load_power: v * load_i,
-                        dc_voltage: 0.0,
-                    }
-                },
-            ));
+        if let Some(source) = self.modal_sources(y, w) {
+            out.extend(ports.map(|k| self.port_outputs_with_source(y, k, source[k])));
             return;
         }
         self.sheet_rates(y, w);
@@ -145,28 +123,20 @@ impl Dynamics<'_> {
         out.extend(ports.map(|k| self.port_outputs_with_source(y, k, source(k))));
     }
 
-    /// The modal map χ (n × ports) when the right-hand side takes the ports' source currents
-    /// from it: voltage ports that are all parallel groups without bridges, with a bending
-    /// measure linear in the edge slopes.
+    /// When the right-hand side takes the ports' source currents from the modal map χ (voltage
+    /// ports that are all parallel groups without bridges, a bending measure linear in the edge
+    /// slopes): I = χᵀ q̇ into `w.port_source`, summed as the right-hand side sums it (so the
+    /// outputs' current is the equations' to the bit).
     #[inline]
-    fn modal_sources(&self) -> Option<&[f64]> {
-        match self.mode {
-            PortMode::Voltage => self.model.parallel_ports.as_ref()?.modal_map.as_deref(),
-            PortMode::Current => None,
-        }
-    }
-
-    /// Port k's source current I_k = Σ_i χ_ik q̇_i, summed as the right-hand side sums it (so
-    /// the outputs' current is the equations' to the bit).
-    #[inline]
-    fn modal_source(&self, chi: &[f64], y: &[f64], k: usize) -> f64 {
+    fn modal_sources<'w>(&self, y: &[f64], w: &'w mut Work) -> Option<&'w [f64]> {
+        let chi = match self.mode {
+            PortMode::Voltage => self.model.parallel_ports.as_ref()?.modal_map.as_deref()?,
+            PortMode::Current => return None,
+        };
         let (n, np) = (self.n, self.model.ports.len());
-        let qd = &y[n..2 * n];
-        let mut source = 0.0;
-        for (row, &rate) in chi.chunks_exact(np.max(1)).zip(qd) {
-            source += row[k] * rate;
-        }
-        source
+        let source = &mut w.port_source[..np];
+        crate::numeric::transpose_rows(chi, &y[n..2 * n], source);
+        Some(source)
     }
 
     /// The outputs of port k for its Norton source current `src` (A).
@@ -492,16 +462,11 @@ impl Dynamics<'_> {
             // (modal map) or Σ_e B_ek Ġ_e (edge map)
             let v = &y[2 * n..2 * n + np];
             let dv = &mut dy[2 * n..2 * n + np];
-            dv.fill(0.0);
             let (map, rates) = match modal {
                 Some(chi) => (chi, &y[n..2 * n]),
                 None => (&pp.coupling_map[..], &w.slope_rates[..]),
             };
-            for (row, &rate) in map.chunks_exact(np.max(1)).zip(rates) {
-                for (d, &c) in dv.iter_mut().zip(row) {
-                    *d += c * rate;
-                }
-            }
+            crate::numeric::transpose_rows(map, rates, dv);
             let (g, i_host) = (&inp.conductance[..np], &inp.port_input[..np]);
             for ((((d, &v), &g), &i), &inv_c) in dv
                 .iter_mut()
